@@ -511,7 +511,7 @@ def test_paper_t0_calibration_is_no_robot(tmp_path, capsys):
     _input_error(capsys, main(["calibrate", str(tmp_path / "m.csv"), "--robot", str(cal), "-o", str(again)]),
                  "no rigid robot base")
     assert not again.exists()
-    _input_error(capsys, main(["show", str(cal)]), "not a rigid base")
+    _input_error(capsys, main(["show", str(cal)]), "no rigid robot base")
     _input_error(capsys, main(["fk", str(cal), str(j), "-o", str(tmp_path / "f.csv")]), "--frame tracker")
     # the tracker frame needs no rigid base: predict and fk --frame tracker agree
     assert main(["fk", str(cal), str(j), "-o", str(tmp_path / "f.csv"), "--frame", "tracker"]) == 0

@@ -71,10 +71,7 @@ class Compensation:
 
 
 def _robots(calibration):
-    if calibration.robot is None:
-        raise KincalInputError("this calibration has no rigid robot base (the paper's fitted T0), so it cannot "
-                               "be compensated", file=calibration.source,
-                               hint="calibrate with a method that keeps a rigid base, e.g. zrm or zrm-mdh")
+    calibration.require_robot("be compensated")
     if calibration.nominal_robot is None:
         raise KincalInputError("the calibration file does not contain its nominal robot", file=calibration.source,
                                key="nominal_robot_file", hint="recalibrate with a current kincal")

@@ -185,7 +185,7 @@ def show_cmd(robot):
     r, cal = _load_any_model(robot)
     undetermined = ()
     if cal is not None:
-        r = _cal_robot(cal, "has no rigid robot table to show")
+        r = cal.require_robot("show a robot table")
         console.print(f"calibration by method {cal.method} of {cal.nominal_robot.name} "
                       f"(nominal {cal.nominal_robot.model.convention}); table in the robot's base frame, "
                       "tool = flange_T_target (the measured target)")
@@ -235,15 +235,6 @@ def _payload(text, cal, source) -> float | None:
         raise KincalInputError("--payload needs a CAL.json calibrated with --compliance", file=source, key="--payload",
                                hint="drop --payload")
     return kg
-
-
-def _cal_robot(cal, what: str):
-    """The calibrated robot of ``cal`` (base frame), or the input error saying why there is none."""
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration ({cal.method}) {what}: the paper's fitted T0 is not a rigid base",
-                               file=cal.source, hint="calibrate with --method zrm-mdh for a table a controller "
-                                                     "can take, or use --frame tracker / predict")
-    return cal.robot
 
 
 def _controller_table(robot) -> "Table":
@@ -330,7 +321,10 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
                                    file=robot, hint="pass the calibration, or use --frame base")
         payload_kg = _payload(payload, cal, robot)
         if cal is not None:
-            model = cal.measurement_model if frame == "tracker" else _cal_robot(cal, "has no rigid base frame").model
+            if frame == "tracker":
+                model = cal.measurement_model
+            else:
+                model = cal.require_robot("give poses in the base frame (use --frame tracker)").model
             if cal.compliance is not None or payload_kg is not None:
                 model = cal.deflecting_model(payload_kg, frame)  # with the identified gravity deflection
             r = cal.robot or cal.nominal_robot
@@ -357,10 +351,10 @@ def _load_any_model(spec: str):
     A CAL.json gives its calibrated robot (``None`` without a rigid base) and the
     :class:`~kincal.io.calfile.Calibration`; a built-in name or robot file gives ``(robot, None)``.
     """
-    from ..io.calfile import is_calibration_file, load_calibration
+    from ..io.calfile import calibration_if_file
 
-    if is_calibration_file(spec):
-        cal = load_calibration(spec)
+    cal = calibration_if_file(spec)
+    if cal is not None:
         return cal.robot, cal
     return _load_robot(spec), None
 
@@ -393,7 +387,7 @@ def convert_cmd(model_file, to, output, samples):
                                    hint="use .yaml for a robot file or .json")
         # Conversion warnings (e.g. near-parallel axes in DH) reach the terminal through main.
         if cal is not None:
-            _cal_robot(cal, "has no exact equivalent in another convention")
+            cal.require_robot("be converted exactly to another convention")
             before = cal.robot.model
             out, (dp, dr) = save_converted_calibration(cal, to, dest, samples=samples)
             form = "converted CAL.json" if ext == ".json" else "robot file of the calibrated arm (base frame)"

@@ -70,9 +70,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
         dest = out.file(output_path, "-o")
         calib = load_calibration(cal)
         calib.deflecting_model(payload_kg)  # a --payload this calibration cannot take fails here
-        if calib.robot is None:
-            raise KincalInputError("this calibration has no rigid robot base (the paper's fitted T0), so it cannot "
-                                   "be compensated", file=cal, hint="calibrate with --method zrm or zrm-mdh")
+        calib.require_robot("be compensated")
         flange_T_tool = None if tool_spec.strip() == "target" else parse_tool(calib, tool_spec)
         robot = calib.robot
         jt = robot.model.joint_types

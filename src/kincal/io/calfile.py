@@ -32,7 +32,7 @@ from .fileio import atomic_write_text, read_input
 
 __all__ = [
     "FORMAT", "Calibration", "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",
-    "is_calibration_file", "load_calibration", "looks_like_calibration", "save_calibration",
+    "calibration_if_file", "is_calibration_file", "load_calibration", "looks_like_calibration", "save_calibration",
     "save_converted_calibration", "summarize_statistics",
 ]
 
@@ -111,6 +111,18 @@ class Calibration:
         if frame == "base":
             model = model.with_frames(base=inv_T(self.tracker_T_base) @ model.base)
         return model
+
+    def require_robot(self, what: str) -> Robot:
+        """The calibrated robot (base frame), or the input error saying that without a rigid base
+        (the paper's fitted T0) this calibration cannot ``what`` (e.g. "be compensated")."""
+        if self.robot is None:
+            from ..errors import KincalInputError
+
+            raise KincalInputError(f"this calibration ({self.method}) has no rigid robot base (the paper's fitted "
+                                   f"T0), so it cannot {what}", file=self.source,
+                                   hint="calibrate with --method zrm-mdh (or zrm, hayati-mdh, poe) for a rigid "
+                                        "base a controller can take")
+        return self.robot
 
     @property
     def flange_T_target(self) -> np.ndarray:
@@ -915,6 +927,34 @@ def looks_like_calibration(data) -> bool:
                                        or "nominal_robot_file" in data or "tracker_T_base" in data)
 
 
+def calibration_if_file(path: str | Path) -> Calibration | None:
+    """The calibration in ``path`` when it is a CAL.json (an existing ``.json`` with the CAL.json
+    ``format`` key), else ``None`` — one read and one parse for both the test and the load.
+
+    Raises
+    ------
+    KincalInputError
+        It is a CAL.json but fails a check (a duplicate key included).
+    """
+    p = Path(path)
+    try:
+        if p.suffix.lower() != ".json" or not p.is_file() or p.stat().st_size > MAX_BYTES:
+            return None
+        text = p.read_bytes().decode("utf-8")
+        try:
+            d = json.loads(text, object_pairs_hook=_no_duplicates)
+        except _Duplicate as exc:
+            if json.loads(text).get("format") != FORMAT:
+                return None
+            raise KincalInputError("appears twice in the same object (the second would silently win)",
+                                   file=str(path), key=str(exc), hint="keep one") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError, AttributeError):
+        return None
+    if not (isinstance(d, dict) and d.get("format") == FORMAT):
+        return None
+    return calibration_from_dict(d, str(path))
+
+
 def is_calibration_file(path: str | Path) -> bool:
     """Whether ``path`` is an existing ``.json`` file in the CAL.json format (its ``format`` key).
 
@@ -964,7 +1004,7 @@ def convert_calibration(cal: Calibration, to: str, samples: int = 5000) -> tuple
     """
     from ..kinematics.convert import convert, fk_discrepancy
 
-    robot = _require_robot(cal, "has no exact equivalent in another convention")
+    robot = cal.require_robot("be converted exactly to another convention")
     new_robot_model = convert(robot.model, to)
     new_model = new_robot_model.with_frames(base=cal.tracker_T_base @ new_robot_model.base)
     limits = robot.limits
@@ -989,13 +1029,6 @@ def convert_calibration(cal: Calibration, to: str, samples: int = 5000) -> tuple
                                                      "convert to one of those") from None
     return d, step
 
-
-def _require_robot(cal: Calibration, what: str) -> Robot:
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration ({cal.method}) has no rigid robot base (the paper's fitted T0), "
-                               f"so it {what}", file=cal.source,
-                               hint="calibrate with --method zrm-mdh for a table a controller can take")
-    return cal.robot
 
 
 def save_converted_calibration(cal: Calibration, to: str, path: str | Path,

@@ -520,15 +520,12 @@ def load_export_source(spec: str | Path) -> ExportSource:
         Unreadable input, or a calibration without a rigid robot (the paper's fitted T0).
     """
     from ..robots import load_robot
-    from .calfile import is_calibration_file, load_calibration
+    from .calfile import calibration_if_file
 
-    if not is_calibration_file(spec):
+    cal = calibration_if_file(spec)
+    if cal is None:
         return ExportSource(load_robot(spec))
-    cal = load_calibration(spec)
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration (method {cal.method}) has no rigid robot to export: the paper's "
-                               "fitted T0 is not a rigid base frame", file=str(spec),
-                               hint="calibrate with --method zrm-mdh (or zrm, hayati-mdh, poe) for an exact robot")
+    cal.require_robot("be exported")
     note = f"calibrated by kincal (method {cal.method}) in {Path(spec).name}"
     source = f"{note}; nominal robot's source: {cal.robot.source.strip()}" if cal.robot.source else note
     return ExportSource(replace(cal.robot, source=source), cal.nominal_robot, cal)

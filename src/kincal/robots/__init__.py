@@ -200,29 +200,21 @@ def load_robot(name_or_path: str | Path) -> Robot:
         raise KincalInputError(f"unknown robot {s!r}",
                                hint=f"use one of {', '.join(builtin_names())} or a robot file path")
     else:
-        from ..io.calfile import calibration_from_dict, is_calibration_file, load_calibration, looks_like_calibration
+        from ..io.calfile import calibration_from_dict, calibration_if_file, looks_like_calibration
 
-        if is_calibration_file(p):
-            return _calibrated_robot(load_calibration(p))
+        cal = calibration_if_file(p)
+        if cal is not None:
+            return cal.require_robot("stand in for a robot")
         label = s
         data = load_document(p, s, lines)
         if looks_like_calibration(data):  # e.g. a CAL.json whose 'format' was lost
-            return _calibrated_robot(calibration_from_dict(data, label))
+            return calibration_from_dict(data, label).require_robot("stand in for a robot")
     try:
         return robot_from_dict(data, label)
     except KincalInputError as exc:
         if exc.row is None and exc.key:  # point at the line too, as the CSV readers do
             exc.row = line_of(exc.key, lines)
         raise
-
-
-def _calibrated_robot(cal) -> Robot:
-    """A CAL.json is a robot too: the calibrated arm in its base frame (tool = the measured target)."""
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration ({cal.method}) has no rigid robot base (the paper's fitted T0), "
-                               "so it cannot stand in for a robot", file=cal.source,
-                               hint="calibrate with --method zrm-mdh for a table a controller can take")
-    return cal.robot
 
 
 def _suggest(key: str, allowed) -> str:
