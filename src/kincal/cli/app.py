@@ -707,33 +707,25 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
 
 
 def _parse_region(spec: str | None):
-    import numpy as np
-
+    """``--region``: a named paper region or ``cube:CX,CY,CZ,SIDE`` (mm, base frame); default the paper's cube."""
     from ..sim.simulate import Region, paper_cube, paper_regions
+    from .values import LENGTH_LIMIT_MM, number_list
 
     if spec is None:
         return paper_cube()
     if spec in paper_regions():
         return paper_regions()[spec]
-    try:
-        kind, rest = spec.split(":", 1)
-        cx, cy, cz, side = (float(v) for v in rest.split(","))
-        if kind != "cube":
-            raise ValueError
-    except ValueError:
+    kind, _, rest = spec.partition(":")
+    if kind != "cube" or not rest:
         raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of "
-                               f"{', '.join(paper_regions())}") from None
-    values = np.array([cx, cy, cz, side])
-    if not np.all(np.isfinite(values)):
-        raise KincalInputError(f"--region {spec!r}: every number must be finite", hint="give CX,CY,CZ,SIDE in mm")
-    if not 0.0 < side <= _REGION_LIMIT_MM or np.abs(values[:3]).max() > _REGION_LIMIT_MM:
-        raise KincalInputError(f"--region {spec!r}: the side must be > 0 and, like the centre coordinates, at most "
-                               f"{_REGION_LIMIT_MM:g} mm (100 m)", hint="give CX,CY,CZ,SIDE in mm, base frame")
-    return Region(centre=(cx, cy, cz), side=side)
+                               f"{', '.join(paper_regions())}")
+    cx, cy, cz, side = number_list(rest, 4, "--region", (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
+    if side <= 0.0:
+        raise KincalInputError(f"--region {spec!r}: the side must be > 0 mm",
+                               hint="give CX,CY,CZ,SIDE in mm, base frame")
+    return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))
 
 
-#: Largest --region side or centre coordinate, mm: 100 m is beyond any robot cell.
-_REGION_LIMIT_MM = 1e5
 #: Random joint configurations the pose sampler may draw for one simulate run (~300 000 a second).
 _MAX_DRAWS = 100_000_000
 
