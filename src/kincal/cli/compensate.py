@@ -14,13 +14,6 @@ EXIT_FLAGGED = 3
 
 
 
-def _to_file_units(q, joint_types, angle_unit):
-    import numpy as np
-
-    rev = np.array([t == "R" for t in joint_types])
-    return np.where(rev, np.rad2deg(q) if angle_unit == "deg" else q, q)
-
-
 @cli.command("compensate")
 @click.argument("cal", type=click.Path(dir_okay=False))
 @click.argument("targets", type=click.Path(dir_okay=False))
@@ -62,7 +55,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
     from ..calibration.compensate import compensate, compensate_joints, parse_tool
     from ..calibration.compliance import parse_mass
     from ..io.calfile import load_calibration
-    from ..io.measurements import read_targets, write_table
+    from ..io.measurements import joint_table_columns, read_targets, write_table
     from ..kinematics.transforms import inv_T, make_T, matrix_to_quat, quat_to_matrix
 
     payload_kg = None if payload is None else parse_mass(payload)
@@ -97,12 +90,8 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
         status_cols = [("status", comp.status, None), ("pos_residual_mm", comp.position_residual_mm, "length"),
                        ("rot_residual_mrad", comp.rotation_residual_rad * 1e3, "length")]
         if what == "joints":
-            unit = {"R": angle_unit, "P": "mm"}
-            kind = {"R": "degree" if angle_unit == "deg" else "radian", "P": "length"}
-            q_file, dq_file = _to_file_units(comp.q, jt, angle_unit), _to_file_units(comp.dq, jt, angle_unit)
-            cols = [(f"q{i + 1}", q_file[:, i], kind[t]) for i, t in enumerate(jt)]
-            cols += status_cols
-            cols += [(f"dq{i + 1}_{unit[t]}", dq_file[:, i], kind[t]) for i, t in enumerate(jt)]
+            cols = joint_table_columns(comp.q, jt, angle_unit) + status_cols
+            cols += joint_table_columns(comp.dq, jt, angle_unit, name="dq{j}_{unit}")
         else:
             Tn = comp.nominal_T_commanded
             qt = matrix_to_quat(Tn[:, :3, :3])  # sign-canonical (qw ≥ 0), as the other writers

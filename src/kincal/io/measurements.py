@@ -83,6 +83,7 @@ __all__ = [
     "WRITE_PRECISION",
     "format_value",
     "import_tracker_export",
+    "joint_table_columns",
     "matrix_to_quat",
     "quat_to_matrix",
     "read_joints",
@@ -1140,17 +1141,29 @@ def _joint_values_to_internal(table, values, joint_cols, joint_types, angle_unit
     return q
 
 
-def _joint_csv_columns(q, joint_types, angle_unit) -> list:
-    """Writer columns q1..qN in file units, each with its rounding rule."""
+def joint_table_columns(q, joint_types, angle_unit: str = "deg", name: str = "q{j}") -> list:
+    """:func:`write_table` columns of joint values in file units, one per joint.
+
+    ``q`` (N, n) in rad / mm; revolute columns are written in ``angle_unit`` (``"deg"`` or
+    ``"rad"``), prismatic ones in mm. ``name`` is a template with ``{j}`` (1-based joint) and
+    ``{unit}`` (``deg``, ``rad`` or ``mm``), e.g. ``"dq{j}_{unit}"``.
+    """
     values = np.array(q, dtype=float)
     angle_kind = "degree" if angle_unit == "deg" else "radian"
     columns = []
     for j, joint_type in enumerate(joint_types):
-        column = values[:, j : j + 1]
-        if joint_type == "R" and angle_unit == "deg":
-            column = np.rad2deg(column)
-        columns.append(([f"q{j + 1}"], column, angle_kind if joint_type == "R" else "length"))
+        column = values[:, j]
+        if joint_type == "R":
+            column = np.rad2deg(column) if angle_unit == "deg" else column
+            columns.append((name.format(j=j + 1, unit=angle_unit), column, angle_kind))
+        else:
+            columns.append((name.format(j=j + 1, unit="mm"), column, "length"))
     return columns
+
+
+def _joint_csv_columns(q, joint_types, angle_unit) -> list:
+    """Writer columns q1..qN in file units, each with its rounding rule."""
+    return [([n], v[:, None], kind) for n, v, kind in joint_table_columns(q, joint_types, angle_unit)]
 
 
 def _check_not_radians(table, values, joint_cols, revolute) -> None:
