@@ -262,9 +262,13 @@ class _Reader:
             if default is None:
                 self.fail(where + key, "missing", hint=f"add '{key}'")
             return default
-        x = self._finite(d[key], where + key) * scale
+        return self.scaled(d[key], where + key, scale, bound, unit)
+
+    def scaled(self, v, key: str, scale: float = 1.0, bound: float | None = None, unit: str = "") -> float:
+        """The finite number ``v`` (at ``key``) times ``scale``; ``bound`` (after scaling) caps its magnitude."""
+        x = self._finite(v, key) * scale
         if bound is not None and abs(x) > bound:
-            self.fail(where + key, f"{d[key]!r} is implausibly large (more than {bound / scale:g} {unit})",
+            self.fail(key, f"{v!r} is implausibly large (more than {bound / scale:g} {unit})",
                       hint="check the value and the file's units")
         return x
 
@@ -543,13 +547,9 @@ def _controller_from_dict(r: _Reader, c, joint_types, joint_names, L: float, A: 
         return float(x)
 
     def offset(x, key, i):
-        rev = joint_types[i] == "R"
-        v = r._finite(x, key) * (A if rev else L)
-        bound = 2 * np.pi * MAX_TURNS if rev else MAX_REACH_MM
-        if abs(v) > bound:
-            r.fail(key, f"offset {x!r} is implausibly large (more than {bound / (A if rev else L):g} "
-                   f"{au if rev else lu})", hint="check the value and the file's units")
-        return v
+        if joint_types[i] == "R":
+            return r.scaled(x, key, A, 2 * np.pi * MAX_TURNS, au)
+        return r.scaled(x, key, L, MAX_REACH_MM, lu)
 
     s = per_joint("sign", 1.0, sign)
     o = per_joint("offset", 0.0, offset)
