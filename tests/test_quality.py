@@ -357,7 +357,7 @@ def _one_error_line(capsys, code, *paths):
     ("cube:550,0,550,inf", "finite"),
     ("cube:550,0,550,-5", "side must be > 0"),
     ("cube:550,0,550,0", "side must be > 0"),
-    ("cube:1e7,0,0,100", "at most 100000 mm"),
+    ("cube:1e7,0,0,100", "beyond 100000 mm"),
     ("cube:5000,0,0,100", "yields no valid pose"),
 ])
 def test_simulate_rejects_bad_regions(tmp_path, capsys, region, words):
