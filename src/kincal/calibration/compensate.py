@@ -324,7 +324,7 @@ def _merge(res, alt, rows, pick, model, T_d, robot):
 
 
 def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.ndarray | None = None,
-                      payload_kg: float | None = None) -> Compensation:
+                      payload_kg: float | None = None, position_only: bool = False) -> Compensation:
     """Controller joints that make the calibrated arm reach where the nominal model puts ``q_program``.
 
     Parameters
@@ -334,6 +334,9 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
         Program joints (controller convention, rad / mm).
     flange_T_tool : (4, 4) array, optional
         User TCP on the real flange (mm); default: the calibrated target.
+    position_only : bool
+        Reach the nominal TCP positions only (as :func:`compensate`): for an arm of fewer than six
+        joints (a SCARA), whose calibrated, slightly tilted axes cannot meet the nominal orientation.
 
     Returns
     -------
@@ -344,4 +347,4 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
     qp = _joints(q_program, robot.n_joints, "program joints")
     _, nom_model = tcp_models(calibration, flange_T_tool)
     return compensate(calibration, nom_model.fk(robot.to_model_joints(qp)), qp, flange_T_tool=flange_T_tool,
-                      payload_kg=payload_kg)
+                      payload_kg=payload_kg, position_only=position_only)

@@ -841,21 +841,24 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
               type=click.Path(file_okay=False), help="report folder (HTML + PNG)")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 256), help="local processes")
 @click.option("--scheduler", default=None, help="dask.distributed scheduler address, tcp://host:port")
-def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler):
-    """The seed paper's experiment (§5) on a simulated Stäubli TX60 + laser tracker."""
+@click.option("--robot", default="staubli-tx60", show_default=True,
+              help="built-in name or robot file: the arm of the simulated experiment (the paper's is the TX60; "
+                   "other arms get sampling boxes and a tracker placement from their own workspace)")
+def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler, robot):
+    """The seed paper's experiment (§5) on a simulated Stäubli TX60 (or --robot) + laser tracker."""
     import time
 
     t0 = time.perf_counter()
-    with Outputs() as out:
+    with Outputs(inputs=[robot]) as out:
         stage = out.folder(report_dir, "--report")
-        exp = _demo(seed, trials, compliance, workers, scheduler)
+        exp = _demo(seed, trials, compliance, workers, scheduler, _load_robot(robot))
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)
     console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)")
 
 
-def _demo(seed, trials, compliance, workers, scheduler) -> dict:
+def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
     from rich.console import Console
     from rich.progress import Progress
 
@@ -869,11 +872,11 @@ def _demo(seed, trials, compliance, workers, scheduler) -> dict:
             done[0] += 1
             prog.update(task, completed=done[0])
 
-        exp = run_experiment(seed=seed, trials=trials, scheduler=scheduler, workers=workers, progress=tick,
-                             iso9283=True)
+        exp = run_experiment(seed=seed, trials=trials, robot=robot, scheduler=scheduler, workers=workers,
+                             progress=tick, iso9283=True)
         if compliance:
-            exp_c = run_experiment(seed=seed, trials=trials, compliance=True, scheduler=scheduler, workers=workers,
-                                   progress=tick)
+            exp_c = run_experiment(seed=seed, trials=trials, robot=robot, compliance=True, scheduler=scheduler,
+                                   workers=workers, progress=tick)
             by = {m["key"]: m for m in exp_c["methods"]}
             geo = {m["key"]: m for m in exp["methods"]}["zrm-mdh"]["test"]["pos_mean"]
             exp["compliance"] = {"geometric_only": geo, "with_compliance": by["zrm-mdh"]["test"]["pos_mean"]}
@@ -888,7 +891,8 @@ def _demo(seed, trials, compliance, workers, scheduler) -> dict:
                   "(largest FK difference)")
     if "compensation" in exp:
         c = exp["compensation"]
-        console.print(f"compensation ({c['method']}) on the true arm at the {c['n_targets']} test targets: "
+        what = " (positions: fewer than six joints)" if c.get("targets") == "position" else ""
+        console.print(f"compensation ({c['method']}) on the true arm at the {c['n_targets']} test targets{what}: "
                       f"{c['before']:.4f} mm with the nominal joints → {c['after']:.4f} mm compensated "
                       f"({100 * c['ok_fraction']:.0f} % of targets ok)")
     if "compliance" in exp:

@@ -1135,7 +1135,8 @@ def _compensation_html(comp: dict | None) -> list[str]:
             ("largest error after compensation", _fmt(comp.get("after_max"), ".4f")),
             ("targets reached on the calibrated model (status ok)", f"{100 * float(comp.get('ok_fraction', 0)):.1f} %")]
     return ["<h2>Compensation on the true arm</h2>",
-            f'<p class="small">The true target pose of each test pose, compensated with the '
+            f'<p class="small">The true target {"position" if comp.get("targets") == "position" else "pose"} '
+            f'of each test pose, compensated with the '
             f'<code>{_e(comp.get("method", ""))}</code> calibration (<code>kincal compensate</code>)'
             f" and commanded to the true arm: mean position error in mm "
             f"against the target, tracker frame, {int(comp.get('n_targets', 0))} targets"

@@ -2,7 +2,10 @@
 
 One trial: a perturbed Stäubli TX60 and a laser tracker (:mod:`kincal.sim.simulate`), 50
 calibration poses and 40 test poses in the paper's 1000 mm cube, and 50 poses in each of the
-five 500 mm regions. Every method calibrates on the 50 poses and is scored on the test and
+five 500 mm regions. Any other arm (``robot=``: the 7-axis Panda, the TX60 on its track, the
+SCARA, ...) runs the same experiment in boxes measured from its own workspace, with a tracker
+placed to see them (:mod:`kincal.sim.workspace`); the paper's published numbers are then not
+shown beside its results. Every method calibrates on the 50 poses and is scored on the test and
 region poses against the noise-free truth (so the figures are the model's real accuracy, not
 measurement noise). The noise floor is what the complete model reaches when the fit is started
 at the true parameters. Trials run on local processes or on a ``dask.distributed`` scheduler;
@@ -23,7 +26,8 @@ from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
 from ..robots import load_robot
-from .simulate import paper_cube, paper_regions, simulate_sets
+from .simulate import simulate_sets
+from .workspace import experiment_regions, experiment_rig
 
 __all__ = ["PAPER", "METHOD_LABELS", "run_trial", "run_experiment", "summary_table"]
 
@@ -67,24 +71,31 @@ def _scores(model, frame, test, regions) -> dict:
     return out
 
 
-def run_trial(seed: int, robot_name: str = "staubli-tx60", compliance: bool = False, n_cal: int = 50,
+def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: int = 50,
               n_test: int = 40, n_region: int = 50, methods=METHODS, iso9283: bool = False) -> dict:
     """One seeded twin through every method; returns plain numbers (picklable, JSON-ready).
+
+    ``robot`` is a :class:`~kincal.robots.Robot` or a built-in name. Its poses are drawn in the
+    boxes of :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60, the arm's own
+    otherwise) and measured by the tracker of :func:`kincal.sim.workspace.experiment_rig`.
 
     With ``iso9283`` also the ISO 9283 pose test of the twin before and after the zrm-mdh
     calibration (:func:`kincal.sim.iso9283.simulated_evaluation`) under ``"iso9283"``.
     """
-    robot = load_robot(robot_name)
-    regions = paper_regions()
+    robot = load_robot(robot) if isinstance(robot, str) else robot
+    layout = experiment_regions(robot)
+    regions, cube = layout.regions, layout.cube
     names = [n for n in REGION_NAMES if n in regions]
     sizes = [n_cal, n_test] + [n_region] * len(names)
-    boxes = [paper_cube(), paper_cube()] + [regions[n] for n in names]
-    sets, truth = simulate_sets(robot, sizes, seed, region=boxes, compliance=compliance)
+    boxes = [cube, cube] + [regions[n] for n in names]
+    # The rig from the seed's own rig stream (simulate_sets' second child): None keeps its default.
+    rig = experiment_rig(layout, np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[1]))
+    sets, truth = simulate_sets(robot, sizes, seed, region=boxes, compliance=compliance, rig=rig)
     # Scores evaluate models directly, so their sets hold model joint values; calibrate() takes the
     # controller's readings as they are.
     cal, test = sets[0], robot.model_measurements(_truth_meas(truth, sets[1]))
     reg = {n: robot.model_measurements(_truth_meas(truth, m)) for n, m in zip(names, sets[2:])}
-    out = {"seed": seed, "methods": {}, "parameters": {}, "conversion": {}}
+    out = {"seed": seed, "methods": {}, "parameters": {}, "conversion": {}, "paper_arm": not layout.derived}
     results: dict[str, CalibrationResult] = {}
     for meth in methods:
         res = calibrate(robot, cal, meth)
@@ -106,7 +117,10 @@ def run_trial(seed: int, robot_name: str = "staubli-tx60", compliance: bool = Fa
     from .compensation import score_compensation
 
     if is_rigid(results[head].robot_model.base):  # the paper's fitted T0 has no rigid base to compensate in
-        out["compensation"] = {"method": head, **score_compensation(truth, results[head], sets[1].q)}
+        # Fewer than six joints (a SCARA) cannot reach a 6-D target: position targets then.
+        full_pose = robot.n_joints >= 6
+        out["compensation"] = {"method": head, "targets": "pose" if full_pose else "position",
+                               **score_compensation(truth, results[head], sets[1].q, orientation=full_pose)}
     # Noise floor: the complete ZRM started at the true parameters, same free set.
     if "zrm" in results:
         zr = results["zrm"]
@@ -119,8 +133,9 @@ def run_trial(seed: int, robot_name: str = "staubli-tx60", compliance: bool = Fa
     if iso9283 and "zrm-mdh" in results:
         from .iso9283 import simulated_evaluation
 
-        out["iso9283"] = simulated_evaluation(robot, seed, results["zrm-mdh"], compliance=compliance or None)
-    boxes = {n: regions[n] for n in names} | {"cube": paper_cube()}
+        out["iso9283"] = simulated_evaluation(robot, seed, results["zrm-mdh"], compliance=compliance or None,
+                                              rig=truth.rig)
+    boxes = {n: regions[n] for n in names} | {"cube": cube}
     out["region_boxes"] = {n: {"centre": np.asarray(b.centre, float).tolist(),
                                "side": np.asarray(b.side, float).tolist()} for n, b in boxes.items()}
     return out
@@ -161,19 +176,21 @@ def _local_executor(workers: int) -> Executor:
     return ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
 
 
-def run_experiment(seed: int = 1, trials: int = 1, robot_name: str = "staubli-tx60", compliance: bool = False,
+def run_experiment(seed: int = 1, trials: int = 1, robot="staubli-tx60", compliance: bool = False,
                    scheduler: str | None = None, workers: int = 2, progress=None, n_cal: int = 50,
                    n_test: int = 40, n_region: int = 50, iso9283: bool = False) -> dict:
     """The paper's experiment over ``trials`` seeded twins (seeds ``seed … seed+trials-1``).
 
     ``scheduler`` is a ``dask.distributed`` address (``tcp://…``) or a ``Client``; otherwise trials
-    run on ``workers`` local processes (one trial runs in-process). ``progress(done, total)`` is
+    run on ``workers`` local processes (one trial runs in-process); ``robot`` is a
+    :class:`~kincal.robots.Robot` or a built-in name. ``progress(done, total)`` is
     called as trials finish. Returns the experiment mapping :func:`kincal.report.write_experiment_report`
     takes; every number in it comes from this run, except the ``paper`` entries.
     """
     t0 = time.perf_counter()
     seeds = [seed + k for k in range(trials)]
-    kwargs = dict(robot_name=robot_name, compliance=compliance, n_cal=n_cal, n_test=n_test, n_region=n_region)
+    robot = load_robot(robot) if isinstance(robot, str) else robot
+    kwargs = dict(robot=robot, compliance=compliance, n_cal=n_cal, n_test=n_test, n_region=n_region)
     outs = []
     if trials == 1 and scheduler is None:
         outs = [run_trial(seeds[0], **kwargs, iso9283=iso9283)]
@@ -199,8 +216,8 @@ def run_experiment(seed: int = 1, trials: int = 1, robot_name: str = "staubli-tx
             close()
     outs.sort(key=lambda o: o["seed"])
     exp = _aggregate(outs)
-    exp.update({"title": f"Qiao et al. 2021 §5 on a simulated {robot_name}", "seed": seed, "trials": trials,
-                "robot": robot_name, "runtime_s": time.perf_counter() - t0, "kincal_version": __version__,
+    exp.update({"title": f"Qiao et al. 2021 §5 on a simulated {robot.name}", "seed": seed, "trials": trials,
+                "robot": robot.name, "runtime_s": time.perf_counter() - t0, "kincal_version": __version__,
                 "compliance_on": compliance})
     return exp
 
@@ -255,15 +272,20 @@ def _aggregate(outs: list[dict]) -> dict:
             test[f] = mean.tolist() if np.ndim(mean) else float(mean)
             test[f + "_std"] = std.tolist() if np.ndim(std) else float(std)
         regions = {r: float(np.mean([m["regions"][r] for m in ms])) for r in ms[0]["regions"]}
-        methods.append({"key": k, "label": METHOD_LABELS[k], "paper": PAPER.get(k), "test": test,
+        # The published numbers are the TX60's: beside another arm's they would compare nothing.
+        paper = PAPER.get(k) if outs[0].get("paper_arm", True) else None
+        methods.append({"key": k, "label": METHOD_LABELS[k], "paper": paper, "test": test,
                         "regions": regions, "regions_mean": test["regions_mean"], "per_pose": ms[0]["per_pose"],
                         "converged": all(m.get("converged", True) for m in ms)})
     exp = {"methods": methods, "poses": outs[0]["poses"], "region_boxes": outs[0]["region_boxes"],
            "parameters": outs[0]["parameters"],
            "conversion": {k: float(np.max([o["conversion"][k] for o in outs])) for k in outs[0]["conversion"]}}
+    if not outs[0].get("paper_arm", True):  # the report draws this arm's own calibration box
+        exp["calibration_box"] = outs[0]["region_boxes"]["cube"]
     if "compensation" in outs[0]:
         cs = [o["compensation"] for o in outs]
         exp["compensation"] = {"method": cs[0]["method"], "n_targets": cs[0]["n_targets"], "trials": len(cs),
+                               "targets": cs[0].get("targets", "pose"),
                                **{k: float(np.mean([c[k] for c in cs])) for k in ("before", "after", "ok_fraction")},
                                "after_max": float(np.max([c["after_max"] for c in cs]))}
     if "iso9283" in outs[0]:
@@ -280,7 +302,8 @@ def _aggregate(outs: list[dict]) -> dict:
         exp["winner_line"] = (f"winner{'s, tied within 1 µm' if len(tied) > 1 else ''}: {', '.join(tied)} at "
                               f"{best:.4f} mm mean position error on the test poses{floor}; the exact ZRM→MDH table "
                               f"is {100 * (1 - ours / base):.1f} % better than the paper's MDH baseline "
-                              f"({base:.4f} mm; the paper reports 23.5 %)")
+                              f"({base:.4f} mm" + ("; the paper reports 23.5 %)" if outs[0].get("paper_arm", True)
+                                                   else ")"))
     return exp
 
 
@@ -295,7 +318,8 @@ def summary_table(exp: dict, quantity: str = "position"):
     pos = quantity == "position"
     t = Table(title=f"{quantity.capitalize()} error on the test poses vs the noise-free truth "
                     f"({exp['robot']} twin, {exp['trials']} trial(s), seed {exp['seed']})",
-              caption="'paper (published)': Qiao et al. 2021 §5 (per-axis: after calibration, on its own data)")
+              caption="'paper (published)': Qiao et al. 2021 §5 (per-axis: after calibration, on its own data)"
+              if any(m["paper"] for m in exp["methods"]) else None)
     cols = ("x mm", "y mm", "z mm", "mean mm", "regions mm") if pos else ("rx mrad", "ry mrad", "rz mrad", "mean mrad")
     t.add_column("method", no_wrap=True)
     for c in cols:

@@ -114,7 +114,7 @@ def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = No
                          robot_sigma_mm=sigma_r, tracker_sigma_mm=float(tracker_sigma_mm))
 
 
-def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, compliance=None) -> dict:
+def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, compliance=None, rig=None) -> dict:
     """ISO 9283 before / after calibration on the twin of ``seed``, as the RESULT.json mapping.
 
     "before": the plan's nominal joints are commanded and the attained poses are compared with the
@@ -123,7 +123,8 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     compared with the calibrated arm's command poses. Both in the calibration's frames.
 
     ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult`` of a
-    calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search.
+    calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
+    ``rig`` is that calibration's rig when it was not the seed's default (``Truth.rig``).
     """
     from ..calibration.compensate import compensate_joints
     from ..io.calfile import as_calibration
@@ -134,10 +135,12 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     if cube is None:
         cube = largest_cube(robot, candidates=12, steps=9)  # a quick search: the demo budget is < 2 s
     plan = make_plan(robot, cube, cycles)
-    comp = compensate_joints(cal, plan.q)
+    # Fewer than six joints (a SCARA) cannot meet the nominal orientations: compensate positions.
+    comp = compensate_joints(cal, plan.q, position_only=robot.n_joints < 6)
     if not comp.ok.all():
         raise ValueError(f"compensation failed for {int((~comp.ok).sum())} of the plan's commands")
-    runs = [simulate_iso9283(robot, q, seed, compliance=compliance, run=k) for k, q in enumerate((plan.q, comp.q))]
+    runs = [simulate_iso9283(robot, q, seed, compliance=compliance, rig=rig, run=k)
+            for k, q in enumerate((plan.q, comp.q))]
     res = [evaluate_with_calibration(IsoRun(meas=s.meas, pose_id=plan.pose_id, cycle=plan.cycle,
                                             approach_from=plan.approach_from), cal, robot, min_cycles=cycles)
            for s in runs]
