@@ -46,7 +46,7 @@ BOX_PERCENTILES = (10.0, 90.0)
 ROUND_MM = 10.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ExperimentRegions:
     """The sampling boxes of one arm's experiment, base frame, mm.
 
@@ -146,13 +146,14 @@ def experiment_regions(robot, seed: int = 0, n_samples: int = 8000) -> Experimen
         front = pts
     lo, hi = np.percentile(front, BOX_PERCENTILES, axis=0)
     centre = _round(0.5 * (lo + hi))
-    side = np.maximum(_round(hi - lo + np.abs(travel)), ROUND_MM)
+    # Sides in whole multiples of 4 × ROUND_MM: the half-size boxes shifted by a quarter side stay round and inside.
+    side = np.maximum(np.ceil((hi - lo + np.abs(travel)) / (4 * ROUND_MM)), 1.0) * 4 * ROUND_MM
     cube = Region(tuple(centre), tuple(side), "calibration-box")
     lateral = np.cross([0.0, 0.0, 1.0], heading)
     half, quarter = side / 2.0, side / 4.0
     shifts = {"centre": np.zeros(3), "up": np.array([0.0, 0.0, quarter[2]]), "down": np.array([0.0, 0.0, -quarter[2]]),
               "left": lateral * quarter, "right": -lateral * quarter}
-    regions = {n: Region(tuple(_round(centre + s)), tuple(_round(half)), n) for n, s in shifts.items()}
+    regions = {n: Region(tuple(_round(centre + s)), tuple(half), n) for n, s in shifts.items()}
     return ExperimentRegions(cube=cube, regions=regions, heading=heading, travel_mm=travel, derived=True)
 
 
