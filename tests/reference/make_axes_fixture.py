@@ -7,9 +7,11 @@ Independent of kincal (never imported here):
 * ``adept-cobra600``: the published standard-DH table (Corke's RTB ``mdl_cobra600`` / MathWorks'
   eCobra 600 table: d1 0.387, a1 0.325, a2 0.275, alpha2 pi, J3 prismatic) multiplied out
   here with plain numpy, ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` per link.
-* ``staubli-tx60-track``: a carriage translation ``Trans(T1, 0, 0)`` followed by the TX60 as
-  the ROS-Industrial ``staubli_tx60_support`` URDF lays it out (J1 z at 375 mm, J2 y, J3 y at
-  +290 mm and +20 mm lateral, J4 z at +310 mm, J5 y, J6 z, flange +70 mm), in numpy.
+* ``staubli-tx60-track``: ``tx60_track.urdf`` evaluated by ``yourdfpy``: ``world_T_tool0``. Its
+  TX60 is transcribed from the ROS-Industrial ``staubli_tx60_support`` URDF
+  (``urdf/tx60_macro.xacro`` of github.com/ros-industrial/staubli_experimental: joint origins,
+  axes, limits and the flange / tool0 frames), behind a prismatic track joint along x, 0–3 m.
+  Nothing of kincal's TX60 file is used.
 
 Joint values: 40 seeded draws uniform within each arm's published limits. Run from the
 repository root: ``python tests/reference/make_axes_fixture.py``. Lengths stored in mm.
@@ -32,11 +34,6 @@ OUT = HERE / "axes_fk.npz"
 def _rx(t):
     c, s = np.cos(t), np.sin(t)
     return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def _ry(t):
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
 
 
 def _rz(t):
@@ -75,11 +72,13 @@ def cobra(q):
 
 
 def tx60_track(q):
-    """q: T1 mm, J1..J6 rad."""
+    """q: T1 mm, J1..J6 rad; world_T_tool0 of ``tx60_track.urdf`` in mm."""
+    robot = yourdfpy.URDF.load(str(HERE / "tx60_track.urdf"), load_meshes=False, build_scene_graph=True)
     out = []
     for t1, *j in q:
-        T = (_tr(t1, 0, 0) @ _tr(0, 0, 375) @ _rz(j[0]) @ _ry(j[1]) @ _tr(0, 20, 290) @ _ry(j[2])
-             @ _tr(0, 0, 310) @ _rz(j[3]) @ _ry(j[4]) @ _rz(j[5]) @ _tr(0, 0, 70))
+        robot.update_cfg({"track": t1 / 1000.0} | {f"joint_{i + 1}": v for i, v in enumerate(j)})
+        T = robot.get_transform("tool0", "world").copy()
+        T[:3, 3] *= 1000.0
         out.append(T)
     return np.array(out)
 
