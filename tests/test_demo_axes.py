@@ -142,3 +142,27 @@ def test_plan_and_accuracy_run_on_the_arm(tmp_path, capsys, monkeypatch, name):
     assert len(amap) == 200 and np.isfinite(amap.to_numpy()).all()
     sigma = amap["sigma_pos_mm"].to_numpy()
     assert 0.0 < np.median(sigma) < 0.1  # µm-level parameter uncertainty of a 60-pose calibration
+
+
+@pytest.mark.parametrize("name", NEW_ARMS)
+def test_simulate_cli_uses_the_arms_box_and_one_rig_per_seed(tmp_path, capsys, monkeypatch, name):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--robot", name, "--poses", "50", "--seed", "6", "-o", "s.csv", "--truth", "t.json"]) == 0
+    assert main(["simulate", "--robot", name, "--iso9283", "--cycles", "2", "--seed", "6", "-o", "i.csv",
+                 "--truth", "ti.json"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "calibration-box" in out and "paper-cube" not in out
+    meas = pd.read_csv("s.csv")
+    dist = np.linalg.norm(meas[["x", "y", "z"]].to_numpy(), axis=1)
+    assert dist.min() >= 1500.0 and dist.max() <= 20000.0  # within the tracker's range, clear of its head
+    box = experiment_regions(load_robot(name)).cube
+    truth = json.loads((tmp_path / "t.json").read_text())
+    base_T_tracker = np.linalg.inv(np.array(truth["rig"]["tracker_T_base"]))
+    assert not box.contains(base_T_tracker[:3, 3][None])[0]
+    # the ISO run of the same seed measures the same arm with the same tracker
+    iso_truth = json.loads((tmp_path / "ti.json").read_text())
+    np.testing.assert_allclose(iso_truth["rig"]["tracker_T_base"], truth["rig"]["tracker_T_base"], atol=0)
+    if name == "staubli-tx60-track":
+        assert meas["q1"].min() < 500.0 and meas["q1"].max() > 2500.0  # along the whole rail

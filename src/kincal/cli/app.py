@@ -712,11 +712,15 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
                   "(origin p1, x → p2) in the tracker frame", highlight=False)
 
 
-def _parse_region(spec: str | None):
+def _parse_region(spec: str | None, boxes=None):
+    """--region: a cube spec, or a named box; the named boxes and the default are the paper's, or those
+    of ``boxes``, an arm's :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
     import numpy as np
 
     from ..sim.simulate import Region, paper_cube, paper_regions
 
+    if boxes is not None and (spec is None or spec in boxes.regions):
+        return boxes.cube if spec is None else boxes.regions[spec]
     if spec is None:
         return paper_cube()
     if spec in paper_regions():
@@ -778,7 +782,8 @@ def _sampler_budget(robot, region, n_poses: int) -> int:
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--truth", type=click.Path(dir_okay=False), default=None, help="write the ground truth (JSON)")
 @click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (base frame), or centre/up/down/left/right;"
-                                             " default the paper's 1000 mm cube at (550, 0, 550)")
+                                             " default the paper's 1000 mm cube at (550, 0, 550) on the TX60, "
+                                             "the arm's own box on other arms (spanning a track)")
 @click.option("--no-orientation", is_flag=True, help="position-only data (a single SMR)")
 @click.option("--compliance", is_flag=True, help="add gravity-induced joint deflection")
 @click.option("--validation", type=click.IntRange(0, 10_000_000), default=0,
@@ -799,6 +804,7 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
     from ..io.fileio import atomic_write_text
     from ..io.measurements import write_measurements
     from ..sim.simulate import simulate_sets
+    from ..sim.workspace import experiment_regions, twin_rig
 
     p = Path(output)
     vpath = p.with_name(p.stem + "-val" + p.suffix) if validation else None
@@ -807,12 +813,13 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         vdest = out.file(vpath, "-o (its '-val' sibling for --validation)") if vpath else None
         tdest = out.file(truth, "--truth") if truth else None
         r = _load_robot(robot)
-        reg = _parse_region(region)
+        boxes = experiment_regions(r)
+        reg = _parse_region(region, boxes)
         sizes = [poses] + ([validation] if validation else [])
         budget = _sampler_budget(r, reg, sum(sizes))
         try:
             sets, tr = simulate_sets(r, sizes, seed, region=reg, orientation=not no_orientation,
-                                     compliance=compliance, max_tries=budget)
+                                     compliance=compliance, max_tries=budget, rig=twin_rig(r, seed, boxes))
         except ValueError as exc:  # e.g. a region the arm cannot reach
             raise KincalInputError(str(exc).split(";")[0],
                                    hint="move the --region closer to the robot or enlarge it") from None

@@ -237,6 +237,7 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
     from ..io.measurements import write_measurements
     from ..io.outputs import Outputs
     from ..sim.iso9283 import simulate_iso9283
+    from ..sim.workspace import twin_rig
 
     cube_spec = None
     if region is not None:
@@ -249,7 +250,7 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
         r = _load_robot(robot_spec)
         cube = cube_for(r, cube_spec)
         plan = build_plan(r, cube, cycles)
-        sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation)
+        sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed))
         columns = write_measurements(dest, sim.meas, leading_columns=plan_columns(plan))
         if tdest:
             atomic_write_text(tdest, json.dumps(sim.truth.to_dict(), indent=2) + "\n")

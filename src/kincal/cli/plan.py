@@ -46,12 +46,13 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     from ..calibration.plan import Tracker, plan_poses
     from ..io.measurements import write_joints
     from ..kinematics.transforms import make_T
+    from ..sim.workspace import experiment_regions
 
     t0 = time.perf_counter()
     with Outputs(inputs=[robot]) as out:
         dest = out.file(output, "-o")
         r = _load_robot(robot)
-        reg = _parse_region(region) if region else None
+        reg = _parse_region(region, experiment_regions(r)) if region else None
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
         flange_T_target = make_T(None, _parse_xyz(target, "--target"))
         p = plan_poses(r, poses, criterion=criterion, position_only=position_only, candidates=candidates,
@@ -105,6 +106,7 @@ def accuracy_cmd(cal, output, region, points, seed):
     from ..io.calfile import load_calibration
     from ..io.measurements import write_joints
     from ..sim.simulate import sample_poses
+    from ..sim.workspace import experiment_regions
 
     with Outputs(inputs=[cal]) as out:
         dest = out.file(output, "-o")
@@ -114,7 +116,7 @@ def accuracy_cmd(cal, output, region, points, seed):
         if robot is None:
             raise KincalInputError("this calibration names no robot whose joint limits could be sampled", file=cal,
                                    key="nominal_robot_file", hint="calibrate again with this kincal version")
-        reg = _parse_region(region) if region else None
+        reg = _parse_region(region, experiment_regions(robot)) if region else None
         try:
             q = sample_poses(robot, points, np.random.default_rng(seed), region=reg, target=c.flange_T_target)
         except ValueError:

@@ -27,7 +27,7 @@ from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
 from ..robots import load_robot
 from .simulate import simulate_sets
-from .workspace import experiment_regions, experiment_rig
+from .workspace import experiment_regions, twin_rig
 
 __all__ = ["PAPER", "METHOD_LABELS", "run_trial", "run_experiment", "summary_table"]
 
@@ -77,7 +77,7 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
 
     ``robot`` is a :class:`~kincal.robots.Robot` or a built-in name. Its poses are drawn in the
     boxes of :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60, the arm's own
-    otherwise) and measured by the tracker of :func:`kincal.sim.workspace.experiment_rig`.
+    otherwise) and measured by the tracker of :func:`kincal.sim.workspace.twin_rig`.
 
     With ``iso9283`` also the ISO 9283 pose test of the twin before and after the zrm-mdh
     calibration (:func:`kincal.sim.iso9283.simulated_evaluation`) under ``"iso9283"``.
@@ -88,9 +88,8 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
     names = [n for n in REGION_NAMES if n in regions]
     sizes = [n_cal, n_test] + [n_region] * len(names)
     boxes = [cube, cube] + [regions[n] for n in names]
-    # The rig from the seed's own rig stream (simulate_sets' second child): None keeps its default.
-    rig = experiment_rig(layout, np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[1]))
-    sets, truth = simulate_sets(robot, sizes, seed, region=boxes, compliance=compliance, rig=rig)
+    sets, truth = simulate_sets(robot, sizes, seed, region=boxes, compliance=compliance,
+                                rig=twin_rig(robot, seed, layout))
     # Scores evaluate models directly, so their sets hold model joint values; calibrate() takes the
     # controller's readings as they are.
     cal, test = sets[0], robot.model_measurements(_truth_meas(truth, sets[1]))

@@ -32,7 +32,7 @@ import numpy as np
 
 from .simulate import Region, Rig, paper_cube, paper_regions, random_rig, sample_poses
 
-__all__ = ["PAPER_ROBOT", "ExperimentRegions", "carrier_joints", "experiment_regions", "experiment_rig"]
+__all__ = ["PAPER_ROBOT", "ExperimentRegions", "carrier_joints", "experiment_regions", "experiment_rig", "twin_rig"]
 
 #: The arm the paper's boxes were placed for; it keeps them (and the simulator's default rig).
 PAPER_ROBOT = "staubli-tx60"
@@ -191,3 +191,17 @@ def experiment_rig(boxes: ExperimentRegions, rng, *, clearance_mm=(1500.0, 3500.
                          f"its far corner could be {farthest / 1000:.1f} m from the tracker")
     return random_rig(rng, distance_mm=(reach + clearance_mm[0], reach + clearance_mm[1]), height_mm=height_mm,
                       centre_mm=cube.centre)
+
+
+def twin_rig(robot, seed: int, boxes: ExperimentRegions | None = None) -> Rig | None:
+    """The rig of ``robot``'s twin of ``seed``: :func:`experiment_rig` of its boxes, drawn from the
+    seed's rig stream (the one :func:`~kincal.sim.simulate.simulate_sets` uses for its default).
+
+    ``None`` (the simulator's default rig) on the paper's arm. ``kincal simulate``, ``simulate
+    --iso9283`` and ``demo`` all take it, so one seed is one arm and one rig in each of them.
+    ``boxes``: the robot's :func:`experiment_regions`, if already at hand.
+    """
+    boxes = experiment_regions(robot) if boxes is None else boxes
+    if not boxes.derived:
+        return None
+    return experiment_rig(boxes, np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[1]))
