@@ -301,6 +301,9 @@ BAD_FILES = {
         "  - {name: J5, type: revolute, u: [0, 1, 0], b: [0, 0, 0]}\n"
         "  - {name: J6, type: revolute, u: [0, 0, 1], b: [0, 0, 0]}\n"
         "flange: {b: [0, 0, 0.07]}\n"),
+    # a track measurement file whose track column is labelled in degrees
+    "track-meas-deg.csv": ("q1 [deg],q2,q3,q4,q5,q6,q7,x,y,z\n"
+                           + "".join(f"{15 + k},0,10,20,0,30,0,{2000 + k},100,900\n" for k in range(40))),
 }
 
 INPUT_CASES = [
@@ -476,6 +479,16 @@ INPUT_CASES = [
          "robot-track-m.yaml"),
     Case("calibrate:track-limits-in-wrong-unit", ("calibrate", "meas.csv", "--robot", "robot-track-m.yaml", "-o",
                                                   "c.json"), 2, "limits"),
+    Case("calibrate:track-position-in-degrees", ("calibrate", "track-meas-deg.csv", "--robot", "staubli-tx60-track",
+                                                 "-o", "c.json"), 2, "prismatic"),
+    Case("demo:unknown-robot", ("demo", "--robot", "no-such-arm", "--report", "rep"), 2, "no-such-arm"),
+    Case("demo:track-limits-in-wrong-unit", ("demo", "--robot", "robot-track-m.yaml", "--report", "rep"), 2, "limits"),
+    Case("demo:robot-is-a-calibration-of-nothing", ("demo", "--robot", "not-json.json", "--report", "rep"), 2,
+         "not-json.json"),
+    Case("simulate:track-limits-in-wrong-unit", ("simulate", "--robot", "robot-track-m.yaml", "--poses", "5", "-o",
+                                                 "s.csv"), 2, "limits"),
+    Case("plan:track-limits-in-wrong-unit", ("plan", "robot-track-m.yaml", "--poses", "10", "-o", "p.csv"), 2,
+         "limits"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]
