@@ -166,3 +166,21 @@ def test_simulate_cli_uses_the_arms_box_and_one_rig_per_seed(tmp_path, capsys, m
     np.testing.assert_allclose(iso_truth["rig"]["tracker_T_base"], truth["rig"]["tracker_T_base"], atol=0)
     if name == "staubli-tx60-track":
         assert meas["q1"].min() < 500.0 and meas["q1"].max() > 2500.0  # along the whole rail
+
+
+def test_a_paper_method_that_refuses_the_arm_is_reported_not_run(tmp_path):
+    """The paper's CPA conversion moves a UR5e's tool by hundreds of mm (it suits the TX60 only):
+    the experiment reports it as not applicable and runs every other method."""
+    from kincal.report import write_experiment_report
+    from kincal.sim.experiment import run_experiment
+
+    exp = run_experiment(seed=2, robot="ur5e", n_cal=30, n_test=10, n_region=8)
+    keys = [m["key"] for m in exp["methods"]]
+    assert "paper-zrm-mdh" not in keys and {"before", "paper-mdh", "zrm", "hayati-mdh", "zrm-mdh"} <= set(keys)
+    assert "CPA conversion only suits arms like the TX60" in exp["skipped"]["paper-zrm-mdh"]["reason"]
+    assert all(m["paper"] is None for m in exp["methods"])
+    page = _Report()
+    page.feed(write_experiment_report(exp, tmp_path / "rep").read_text(encoding="utf-8"))
+    text = " ".join(" ".join(page.text).split())
+    assert "paper: ZRM→MDH (CPA + T0): not applicable to this arm" in text
+    assert not re.search(r"\bnan\b", text, re.IGNORECASE)

@@ -890,12 +890,15 @@ def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
     wide = Console(width=max(console.width, 132))
     wide.print(summary_table(exp, "position"))
     wide.print(summary_table(exp, "orientation"))
+    for s in (exp.get("skipped") or {}).values():
+        console.print(f"{s['label']}: not applicable to {robot.name} — {s['reason']}", highlight=False)
     if "noise_floor" in exp:
         console.print(f"noise floor (complete model fitted from the true parameters): "
                       f"{exp['noise_floor']['pos_mean']:.4f} mm")
-    console.print(f"exact conversion loss (zrm-mdh): {exp['conversion'].get('zrm-mdh', float('nan')):.2e} mm; "
-                  f"paper CPA + T0: {exp['conversion'].get('paper-zrm-mdh', float('nan')):.3f} mm "
-                  "(largest FK difference)")
+    paper_cpa = exp["conversion"].get("paper-zrm-mdh")
+    console.print(f"exact conversion loss (zrm-mdh): {exp['conversion'].get('zrm-mdh', float('nan')):.2e} mm"
+                  + (f"; paper CPA + T0: {paper_cpa:.3f} mm" if paper_cpa is not None else "")
+                  + " (largest FK difference)")
     if "compensation" in exp:
         c = exp["compensation"]
         what = " (positions: fewer than six joints)" if c.get("targets") == "position" else ""

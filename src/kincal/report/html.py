@@ -1172,6 +1172,9 @@ def _build_experiment(folder: Path, exp: dict) -> None:
                 + ". Shaded columns: the numbers published in the paper (Qiao et al. 2021) for the same "
                 "quantity, where it gives one.</p>")
     body.append(_results_table(methods, trials))
+    for s in (exp.get("skipped") or {}).values():
+        body.append(f'<p class="small">{_e(s.get("label", ""))}: not applicable to this arm — '
+                    f'{_e(s.get("reason", ""))}</p>')
     notes = []
     nf = exp.get("noise_floor") or {}
     if _val(nf, "pos_mean") is not None:

@@ -22,6 +22,7 @@ import numpy as np
 from .. import __version__
 from ..calibration.calibrate import CalibrationResult, calibrate
 from ..calibration.identify import error_statistics, levenberg_marquardt
+from ..errors import KincalInputError
 from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
@@ -97,13 +98,21 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
     out = {"seed": seed, "methods": {}, "parameters": {}, "conversion": {}, "paper_arm": not layout.derived}
     results: dict[str, CalibrationResult] = {}
     for meth in methods:
-        res = calibrate(robot, cal, meth)
+        try:
+            res = calibrate(robot, cal, meth)
+        except KincalInputError as exc:
+            if not meth.startswith("paper-"):
+                raise
+            # The paper's CPA conversion refuses an arm it moves by more than a calibration could
+            # (any arm unlike the TX60): the method is reported as not applicable, not as a result.
+            out.setdefault("skipped", {})[meth] = str(exc)
+            continue
         results[meth] = res
         out["methods"][meth] = _scores(res.model, res.tracker_T_base, test, reg)
         out["methods"][meth]["converged"] = res.fit.converged
         if res.conversion_discrepancy is not None:
             out["conversion"][meth] = res.conversion_discrepancy[0]
-    first = results[methods[0]]
+    first = next(iter(results.values()))
     out["methods"]["before"] = _scores(first.before, first.tracker_T_base, test, reg)
     for key, meth in (("zrm", "zrm"), ("hayati-mdh", "hayati-mdh"), ("paper-cpa", "paper-zrm-mdh")):
         if meth in results:
@@ -261,7 +270,7 @@ def _mean_std(values):
 
 
 def _aggregate(outs: list[dict]) -> dict:
-    keys = ["before"] + [m for m in METHODS if m in outs[0]["methods"]]
+    keys = ["before"] + [m for m in METHODS if all(m in o["methods"] for o in outs)]
     methods = []
     for k in keys:
         ms = [o["methods"][k] for o in outs]
@@ -278,7 +287,11 @@ def _aggregate(outs: list[dict]) -> dict:
                         "converged": all(m.get("converged", True) for m in ms)})
     exp = {"methods": methods, "poses": outs[0]["poses"], "region_boxes": outs[0]["region_boxes"],
            "parameters": outs[0]["parameters"],
-           "conversion": {k: float(np.max([o["conversion"][k] for o in outs])) for k in outs[0]["conversion"]}}
+           "conversion": {k: float(np.max([o["conversion"][k] for o in outs if k in o["conversion"]]))
+                          for k in outs[0]["conversion"]}}
+    skipped = {k: msg for o in outs for k, msg in o.get("skipped", {}).items()}
+    if skipped:
+        exp["skipped"] = {k: {"label": METHOD_LABELS[k], "reason": msg} for k, msg in skipped.items()}
     if not outs[0].get("paper_arm", True):  # the report draws this arm's own calibration box
         exp["calibration_box"] = outs[0]["region_boxes"]["cube"]
     if "compensation" in outs[0]:
