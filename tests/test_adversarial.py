@@ -489,6 +489,10 @@ INPUT_CASES = [
                                                  "s.csv"), 2, "limits"),
     Case("plan:track-limits-in-wrong-unit", ("plan", "robot-track-m.yaml", "--poses", "10", "-o", "p.csv"), 2,
          "limits"),
+    Case("demo:compliance-on-a-7-axis-arm", ("demo", "--robot", "franka-panda", "--compliance", "--report", "rep"), 2,
+         "--compliance"),
+    Case("simulate:compliance-on-a-scara", ("simulate", "--robot", "adept-cobra600", "--poses", "5", "--compliance",
+                                            "-o", "s.csv"), 2, "4 joints"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]

@@ -184,3 +184,13 @@ def test_a_paper_method_that_refuses_the_arm_is_reported_not_run(tmp_path):
     text = " ".join(" ".join(page.text).split())
     assert "paper: ZRM→MDH (CPA + T0): not applicable to this arm" in text
     assert not re.search(r"\bnan\b", text, re.IGNORECASE)
+
+
+def test_compliance_defaults_that_do_not_fit_the_arm_fail_at_once():
+    from kincal.sim.simulate import Compliance
+
+    with pytest.raises(ValueError, match="franka-panda has 7 joints: default joint stiffness"):
+        Compliance.for_robot(load_robot("franka-panda"))
+    c = Compliance.for_robot(load_robot("adept-cobra600"), stiffness=(2e5, 1e5, 1e3, 1e4),
+                             link_masses_kg=(8.0, 5.0, 1.0, 0.5))
+    assert c.masses_for(4).tolist() == [8.0, 5.0, 1.0, 0.5, float(load_robot("adept-cobra600").metadata["payload_kg"])]

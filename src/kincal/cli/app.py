@@ -748,6 +748,19 @@ _REGION_LIMIT_MM = 1e5
 _MAX_DRAWS = 100_000_000
 
 
+def _check_compliance(robot) -> None:
+    """--compliance needs the simulator's default stiffness and masses to fit the arm: one clear line if not."""
+    from ..sim.simulate import Compliance
+
+    try:
+        Compliance.for_robot(robot)
+    except ValueError as exc:
+        raise KincalInputError(f"--compliance: {exc}",
+                               hint="simulate this arm without --compliance, or its compliance through the Python "
+                                    "API (kincal.sim.simulate.Compliance with stiffness= and link_masses_kg=)"
+                               ) from None
+
+
 def _sampler_budget(robot, region, n_poses: int) -> int:
     """Draws the sampler needs for ``n_poses`` in ``region``, from a pilot batch; fails before any work
     with a clear line when the region yields no or too few poses."""
@@ -813,6 +826,8 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         vdest = out.file(vpath, "-o (its '-val' sibling for --validation)") if vpath else None
         tdest = out.file(truth, "--truth") if truth else None
         r = _load_robot(robot)
+        if compliance:
+            _check_compliance(r)
         boxes = experiment_regions(r)
         reg = _parse_region(region, boxes)
         sizes = [poses] + ([validation] if validation else [])
@@ -858,7 +873,10 @@ def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler, robot):
     t0 = time.perf_counter()
     with Outputs(inputs=[robot]) as out:
         stage = out.folder(report_dir, "--report")
-        exp = _demo(seed, trials, compliance, workers, scheduler, _load_robot(robot))
+        r = _load_robot(robot)
+        if compliance:
+            _check_compliance(r)
+        exp = _demo(seed, trials, compliance, workers, scheduler, r)
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)

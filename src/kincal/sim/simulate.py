@@ -269,10 +269,20 @@ class Compliance:
 
     @classmethod
     def for_robot(cls, robot, **overrides) -> "Compliance":
-        """Defaults for ``robot``: its ``metadata["payload_kg"]`` (3 kg if absent) and the 6-axis rules."""
+        """Defaults for ``robot``: its ``metadata["payload_kg"]`` (3 kg if absent) and the 6-axis rules.
+
+        Raises ``ValueError`` (naming the robot) at once when the defaults do not fit its joint
+        count and ``overrides`` do not give ``stiffness`` and ``link_masses_kg``.
+        """
         kw = {"payload_kg": float(robot.metadata.get("payload_kg", 3.0))}
         kw.update(overrides)
-        return cls(**kw)
+        c = cls(**kw)
+        try:  # here, not deep inside a simulation
+            c.stiffness_for(robot.n_joints)
+            c.masses_for(robot.n_joints)
+        except ValueError as exc:
+            raise ValueError(f"{robot.name} has {robot.n_joints} joints: {exc}") from None
+        return c
 
     def stiffness_for(self, n: int) -> np.ndarray:
         """Joint stiffness (n,), N·m/rad or N/mm."""
