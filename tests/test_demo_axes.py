@@ -193,4 +193,4 @@ def test_compliance_defaults_that_do_not_fit_the_arm_fail_at_once():
         Compliance.for_robot(load_robot("franka-panda"))
     c = Compliance.for_robot(load_robot("adept-cobra600"), stiffness=(2e5, 1e5, 1e3, 1e4),
                              link_masses_kg=(8.0, 5.0, 1.0, 0.5))
-    assert c.masses_for(4).tolist() == [8.0, 5.0, 1.0, 0.5, float(load_robot("adept-cobra600").metadata["payload_kg"])]
+    assert c.masses_for(4).tolist() == [8.0, 5.0, 1.0, 0.5, 3.0]  # the file states no payload: 3 kg
