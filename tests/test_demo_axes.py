@@ -194,3 +194,34 @@ def test_compliance_defaults_that_do_not_fit_the_arm_fail_at_once():
     c = Compliance.for_robot(load_robot("adept-cobra600"), stiffness=(2e5, 1e5, 1e3, 1e4),
                              link_masses_kg=(8.0, 5.0, 1.0, 0.5))
     assert c.masses_for(4).tolist() == [8.0, 5.0, 1.0, 0.5, 3.0]  # the file states no payload: 3 kg
+
+
+def test_targets_at_a_joint_limit_are_compensated_next_to_the_program():
+    """The real arm reaches each target at the program's joints, some of them a hair inside a limit,
+    where the nominal model needs a joint beyond it: the compensation must stay on the program's
+    branch (not jump to another one far away, track included)."""
+    from kincal.calibration.compensate import compensate, tcp_models
+    from kincal.io.calfile import as_calibration
+    from kincal.kinematics.ik import redundancy_weights, solve_ik
+    from kincal.kinematics.transforms import inv_T
+
+    robot = load_robot("staubli-tx60-track")
+    (meas,), truth = simulate_sets(robot, [60], seed=8)
+    from kincal.calibration.calibrate import calibrate
+
+    cal = as_calibration(calibrate(robot, meas, "zrm-mdh"))
+    rng = np.random.default_rng(3)
+    lo, hi = robot.limits.T
+    q = rng.uniform(lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo), (120, 7))
+    joint = rng.integers(1, 7, len(q))  # one revolute joint per row 0.02° inside its upper or lower limit
+    side = rng.random(len(q)) < 0.5
+    q[np.arange(len(q)), joint] = np.where(side, hi[joint] - np.deg2rad(0.02), lo[joint] + np.deg2rad(0.02))
+    target = inv_T(cal.tracker_T_base) @ truth.true_poses(q)
+    nom_model = tcp_models(cal)[1]
+    nom = solve_ik(nom_model, target, q, reference=q, weights=redundancy_weights(nom_model, q, False),
+                   limits=robot.limits)
+    assert (nom.status == "limit").sum() >= 3  # the case under test: the nominal arm stops at the limit
+    comp = compensate(cal, target, q)
+    assert comp.ok.mean() >= 0.95
+    dq = (comp.q - q)[comp.ok]
+    assert np.abs(np.rad2deg(dq[:, 1:])).max() < 1.0 and np.abs(dq[:, 0]).max() < 1.0

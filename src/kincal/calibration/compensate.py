@@ -268,7 +268,15 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
             raise ValueError(f"{len(T_d)} targets but {len(qp)} rows of program joints")
         nom = solve_ik(nom_model, T_d, qp, position_only=position_only, reference=qp,
                        weights=redundancy_weights(nom_model, qp, position_only, robot.controller), **opts)
-        astray = ~nom.ok | (np.abs((nom.q - qp) * joint_scale(nom_model)).max(axis=1) > _MAX_CORRECTION_RAD)
+        far = np.abs((nom.q - qp) * joint_scale(nom_model)).max(axis=1) > _MAX_CORRECTION_RAD
+        # Program joints the nominal model puts within a calibration's size of their target are its
+        # solution, up to the calibration. Where the nominal solve from them fails or ends far away
+        # anyway — the real arm's target a hair inside a joint limit the nominal arm would need to
+        # pass, or next to a singularity, where a small correction is a large joint move — the
+        # calibrated solve starts from them instead of jumping to another branch.
+        program_solves = _within_calibration(nom_model, robot.limits, T_d, qp, robot, position_only)
+        keep_program = (~nom.ok | far) & program_solves
+        astray = (~nom.ok | far) & ~program_solves
         if astray.any():
             # Program joints that are not (nearly) a solution of their target — another tool, a
             # taught point moved — seed a local solve that can end on any branch and 2π turn:
@@ -279,7 +287,7 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
     else:
         seed = _joints(np.zeros(n) if seed_joints is None else seed_joints, n, "seed joints")
         nom = ik_nearest(nom_model, T_d, seed, position_only=position_only, **opts)
-    q_nom = nom.q
+    q_nom = nom.q if q_program is None else np.where(keep_program[:, None], qp, nom.q)
     q_ref = qp if q_program is not None else q_nom
     if position_only:
         R_keep = cal_model.fk(robot.to_model_joints(q_nom))[:, :3, :3]
@@ -311,6 +319,21 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
     return Compensation(q=cal.q, status=cal.status, position_residual_mm=cal.position_error_mm,
                         rotation_residual_rad=cal.rotation_error_rad, dq=cal.q - q_nom,
                         nominal_T_commanded=nom_model.fk(robot.to_model_joints(cal.q)))
+
+
+def _within_calibration(model, limits, T_d, q, robot, position_only: bool) -> np.ndarray:
+    """Boolean (N,): ``model`` at controller joints ``q`` is within a calibration's size of ``T_d``.
+
+    The size is what a real arm can differ from its nominal (:meth:`quality.Thresholds.length_limit`
+    at the arm's reach), in position and, over the reach, in orientation.
+    """
+    from .quality import Thresholds, arm_reach
+
+    reach = arm_reach(model, limits)
+    limit = Thresholds().length_limit(reach)
+    e = pose_error(model, T_d, robot.to_model_joints(q))
+    ok = np.linalg.norm(e[:, :3], axis=1) <= limit
+    return ok if position_only else ok & (np.linalg.norm(e[:, 3:], axis=1) <= limit / max(reach, 1.0))
 
 
 def _merge(res, alt, rows, pick, model, T_d, robot):
