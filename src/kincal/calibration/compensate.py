@@ -265,7 +265,15 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
             raise ValueError(f"{len(T_d)} targets but {len(qp)} rows of program joints")
         nom = solve_ik(nom_model, T_d, qp, position_only=position_only, reference=qp,
                        weights=redundancy_weights(nom_model, qp, position_only, robot.controller), **opts)
-        astray = ~nom.ok | (np.abs((nom.q - qp) * joint_scale(nom_model)).max(axis=1) > _MAX_CORRECTION_RAD)
+        far = np.abs((nom.q - qp) * joint_scale(nom_model)).max(axis=1) > _MAX_CORRECTION_RAD
+        # Program joints the nominal model puts within a calibration's size of their target are its
+        # solution, up to the calibration. Where the nominal solve from them fails or ends far away
+        # anyway — the real arm's target a hair inside a joint limit the nominal arm would need to
+        # pass, or next to a singularity, where a small correction is a large joint move — the
+        # calibrated solve starts from them instead of jumping to another branch.
+        program_solves = _within_calibration(nom_model, robot.limits, T_d, qp, robot, position_only)
+        keep_program = (~nom.ok | far) & program_solves
+        astray = (~nom.ok | far) & ~program_solves
         if astray.any():
             # Program joints that are not (nearly) a solution of their target — another tool, a
             # taught point moved — seed a local solve that can end on any branch and 2π turn:
@@ -276,7 +284,7 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
     else:
         seed = _joints(np.zeros(n) if seed_joints is None else seed_joints, n, "seed joints")
         nom = ik_nearest(nom_model, T_d, seed, position_only=position_only, **opts)
-    q_nom = nom.q
+    q_nom = nom.q if q_program is None else np.where(keep_program[:, None], qp, nom.q)
     q_ref = qp if q_program is not None else q_nom
     if position_only:
         R_keep = cal_model.fk(robot.to_model_joints(q_nom))[:, :3, :3]
@@ -310,6 +318,21 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
                         nominal_T_commanded=nom_model.fk(robot.to_model_joints(cal.q)))
 
 
+def _within_calibration(model, limits, T_d, q, robot, position_only: bool) -> np.ndarray:
+    """Boolean (N,): ``model`` at controller joints ``q`` is within a calibration's size of ``T_d``.
+
+    The size is what a real arm can differ from its nominal (:meth:`quality.Thresholds.length_limit`
+    at the arm's reach), in position and, over the reach, in orientation.
+    """
+    from .quality import Thresholds, arm_reach
+
+    reach = arm_reach(model, limits)
+    limit = Thresholds().length_limit(reach)
+    e = pose_error(model, T_d, robot.to_model_joints(q))
+    ok = np.linalg.norm(e[:, :3], axis=1) <= limit
+    return ok if position_only else ok & (np.linalg.norm(e[:, 3:], axis=1) <= limit / max(reach, 1.0))
+
+
 def _merge(res, alt, rows, pick, model, T_d, robot):
     """``res`` with ``rows`` replaced by the picked rows of ``alt`` (errors re-evaluated on the full pose)."""
     q = res.q.copy()
@@ -321,7 +344,7 @@ def _merge(res, alt, rows, pick, model, T_d, robot):
 
 
 def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.ndarray | None = None,
-                      payload_kg: float | None = None) -> Compensation:
+                      payload_kg: float | None = None, position_only: bool = False) -> Compensation:
     """Controller joints that make the calibrated arm reach where the nominal model puts ``q_program``.
 
     Parameters
@@ -331,6 +354,9 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
         Program joints (controller convention, rad / mm).
     flange_T_tool : (4, 4) array, optional
         User TCP on the real flange (mm); default: the calibrated target.
+    position_only : bool
+        Reach the nominal TCP positions only (as :func:`compensate`): for an arm of fewer than six
+        joints (a SCARA), whose calibrated, slightly tilted axes cannot meet the nominal orientation.
 
     Returns
     -------
@@ -341,4 +367,4 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
     qp = _joints(q_program, robot.n_joints, "program joints")
     _, nom_model = tcp_models(calibration, flange_T_tool)
     return compensate(calibration, nom_model.fk(robot.to_model_joints(qp)), qp, flange_T_tool=flange_T_tool,
-                      payload_kg=payload_kg)
+                      payload_kg=payload_kg, position_only=position_only)

@@ -706,19 +706,23 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
                   "(origin p1, x → p2) in the tracker frame", highlight=False)
 
 
-def _parse_region(spec: str | None):
-    """``--region``: a named paper region or ``cube:CX,CY,CZ,SIDE`` (mm, base frame); default the paper's cube."""
+def _parse_region(spec: str | None, boxes=None):
+    """``--region``: ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named boxes and the
+    default are the paper's, or those of ``boxes``, an arm's
+    :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
     from ..sim.simulate import Region, paper_cube, paper_regions
     from .values import LENGTH_LIMIT_MM, number_list
 
+    if boxes is not None and (spec is None or spec in boxes.regions):
+        return boxes.cube if spec is None else boxes.regions[spec]
     if spec is None:
         return paper_cube()
     if spec in paper_regions():
         return paper_regions()[spec]
     kind, _, rest = spec.partition(":")
     if kind != "cube" or not rest:
-        raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of "
-                               f"{', '.join(paper_regions())}")
+        names = boxes.regions if boxes is not None else paper_regions()
+        raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of {', '.join(names)}")
     cx, cy, cz, side = number_list(rest, 4, "--region", (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
     if side <= 0.0:
         raise KincalInputError(f"--region {spec!r}: the side must be > 0 mm",
@@ -728,6 +732,19 @@ def _parse_region(spec: str | None):
 
 #: Random joint configurations the pose sampler may draw for one simulate run (~300 000 a second).
 _MAX_DRAWS = 100_000_000
+
+
+def _check_compliance(robot) -> None:
+    """--compliance needs the simulator's default stiffness and masses to fit the arm: one clear line if not."""
+    from ..sim.simulate import Compliance
+
+    try:
+        Compliance.for_robot(robot)
+    except ValueError as exc:
+        raise KincalInputError(f"--compliance: {exc}",
+                               hint="simulate this arm without --compliance, or its compliance through the Python "
+                                    "API (kincal.sim.simulate.Compliance with stiffness= and link_masses_kg=)"
+                               ) from None
 
 
 def _sampler_budget(robot, region, n_poses: int) -> int:
@@ -764,7 +781,8 @@ def _sampler_budget(robot, region, n_poses: int) -> int:
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--truth", type=click.Path(dir_okay=False), default=None, help="write the ground truth (JSON)")
 @click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (base frame), or centre/up/down/left/right;"
-                                             " default the paper's 1000 mm cube at (550, 0, 550)")
+                                             " default the paper's 1000 mm cube at (550, 0, 550) on the TX60, "
+                                             "the arm's own box on other arms (spanning a track)")
 @click.option("--no-orientation", is_flag=True, help="position-only data (a single SMR)")
 @click.option("--compliance", is_flag=True, help="add gravity-induced joint deflection")
 @click.option("--validation", type=click.IntRange(0, 10_000_000), default=0,
@@ -785,6 +803,7 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
     from ..io.fileio import atomic_write_text
     from ..io.measurements import write_measurements
     from ..sim.simulate import simulate_sets
+    from ..sim.workspace import experiment_regions, twin_rig
 
     p = Path(output)
     vpath = p.with_name(p.stem + "-val" + p.suffix) if validation else None
@@ -793,12 +812,15 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         vdest = out.file(vpath, "-o (its '-val' sibling for --validation)") if vpath else None
         tdest = out.file(truth, "--truth") if truth else None
         r = _load_robot(robot)
-        reg = _parse_region(region)
+        if compliance:
+            _check_compliance(r)
+        boxes = experiment_regions(r)
+        reg = _parse_region(region, boxes)
         sizes = [poses] + ([validation] if validation else [])
         budget = _sampler_budget(r, reg, sum(sizes))
         try:
             sets, tr = simulate_sets(r, sizes, seed, region=reg, orientation=not no_orientation,
-                                     compliance=compliance, max_tries=budget)
+                                     compliance=compliance, max_tries=budget, rig=twin_rig(r, seed, boxes))
         except ValueError as exc:  # e.g. a region the arm cannot reach
             raise KincalInputError(str(exc).split(";")[0],
                                    hint="move the --region closer to the robot or enlarge it") from None
@@ -827,21 +849,27 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
               type=click.Path(file_okay=False), help="report folder (HTML + PNG)")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 256), help="local processes")
 @click.option("--scheduler", default=None, help="dask.distributed scheduler address, tcp://host:port")
-def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler):
-    """The seed paper's experiment (§5) on a simulated Stäubli TX60 + laser tracker."""
+@click.option("--robot", default="staubli-tx60", show_default=True,
+              help="built-in name or robot file: the arm of the simulated experiment (the paper's is the TX60; "
+                   "other arms get sampling boxes and a tracker placement from their own workspace)")
+def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler, robot):
+    """The seed paper's experiment (§5) on a simulated Stäubli TX60 (or --robot) + laser tracker."""
     import time
 
     t0 = time.perf_counter()
-    with Outputs() as out:
+    with Outputs(inputs=[robot]) as out:
         stage = out.folder(report_dir, "--report")
-        exp = _demo(seed, trials, compliance, workers, scheduler)
+        r = _load_robot(robot)
+        if compliance:
+            _check_compliance(r)
+        exp = _demo(seed, trials, compliance, workers, scheduler, r)
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)
     console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)")
 
 
-def _demo(seed, trials, compliance, workers, scheduler) -> dict:
+def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
     from rich.console import Console
     from rich.progress import Progress
 
@@ -855,26 +883,30 @@ def _demo(seed, trials, compliance, workers, scheduler) -> dict:
             done[0] += 1
             prog.update(task, completed=done[0])
 
-        exp = run_experiment(seed=seed, trials=trials, scheduler=scheduler, workers=workers, progress=tick,
-                             iso9283=True)
+        exp = run_experiment(seed=seed, trials=trials, robot=robot, scheduler=scheduler, workers=workers,
+                             progress=tick, iso9283=True)
         if compliance:
-            exp_c = run_experiment(seed=seed, trials=trials, compliance=True, scheduler=scheduler, workers=workers,
-                                   progress=tick)
+            exp_c = run_experiment(seed=seed, trials=trials, robot=robot, compliance=True, scheduler=scheduler,
+                                   workers=workers, progress=tick)
             by = {m["key"]: m for m in exp_c["methods"]}
             geo = {m["key"]: m for m in exp["methods"]}["zrm-mdh"]["test"]["pos_mean"]
             exp["compliance"] = {"geometric_only": geo, "with_compliance": by["zrm-mdh"]["test"]["pos_mean"]}
     wide = Console(width=max(console.width, 132))
     wide.print(summary_table(exp, "position"))
     wide.print(summary_table(exp, "orientation"))
+    for s in (exp.get("skipped") or {}).values():
+        console.print(f"{s['label']}: not applicable to {robot.name} — {s['reason']}", highlight=False)
     if "noise_floor" in exp:
         console.print(f"noise floor (complete model fitted from the true parameters): "
                       f"{exp['noise_floor']['pos_mean']:.4f} mm")
-    console.print(f"exact conversion loss (zrm-mdh): {exp['conversion'].get('zrm-mdh', float('nan')):.2e} mm; "
-                  f"paper CPA + T0: {exp['conversion'].get('paper-zrm-mdh', float('nan')):.3f} mm "
-                  "(largest FK difference)")
+    paper_cpa = exp["conversion"].get("paper-zrm-mdh")
+    console.print(f"exact conversion loss (zrm-mdh): {exp['conversion'].get('zrm-mdh', float('nan')):.2e} mm"
+                  + (f"; paper CPA + T0: {paper_cpa:.3f} mm" if paper_cpa is not None else "")
+                  + " (largest FK difference)")
     if "compensation" in exp:
         c = exp["compensation"]
-        console.print(f"compensation ({c['method']}) on the true arm at the {c['n_targets']} test targets: "
+        what = " (positions: fewer than six joints)" if c.get("targets") == "position" else ""
+        console.print(f"compensation ({c['method']}) on the true arm at the {c['n_targets']} test targets{what}: "
                       f"{c['before']:.4f} mm with the nominal joints → {c['after']:.4f} mm compensated "
                       f"({100 * c['ok_fraction']:.0f} % of targets ok)")
     if "compliance" in exp:

@@ -1135,7 +1135,8 @@ def _compensation_html(comp: dict | None) -> list[str]:
             ("largest error after compensation", _fmt(comp.get("after_max"), ".4f")),
             ("targets reached on the calibrated model (status ok)", f"{100 * float(comp.get('ok_fraction', 0)):.1f} %")]
     return ["<h2>Compensation on the true arm</h2>",
-            f'<p class="small">The true target pose of each test pose, compensated with the '
+            f'<p class="small">The true target {"position" if comp.get("targets") == "position" else "pose"} '
+            f'of each test pose, compensated with the '
             f'<code>{_e(comp.get("method", ""))}</code> calibration (<code>kincal compensate</code>)'
             f" and commanded to the true arm: mean position error in mm "
             f"against the target, tracker frame, {int(comp.get('n_targets', 0))} targets"
@@ -1171,6 +1172,9 @@ def _build_experiment(folder: Path, exp: dict) -> None:
                 + ". Shaded columns: the numbers published in the paper (Qiao et al. 2021) for the same "
                 "quantity, where it gives one.</p>")
     body.append(_results_table(methods, trials))
+    for s in (exp.get("skipped") or {}).values():
+        body.append(f'<p class="small">{_e(s.get("label", ""))}: not applicable to this arm — '
+                    f'{_e(s.get("reason", ""))}</p>')
     notes = []
     nf = exp.get("noise_floor") or {}
     if _val(nf, "pos_mean") is not None:
