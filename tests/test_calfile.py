@@ -172,6 +172,8 @@ def test_each_key_removed_is_named(data, tmp_path, capsys):
     for path in paths:
         if path[0] == "provenance" and len(path) > 1:
             continue  # informative (kincal version, input hash): not required
+        if path in (("transmission",), ("options", "transmission")):
+            continue  # newer than the format: a CAL.json without them loads (test_calfile_without_transmission_keys)
         d = copy.deepcopy(data)
         node = d
         for k in path[:-1]:
@@ -598,3 +600,15 @@ def test_residuals_use_the_controller_map(tmp_path):
     t = residual_table(res, m)
     assert np.mean(t["dp_after_mm"]) == pytest.approx(res.fit_stats["after"]["pos_mean"], rel=1e-9)
     assert np.mean(t["dp_after_mm"]) < 0.1
+
+
+def test_calfile_without_transmission_keys(data):
+    """A CAL.json written before the transmission option (no top-level ``transmission``, no
+    ``options.transmission``) still loads, as a calibration without joint errors."""
+    d = copy.deepcopy(data)
+    assert d["transmission"] is None and d["options"]["transmission"] is False
+    del d["transmission"], d["options"]["transmission"]
+    cal = calibration_from_dict(json.loads(json.dumps(d)), "old.json")
+    assert cal.joint_errors is None
+    q = np.zeros((1, cal.measurement_model.n_joints))
+    np.testing.assert_array_equal(cal.deflecting_model().fk(q), cal.measurement_model.fk(q))

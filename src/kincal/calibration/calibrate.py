@@ -39,10 +39,11 @@ from .identify import (
     fit_rig,
     levenberg_marquardt,
 )
+from .joint_errors import JointErrorModel
 from .quality import QualityWarning, check_fit
 
 __all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
-           "minimum_poses", "cross_validate", "compliance_cv_check"]
+           "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
 
 METHODS = ("zrm", "hayati-mdh", "zrm-mdh", "poe", "dh", "paper-zrm", "paper-mdh", "paper-zrm-mdh")
 _IDENT_CONVENTION = {"zrm": "zrm", "hayati-mdh": "hayati-mdh", "zrm-mdh": "zrm", "poe": "poe", "dh": "dh",
@@ -131,13 +132,15 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
       ``log(F_nominal⁻¹ · F)`` in the frame's own axes (mm / rad), exactly the step that
       :meth:`~kincal.kinematics.models.KinematicModel.retract` applies; 0 for the nominal.
 
-    * ``"compliance"``: a joint-compliance coordinate of a
-      :class:`~kincal.calibration.compliance.ComplianceModel` (its own unit); 0 for the rigid nominal.
+    * ``"compliance"``, ``"transmission"``: a joint-error coordinate of a
+      :class:`~kincal.calibration.joint_errors.JointErrorModel` (gravity compliance, transmission
+      harmonic; its own unit); 0 for the rigid nominal.
 
     Both models must be in the same convention with the same structure.
     """
-    if hasattr(model, "compliance_names"):
-        return coordinate_values(nominal, model.geometry) + [("compliance", 0.0, float(v)) for v in model.theta]
+    if isinstance(model, JointErrorModel):
+        return coordinate_values(nominal, model.geometry) + [
+            (kind, 0.0, float(v)) for kind, v in zip(model.joint_error_kinds, model.theta)]
     from ..kinematics.transforms import is_rigid, log_se3, perpendicular_basis
 
     p0, p1 = dict(zip(nominal.param_names, nominal.params)), dict(zip(model.param_names, model.params))
@@ -235,7 +238,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
               weights: Weights | None = None, loss: str = "linear", fixed: set[str] | None = None,
               validation: Measurements | None = None, rank_tol: float = 1e-7, max_iter: int = 100,
               input_file: str | None = None, compliance: str | None = None,
-              payload_kg: float | None = None, model_choice: bool = True) -> CalibrationResult:
+              payload_kg: float | None = None, model_choice: bool = True,
+              transmission: bool = False) -> CalibrationResult:
     """Calibrate ``robot`` from ``meas`` with ``method`` (see the module docstring).
 
     Parameters
@@ -257,8 +261,13 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     payload_kg : float, optional
         Payload during the measurements, kg (the ``dynamics`` form; default the robot file's).
     model_choice : bool, default True
-        With ``compliance``: also fit without it and compare the two (BIC/AIC, a warning when the
-        compliance does not pay). Cross-validation folds skip it: only their held-out error is used.
+        With ``compliance`` / ``transmission``: also fit without each and compare (BIC/AIC, a
+        warning when the extra parameters do not pay). Cross-validation folds skip it: only their
+        held-out error is used.
+    transmission : bool, default False
+        Identify the first harmonic of each revolute joint's transmission error (gear
+        eccentricity, :mod:`.transmission`) with the geometry; the QR drops the harmonics these
+        data cannot tell from the geometry. ``result.model`` then applies them.
 
     Raises
     ------
@@ -280,11 +289,20 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     start = starting_model(robot.model, conv)
     # "Before": nominal geometry with the best rig frames — the fair baseline.
     nominal, before = fit_rig(start, meas, weights, error_model, max_iter=max_iter)
-    if compliance:
-        from .compliance import wrap_for_identification
+    before_rigid = before
+    wrapped = bool(compliance or transmission)
+    if wrapped:
+        terms = []
+        if compliance:
+            from .compliance import gravity_term
 
-        before_rigid = before
-        before = wrap_for_identification(robot, compliance, before, before.base @ inv_T(start.base), payload_kg)
+            terms.append(gravity_term(robot, compliance, before, before.base @ inv_T(start.base), payload_kg))
+        if transmission:
+            from .transmission import transmission_term
+
+            terms.append(transmission_term(before))
+        before = JointErrorModel(before, tuple(terms))
+    before_wrapped = before
     free = _free_set(method, before, set(fixed or ()))
     analysis = analyze(before, meas, weights, error_model, free=free, rank_tol=rank_tol,
                        priority=_paper_priority(before) if method.startswith("paper") else None)
@@ -293,7 +311,7 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
     fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss)
     identified = fit.model
-    geometry = identified.geometry if compliance else identified
+    geometry = identified.geometry if wrapped else identified
     model, disc = identified, None
     if method in ("zrm-mdh", "paper-zrm-mdh"):
         if method == "zrm-mdh":
@@ -302,10 +320,9 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
         else:
             model = paper_cpa(geometry, meas.q)
         disc = fk_discrepancy(geometry, model, limits=robot.limits)
-        if compliance:
+        if wrapped:
             model = identified.with_geometry(model)
-    if compliance:
-        before = before_rigid  # the fair "before" stays the rigid nominal arm
+    before = before_rigid  # the fair "before" stays the rigid nominal arm
     tracker_T_base = identified.base @ inv_T(start.base)
     res = CalibrationResult(method=method, robot=robot, nominal=nominal, before=before, model=model,
                             tracker_T_base=tracker_T_base, analysis=analysis, fit=fit, identified_model=identified,
@@ -316,43 +333,90 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
         res.validation = validate(res, validation)
     res.options = {"method": method, "error_model": error_model, "loss": loss, "rank_tol": rank_tol,
                    "fixed": sorted(fixed or ()), "n_poses": meas.n_poses,
-                   "compliance": identified.bodies.form if compliance else None}
+                   "compliance": identified.bodies.form if compliance else None,
+                   "transmission": bool(transmission)}
     res.provenance = {"kincal_version": __version__, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
                       "input_file": input_file or meas.source,
                       "input_sha256": file_sha256(input_file or meas.source) if (input_file or meas.source)
                       and Path(input_file or meas.source).exists() else None,
                       "robot": robot.name}
     res.warnings = check_fit(res, meas, weights)
-    if compliance and model_choice:
-        res.options["model_choice"] = _compliance_choice(res, before_rigid, meas, weights, error_model, max_iter,
-                                                          loss, free)
-        res.warnings.extend(_compliance_warnings(res.options["model_choice"]))
+    if wrapped and model_choice:
+        for kind in before_wrapped.kinds:
+            choice = _term_choice(res, before_wrapped.without(kind), meas, weights, error_model, max_iter, loss, free)
+            if kind == "compliance":
+                res.options["model_choice"] = _compliance_choice(res, choice)
+                res.warnings.extend(_compliance_warnings(res.options["model_choice"]))
+            else:
+                res.options[f"{kind}_choice"] = choice
+                res.warnings.extend(_TERM_WARNINGS[kind](choice))
     return res
 
 
-def _compliance_choice(res, rigid: KinematicModel, meas: Measurements, weights: Weights, error_model: str,
-                       max_iter: int, loss: str, free: set[str]) -> dict:
-    """BIC / AIC of the fit with compliance against the same fit without it (same data, weights)."""
+def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model: str, max_iter: int, loss: str,
+                 free: set[str]) -> dict:
+    """BIC / AIC of the fit against the same fit with the ``reduced`` model (one joint-error term
+    fewer; same data, weights, free geometry). Keys ``n_parameters`` (extra free coordinates),
+    ``kept`` (their names), ``bic``/``aic``/``cost`` and the same ``…_without``."""
     from .compliance import information_criteria
 
-    geo_free = {n for n in free if n in set(rigid.error_names)}
-    an = analyze(rigid, meas, weights, error_model, free=geo_free, rank_tol=res.options["rank_tol"])
-    fit0 = levenberg_marquardt(rigid, meas, an.kept, weights, error_model, max_iter=max_iter, loss=loss)
+    names = set(reduced.error_names)
+    an = analyze(reduced, meas, weights, error_model, free={n for n in free if n in names},
+                 rank_tol=res.options["rank_tol"])
+    fit0 = levenberg_marquardt(reduced, meas, an.kept, weights, error_model, max_iter=max_iter, loss=loss)
     L = meas.n_poses * _rows(error_model, meas)
-    with_c = information_criteria(res.fit.cost, L, len(res.fit.free))
+    with_t = information_criteria(res.fit.cost, L, len(res.fit.free))
     without = information_criteria(fit0.cost, L, len(fit0.free))
-    n_c = len(res.fit.free) - len(fit0.free)
-    return {"form": res.options["compliance"], "n_compliance": int(n_c),
-            "compliance_kept": [n for n in res.fit.free if n not in set(rigid.error_names)],
-            "bic": with_c["bic"], "bic_rigid": without["bic"], "aic": with_c["aic"], "aic_rigid": without["aic"],
-            "cost": float(res.fit.cost), "cost_rigid": float(fit0.cost)}
+    return {"n_parameters": int(len(res.fit.free) - len(fit0.free)),
+            "kept": [n for n in res.fit.free if n not in names],
+            "bic": with_t["bic"], "bic_without": without["bic"], "aic": with_t["aic"], "aic_without": without["aic"],
+            "cost": float(res.fit.cost), "cost_without": float(fit0.cost)}
+
+
+def _compliance_choice(res, choice: dict) -> dict:
+    """The compliance model choice under its CAL.json names (``…_rigid``: without compliance)."""
+    return {"form": res.options["compliance"], "n_compliance": choice["n_parameters"],
+            "compliance_kept": choice["kept"],
+            "bic": choice["bic"], "bic_rigid": choice["bic_without"], "aic": choice["aic"],
+            "aic_rigid": choice["aic_without"], "cost": choice["cost"], "cost_rigid": choice["cost_without"]}
 
 
 def compliance_cv_check(res, cv_with: dict, cv_without: dict) -> None:
     """Add the k-fold verdict (same folds with and without compliance) to ``res``'s model choice and warnings."""
-    mc = res.options["model_choice"]
-    mc["cv_pos_mean"], mc["cv_pos_mean_rigid"] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
-    res.warnings.extend(w for w in _compliance_warnings(mc) if w.code == "compliance-cv")
+    joint_error_cv_check(res, "compliance", cv_with, cv_without)
+
+
+def joint_error_cv_check(res, kind: str, cv_with: dict, cv_without: dict) -> None:
+    """Add the k-fold verdict (the same folds with and without the ``kind`` term) to ``res``'s model
+    choice and warnings."""
+    if kind == "compliance":
+        mc = res.options["model_choice"]
+        mc["cv_pos_mean"], mc["cv_pos_mean_rigid"] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
+        res.warnings.extend(w for w in _compliance_warnings(mc) if w.code == "compliance-cv")
+        return
+    mc = res.options[f"{kind}_choice"]
+    mc["cv_pos_mean"], mc["cv_pos_mean_without"] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
+    res.warnings.extend(w for w in _TERM_WARNINGS[kind](mc) if w.code == f"{kind}-cv")
+
+
+def _transmission_warnings(choice: dict) -> list[QualityWarning]:
+    out = []
+    if choice["bic"] >= choice["bic_without"]:
+        out.append(QualityWarning(
+            "transmission-not-supported",
+            f"the {choice['n_parameters']} identifiable transmission harmonics do not pay for themselves on these "
+            f"data: BIC {choice['bic']:.1f} with them, {choice['bic_without']:.1f} without (lower is better) — the "
+            "gear eccentricity is below the noise here; calibrate without --transmission"))
+    cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_without")
+    if cv is not None and cv0 is not None and cv >= cv0:
+        out.append(QualityWarning(
+            "transmission-cv",
+            f"cross-validation: {cv:.4f} mm mean held-out error with the transmission harmonics, {cv0:.4f} mm "
+            "without — the extra parameters do not predict new poses better; calibrate without --transmission"))
+    return out
+
+
+_TERM_WARNINGS = {"transmission": _transmission_warnings}
 
 
 def _compliance_warnings(choice: dict) -> list[QualityWarning]:

@@ -2,9 +2,10 @@
 
 A joint with torsional stiffness ``k_i`` loaded by the gravity torque ``τ_i(q)`` deflects by
 ``Δq_i = c_i · τ_i(q)`` (``c_i = 1 / k_i``), so the arm stands at ``q + Δq(q)`` while the
-controller reports ``q``. :class:`ComplianceModel` wraps a geometric model with that deflection:
-its ``fk(q) = geometry.fk(q + Δq(q))``, and its error coordinates are the geometry's followed by
-the compliance coordinates ``θ``. The deflection is linear in ``θ``,
+controller reports ``q``. :class:`GravityTerm` is that deflection as a term of the generic joint-error
+wrapper :class:`~kincal.calibration.joint_errors.JointErrorModel` (:class:`ComplianceModel` is that
+wrapper with the gravity term alone): its ``fk(q) = geometry.fk(q + Δq(q))``, and its error
+coordinates are the geometry's followed by the compliance coordinates ``θ``. The deflection is linear in ``θ``,
 ``Δq(q) = Σ_p θ_p B_p(q)``, so the Jacobian column of ``θ_p`` is exactly
 ``J_q(q + Δq) · B_p(q)`` (joint Jacobian times basis); the dependence of ``B`` on the geometry
 (lever arms change by the geometric errors, ~1e-3 relative) is left out of the Jacobian.
@@ -42,14 +43,16 @@ the identification does to the frames.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 
 from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
+from .joint_errors import JointErrorModel
 
-__all__ = ["FORMS", "STANDARD_GRAVITY", "GravityBodies", "ComplianceModel", "bodies_from_dynamics",
+__all__ = ["FORMS", "STANDARD_GRAVITY", "GravityBodies", "GravityTerm", "ComplianceModel", "bodies_from_dynamics",
            "lumped_bodies", "parse_mass", "information_criteria"]
 
 FORMS = ("dynamics", "lumped")
@@ -218,93 +221,35 @@ def _lever_terms(model: KinematicModel, q: np.ndarray):
 
 
 @dataclass(frozen=True, eq=False)
-class ComplianceModel:
-    """A geometric model with gravity deflection of the joints (see the module docstring).
-
-    Duck-types the part of :class:`~kincal.kinematics.models.KinematicModel` that the
-    identification uses: ``fk``, ``jacobian``, ``joint_jacobian``, ``retract``, ``error_names``,
-    ``error_units``, ``base``, ``tool``, ``with_frames``.
+class GravityTerm:
+    """The gravity-deflection term of a :class:`~kincal.calibration.joint_errors.JointErrorModel`
+    (``kind = "compliance"``; see the module docstring).
 
     Attributes
     ----------
-    geometry : KinematicModel
-        The rigid arm (mm, rad).
     bodies : GravityBodies
         The mass model and gravity.
-    theta : (m,) ndarray
-        Compliance coordinates, in :attr:`compliance_units`.
     """
 
-    geometry: KinematicModel
     bodies: GravityBodies
-    theta: np.ndarray | None = None
-
-    def __post_init__(self):
-        m = len(self.compliance_names)
-        th = np.zeros(m) if self.theta is None else np.array(self.theta, float)
-        if th.shape != (m,):
-            raise ValueError(f"expected {m} compliance coordinates, got {th.shape}")
-        th.setflags(write=False)
-        object.__setattr__(self, "theta", th)
+    kind: ClassVar[str] = "compliance"
 
     # -- names -------------------------------------------------------------------------------
-    @property
-    def compliance_names(self) -> tuple[str, ...]:
-        n = self.geometry.n_joints
+    def names(self, geometry: KinematicModel) -> tuple[str, ...]:
+        n = geometry.n_joints
         if self.bodies.form == "dynamics":
             return tuple(f"c{i + 1}" for i in range(n))
         return tuple(f"c{i + 1}.{x}{k + 1}{s}" for i in range(n) for k in range(i, n)
                      for x, s in (("m", ""), ("s", "x"), ("s", "y"), ("s", "z")))
 
-    @property
-    def compliance_units(self) -> tuple[str, ...]:
+    def units(self, geometry: KinematicModel) -> tuple[str, ...]:
+        names = self.names(geometry)
         if self.bodies.form == "dynamics":
-            return ("urad/Nm",) * len(self.compliance_names)
-        return tuple("urad/mm" if ".m" in nm else "urad" for nm in self.compliance_names)
+            return ("urad/Nm",) * len(names)
+        return tuple("urad/mm" if ".m" in nm else "urad" for nm in names)
 
-    @property
-    def error_names(self) -> tuple[str, ...]:
-        return self.geometry.error_names + self.compliance_names
-
-    @property
-    def error_units(self) -> tuple[str, ...]:
-        return self.geometry.error_units + self.compliance_units
-
-    # -- the KinematicModel surface the pipeline uses -----------------------------------------
-    @property
-    def convention(self) -> str:
-        return self.geometry.convention
-
-    @property
-    def joint_types(self) -> tuple[str, ...]:
-        return self.geometry.joint_types
-
-    @property
-    def n_joints(self) -> int:
-        return self.geometry.n_joints
-
-    @property
-    def base(self) -> np.ndarray:
-        return self.geometry.base
-
-    @property
-    def tool(self) -> np.ndarray:
-        return self.geometry.tool
-
-    @property
-    def chain(self):
-        return self.geometry.chain
-
-    def with_frames(self, base=None, tool=None) -> "ComplianceModel":
-        return replace(self, geometry=self.geometry.with_frames(base=base, tool=tool))
-
-    def with_geometry(self, geometry: KinematicModel) -> "ComplianceModel":
-        """The same deflection on another geometry of the same arm (e.g. the converted table, in the
-        same ``fk`` frame): mass points and mass moments are carried over through the links' poses
-        at zero joints, so the deflection is the same function of the joints."""
-        return ComplianceModel.from_zero_pose_terms(geometry, self.zero_pose_terms())
-
-    def zero_pose_terms(self, frame_T_fk: np.ndarray | None = None) -> dict:
+    def zero_pose_terms(self, geometry: KinematicModel, theta: np.ndarray,
+                        frame_T_fk: np.ndarray | None = None) -> dict:
         """Convention-free description: gravity, mass points / mass moments at zero joints.
 
         Everything is expressed in the frame ``frame_T_fk · (fk frame)`` (default the fk frame),
@@ -315,21 +260,22 @@ class ComplianceModel:
         (``link``, ``mass_kg``, ``com_mm`` at zero joints) and ``payload_index``.
         """
         A = np.eye(4) if frame_T_fk is None else np.asarray(frame_T_fk, float)
-        n = self.n_joints
-        L0 = _link_frames(self.geometry, np.zeros((1, n)))[0]
+        theta = np.asarray(theta, float)
+        n = geometry.n_joints
+        L0 = _link_frames(geometry, np.zeros((1, n)))[0]
         b = self.bodies
-        out = {"form": b.form, "gravity_mps2": (A[:3, :3] @ self.geometry.base[:3, :3] @ b.gravity_base).tolist()}
+        out = {"form": b.form, "gravity_mps2": (A[:3, :3] @ geometry.base[:3, :3] @ b.gravity_base).tolist()}
         if b.form == "dynamics":
             Lb = L0[b.link]
             pts = np.einsum("bij,bj->bi", Lb[:, :3, :3], b.com_mm) + Lb[:, :3, 3]
-            out.update(names=list(self.compliance_names), units=list(self.compliance_units),
-                       values=self.theta.tolist(),
+            out.update(names=list(self.names(geometry)), units=list(self.units(geometry)),
+                       values=theta.tolist(),
                        bodies={"link": [int(k) for k in b.link], "mass_kg": b.mass_kg.tolist(),
                                "com_mm": (pts @ A[:3, :3].T + A[:3, 3]).tolist()},
                        payload_index=b.payload)
             return out
         names, units, values = [], [], []
-        th = self.theta.reshape(-1, 4)
+        th = theta.reshape(-1, 4)
         pairs = [(i, k) for i in range(n) for k in range(i, n)]
         for (i, k), t in zip(pairs, th):
             w = t[0] * L0[k, :3, 3] + L0[k, :3, :3] @ t[1:]
@@ -342,9 +288,9 @@ class ComplianceModel:
 
     @classmethod
     def from_zero_pose_terms(cls, geometry: KinematicModel, terms: dict,
-                             fk_T_frame: np.ndarray | None = None) -> "ComplianceModel":
-        """Inverse of :meth:`zero_pose_terms` on ``geometry``; ``fk_T_frame`` maps the terms' frame
-        to ``geometry``'s fk frame (default identity)."""
+                             fk_T_frame: np.ndarray | None = None) -> tuple["GravityTerm", np.ndarray]:
+        """Inverse of :meth:`zero_pose_terms` on ``geometry``: ``(term, theta)``; ``fk_T_frame`` maps
+        the terms' frame to ``geometry``'s fk frame (default identity)."""
         A = np.eye(4) if fk_T_frame is None else np.asarray(fk_T_frame, float)
         n = geometry.n_joints
         L0 = _link_frames(geometry, np.zeros((1, n)))[0]
@@ -357,15 +303,15 @@ class ComplianceModel:
             com = np.einsum("bji,bj->bi", L0[link, :3, :3], pts - L0[link, :3, 3])
             bodies = GravityBodies("dynamics", g_base, link, np.asarray(bd["mass_kg"], float), com,
                                    terms.get("payload_index"))
-            return cls(geometry, bodies, values)
+            return cls(bodies), values
         th = values.reshape(-1, 4).copy()
         pairs = [(i, k) for i in range(n) for k in range(i, n)]
         for row, (_, k) in zip(th, pairs):
             w = A[:3, :3] @ row[1:] + row[0] * A[:3, 3]  # first moment in the fk frame
             row[1:] = L0[k, :3, :3].T @ (w - row[0] * L0[k, :3, 3])
-        return cls(geometry, lumped_bodies(g_base), th.reshape(-1))
+        return cls(lumped_bodies(g_base)), th.reshape(-1)
 
-    def with_payload(self, payload_kg: float) -> "ComplianceModel":
+    def with_payload(self, payload_kg: float) -> "GravityTerm":
         """The ``dynamics`` form with another payload mass (kg) at the same centre of mass."""
         b = self.bodies
         if b.payload is None:
@@ -377,44 +323,44 @@ class ComplianceModel:
         return replace(self, bodies=replace(b, mass_kg=m))
 
     # -- deflection ----------------------------------------------------------------------------
-    def gravity_torques(self, q: np.ndarray) -> np.ndarray:
+    def gravity_torques(self, geometry: KinematicModel, q: np.ndarray) -> np.ndarray:
         """Gravity torque (N, n) on each joint, N·m (N for prismatic joints); ``dynamics`` form only."""
         if self.bodies.form != "dynamics":
             raise ValueError("gravity torques need the dynamics form (known masses)")
         q = np.atleast_2d(np.asarray(q, float))
         b = self.bodies
-        g = self.geometry.base[:3, :3] @ b.gravity_base
-        u, p, L = _lever_terms(self.geometry, q)
+        g = geometry.base[:3, :3] @ b.gravity_base
+        u, p, L = _lever_terms(geometry, q)
         Lb = L[:, b.link]  # (N, B, 4, 4): the frame each point is fixed in
         r = np.einsum("nbij,bj->nbi", Lb[..., :3, :3], b.com_mm) + Lb[..., :3, 3]  # (N, B, 3) mm
         F = b.mass_kg[:, None] * g  # (B, 3) N
-        n = self.n_joints
+        n = geometry.n_joints
         tau = np.zeros((q.shape[0], n))
         for i in range(n):
             on = b.link >= i  # the bodies joint i carries
-            if self.joint_types[i] == "R":
+            if geometry.joint_types[i] == "R":
                 lever = r[:, on] - p[:, i, None]
                 tau[:, i] = np.einsum("nbc,nc->n", np.cross(lever, F[on]), u[:, i]) / 1000.0
             else:
                 tau[:, i] = u[:, i] @ F[on].sum(axis=0)
         return tau
 
-    def basis(self, q: np.ndarray) -> np.ndarray:
+    def basis(self, geometry: KinematicModel, q: np.ndarray) -> np.ndarray:
         """Deflection per unit compliance coordinate, (N, m, n) rad (mm) per coordinate unit."""
         q = np.atleast_2d(np.asarray(q, float))
-        n, N = self.n_joints, q.shape[0]
+        n, N = geometry.n_joints, q.shape[0]
         if self.bodies.form == "dynamics":
             B = np.zeros((N, n, n))
             idx = np.arange(n)
-            B[:, idx, idx] = self.gravity_torques(q) * _MICRO
+            B[:, idx, idx] = self.gravity_torques(geometry, q) * _MICRO
             return B
-        g = self.geometry.base[:3, :3] @ self.bodies.gravity_base
+        g = geometry.base[:3, :3] @ self.bodies.gravity_base
         ghat = g / max(np.linalg.norm(g), 1e-300)
-        u, p, L = _lever_terms(self.geometry, q)
+        u, p, L = _lever_terms(geometry, q)
         cols = []
         for i in range(n):
             for k in range(i, n):
-                if self.joint_types[i] == "R":
+                if geometry.joint_types[i] == "R":
                     phi_m = np.einsum("c,nc->n", ghat,
                                       np.cross(u[:, i], L[:, k, :3, 3] - p[:, i]))  # mm
                     phi_s = np.einsum("nji,nj->ni", L[:, k, :3, :3], np.cross(ghat[None], u[:, i]))  # 1
@@ -428,60 +374,32 @@ class ComplianceModel:
                 cols.append(block)
         return np.concatenate(cols, axis=1)
 
-    def deflection(self, q: np.ndarray) -> np.ndarray:
-        """Joint deflection ``Δq`` (N, n), rad / mm, at controller-side model joints ``q``."""
-        q = np.atleast_2d(np.asarray(q, float))
-        return np.einsum("nmj,m->nj", self.basis(q), self.theta)
-
-    def deflected(self, q: np.ndarray) -> np.ndarray:
-        """Joint values the arm actually stands at: ``q + Δq(q)``."""
-        q = np.atleast_2d(np.asarray(q, float))
-        return q + self.deflection(q)
-
-    def fk(self, q: np.ndarray) -> np.ndarray:
-        """``world_T_tool`` (N, 4, 4), mm, of the deflected arm at model joints ``q``."""
-        return self.geometry.fk(self.deflected(q))
-
-    def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Pose Jacobian (N, 6, m) w.r.t. :attr:`error_names`: the geometry's at ``q + Δq``, then
-        ``J_q(q + Δq) · B(q)`` for the compliance coordinates."""
-        return np.concatenate(self.jacobian_rows(q), axis=1)
-
-    def jacobian_rows(self, q: np.ndarray, columns=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(Jp, Jr)`` rows of :meth:`jacobian` for the error coordinates ``columns`` (default all):
-        geometric columns from the geometry's chain at ``q + Δq``, compliance columns as in
-        :meth:`jacobian`."""
-        q = np.atleast_2d(np.asarray(q, float))
-        mg = len(self.geometry.error_names)
-        cols = np.arange(mg + len(self.theta)) if columns is None else np.asarray(columns, dtype=int)
-        B = self.basis(q)
-        qd = q + np.einsum("nmj,m->nj", B, self.theta)
-        geo, comp = cols[cols < mg], cols[cols >= mg] - mg
-        Jp_g, Jr_g = self.geometry.jacobian_rows(qd, geo)
-        Jc = np.einsum("nrj,nmj->nrm", self.geometry.joint_jacobian(qd), B[:, comp, :])
-        # Back into the order of ``columns``.
-        order = np.argsort(np.concatenate([np.flatnonzero(cols < mg), np.flatnonzero(cols >= mg)]), kind="stable")
-        Jp = np.concatenate([Jp_g, Jc[:, :3]], axis=2)[:, :, order]
-        Jr = np.concatenate([Jr_g, Jc[:, 3:]], axis=2)[:, :, order]
-        return np.ascontiguousarray(Jp), np.ascontiguousarray(Jr)
-
-    def joint_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Pose Jacobian w.r.t. the joints at the deflected configuration (deflection held)."""
-        return self.geometry.joint_jacobian(self.deflected(q))
-
-    def retract(self, delta: np.ndarray) -> "ComplianceModel":
-        delta = np.asarray(delta, float)
-        mg = len(self.geometry.error_names)
-        if delta.shape != (mg + len(self.theta),):
-            raise ValueError(f"expected {mg + len(self.theta)} error coordinates, got {delta.shape}")
-        return replace(self, geometry=self.geometry.retract(delta[:mg]), theta=self.theta + delta[mg:])
-
-    def stiffness(self) -> np.ndarray | None:
+    def stiffness(self, theta: np.ndarray) -> np.ndarray | None:
         """Joint stiffness 1/c, N·m/rad (``dynamics`` form; inf where c ≤ 0), else None."""
         if self.bodies.form != "dynamics":
             return None
-        c = self.theta * _MICRO
+        c = np.asarray(theta, float) * _MICRO
         return np.where(c > 0, 1.0 / np.where(c > 0, c, 1.0), np.inf)
+
+
+class ComplianceModel(JointErrorModel):
+    """A geometric model with gravity deflection of the joints: a
+    :class:`~kincal.calibration.joint_errors.JointErrorModel` with one :class:`GravityTerm`.
+
+    ``ComplianceModel(geometry, bodies, theta)``; everything it returns (``retract``,
+    ``with_frames``, …) is a plain ``JointErrorModel``, which has the same surface (``bodies``,
+    ``compliance_names``, ``with_payload``, ``stiffness``, ``gravity_torques``).
+    """
+
+    def __init__(self, geometry: KinematicModel, bodies: GravityBodies, theta: np.ndarray | None = None):
+        super().__init__(geometry, (GravityTerm(bodies),), theta)
+
+    @classmethod
+    def from_zero_pose_terms(cls, geometry: KinematicModel, terms: dict,
+                             fk_T_frame: np.ndarray | None = None) -> JointErrorModel:
+        """Inverse of :meth:`zero_pose_terms`; also takes a single compliance block (it has ``form``)."""
+        blocks = {"compliance": terms} if "form" in terms else terms
+        return JointErrorModel.from_zero_pose_terms(geometry, blocks, fk_T_frame)
 
 
 def information_criteria(cost: float, n_equations: int, n_parameters: int) -> dict:
@@ -509,9 +427,9 @@ def resolve_form(form: str, robot) -> str:
     return form
 
 
-def wrap_for_identification(robot, form: str, model: KinematicModel, tracker_T_world: np.ndarray,
-                            payload_kg: float | None = None) -> ComplianceModel:
-    """``model`` (fk in the tracker frame) with a zero-compliance deflection of ``form`` for ``robot``.
+def gravity_term(robot, form: str, model: KinematicModel, tracker_T_world: np.ndarray,
+                 payload_kg: float | None = None) -> GravityTerm:
+    """The gravity term of ``form`` for ``robot`` on ``model`` (fk in the tracker frame).
 
     ``tracker_T_world`` maps the robot file's world frame (where its ``dynamics`` section is
     given) to ``model``'s frame; gravity defaults to −z of that world frame, 9.80665 m/s².
@@ -520,8 +438,13 @@ def wrap_for_identification(robot, form: str, model: KinematicModel, tracker_T_w
     dyn = getattr(robot, "dynamics", None) or {}
     src = getattr(robot, "source", None) or None
     if form == "dynamics":
-        bodies = bodies_from_dynamics(dyn, robot.model, model, tracker_T_world, payload_kg, file=src)
-    else:
-        g_world = np.asarray(dyn.get("gravity", (0.0, 0.0, -STANDARD_GRAVITY)), float)
-        bodies = lumped_bodies((tracker_T_world[:3, :3] @ g_world) @ model.base[:3, :3])
-    return ComplianceModel(model, bodies)
+        return GravityTerm(bodies_from_dynamics(dyn, robot.model, model, tracker_T_world, payload_kg, file=src))
+    g_world = np.asarray(dyn.get("gravity", (0.0, 0.0, -STANDARD_GRAVITY)), float)
+    return GravityTerm(lumped_bodies((tracker_T_world[:3, :3] @ g_world) @ model.base[:3, :3]))
+
+
+def wrap_for_identification(robot, form: str, model: KinematicModel, tracker_T_world: np.ndarray,
+                            payload_kg: float | None = None) -> ComplianceModel:
+    """``model`` (fk in the tracker frame) with a zero-compliance deflection of ``form`` for ``robot``
+    (see :func:`gravity_term`)."""
+    return ComplianceModel(model, gravity_term(robot, form, model, tracker_T_world, payload_kg).bodies)

@@ -45,7 +45,7 @@ _STAT_AXES = ("pos_mean_abs", "pos_rms_xyz", "pos_max_abs", "rot_mean_abs", "rot
 MAX_OUTLIER_LINES = 100
 _OBSERVABILITY = ("O1", "O2", "O3", "O4", "O5")
 _STATUSES = ("identified", "redundant", "fixed", "undetermined")
-_VALUE_OF = ("parameter", "tilt", "shift", "twist", "compliance")
+_VALUE_OF = ("parameter", "tilt", "shift", "twist", "compliance", "transmission")
 # FK agreement a derived section must have with its source (written at full precision, so far below).
 _TOL_MM, _TOL_RAD = 1e-6, 1e-9
 
@@ -76,11 +76,14 @@ class Calibration:
         The file it was read from.
     identified_model : KinematicModel
         The model the identification produced (tracker frame), before any conversion; with
-        compliance, a :class:`~kincal.calibration.compliance.ComplianceModel` on it.
-    compliance : ComplianceModel or None
-        ``measurement_model`` with the identified gravity deflection of the joints (tracker frame),
-        when the calibration identified compliance (``calibrate --compliance``); ``None`` for a
-        rigid calibration. Use :meth:`deflecting_model` rather than picking one.
+        joint errors, a :class:`~kincal.calibration.joint_errors.JointErrorModel` on it.
+    compliance : JointErrorModel or None
+        :attr:`joint_errors` when they include the gravity deflection of the joints
+        (``calibrate --compliance``); ``None`` otherwise.
+    joint_errors : JointErrorModel or None
+        ``measurement_model`` with every identified joint error (tracker frame): gravity
+        compliance and / or the transmission harmonics (``calibrate --transmission``); ``None``
+        for a rigid calibration. Use :meth:`deflecting_model` rather than picking one.
     """
 
     method: str
@@ -93,14 +96,20 @@ class Calibration:
     source: str
     identified_model: KinematicModel | None = None
     compliance: object | None = None
+    joint_errors: object | None = None
+
+    def __post_init__(self):
+        if self.joint_errors is None and self.compliance is not None:
+            self.joint_errors = self.compliance
 
     def deflecting_model(self, payload_kg: float | None = None, frame: str = "tracker"):
-        """The model that predicts the arm: with the identified deflection when there is one.
+        """The model that predicts the arm: with the identified joint errors (gravity deflection,
+        transmission harmonics) when there are any.
 
         ``frame`` ``"tracker"`` (measurements) or ``"base"`` (the robot's base frame);
         ``payload_kg`` replaces the calibration payload (``dynamics`` form only).
         """
-        model = self.measurement_model if self.compliance is None else self.compliance
+        model = self.measurement_model if self.joint_errors is None else self.joint_errors
         if payload_kg is not None:
             if self.compliance is None:
                 from ..errors import KincalInputError
@@ -180,24 +189,31 @@ def _clean_row(row: dict) -> dict:
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in row.items()}
 
 
-def _compliance_block(res) -> dict | None:
-    """``compliance``: the identified deflection, convention-free, in the robot's base frame (see
-    :meth:`~kincal.calibration.compliance.ComplianceModel.zero_pose_terms`), with the model-choice figures."""
-    comp = res.model if hasattr(res.model, "compliance_names") else None
-    if comp is None:
+def _joint_error_block(res, kind: str) -> dict | None:
+    """``compliance`` / ``transmission``: the identified joint-error term, convention-free, in the
+    robot's base frame (see :meth:`~kincal.calibration.joint_errors.JointErrorModel.zero_pose_terms`),
+    with the model-choice figures."""
+    from ..calibration.joint_errors import JointErrorModel
+
+    if not isinstance(res.model, JointErrorModel) or kind not in res.model.kinds:
         return None
-    out = comp.zero_pose_terms(inv_T(res.tracker_T_base))
-    out["payload_kg"] = comp.bodies.payload_kg
-    out["model_choice"] = res.options.get("model_choice")
+    out = res.model.zero_pose_terms(inv_T(res.tracker_T_base))[kind]
+    if kind == "compliance":
+        out["payload_kg"] = res.model.bodies.payload_kg
+        out["model_choice"] = res.options.get("model_choice")
+    else:
+        out["model_choice"] = res.options.get(f"{kind}_choice")
     return out
 
 
 def calibration_to_dict(res) -> dict:
     """JSON-ready mapping of a :class:`~kincal.calibration.calibrate.CalibrationResult` (the CAL.json format)."""
     position_only = res.analysis.error_model == "position"
-    compliance = _compliance_block(res)
+    compliance = _joint_error_block(res, "compliance")
+    transmission = _joint_error_block(res, "transmission")
     rows = res.parameter_rows()
-    if compliance is not None:  # the model blocks hold the rigid geometry; the deflection is its own block
+    if compliance is not None or transmission is not None:
+        # The model blocks hold the rigid geometry; each joint error is its own block.
         from dataclasses import replace
 
         res = replace(res, model=res.model.geometry, identified_model=res.identified_model.geometry)
@@ -233,11 +249,13 @@ def calibration_to_dict(res) -> dict:
         {"position_mm": res.conversion_discrepancy[0], "rotation_rad": res.conversion_discrepancy[1]},
         "fit_stats": {k: summarize_statistics(v) for k, v in res.fit_stats.items()},
         "validation": {k: summarize_statistics(v) for k, v in res.validation.items()},
-        "options": {k: v for k, v in res.options.items() if k != "model_choice"},  # that is in compliance
+        # The model choices are in their joint-error blocks.
+        "options": {k: v for k, v in res.options.items() if k not in ("model_choice", "transmission_choice")},
         "provenance": res.provenance,
         "warnings": [w.to_dict() for w in res.warnings],
         **_uncertainty_blocks(res),
         "compliance": compliance,
+        "transmission": transmission,
     }
 
 
@@ -282,8 +300,8 @@ _REQUIRED = ("format", "method", "robot", "convention", "position_only", "model"
              "nominal_robot_file", "identified_model", "frames", "parameters", "analysis", "fit",
              "conversion_discrepancy", "fit_stats", "validation", "options", "provenance", "warnings",
              "covariance", "cross_validation", "compliance")
-# Optional keys: written by ``convert``.
-_OPTIONAL = ("converted_from", "converged")
+# Optional keys: written by ``convert``; ``transmission`` since kincal wrote it (older files lack it).
+_OPTIONAL = ("converted_from", "converged", "transmission")
 
 
 class _Check:
@@ -580,8 +598,25 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
     if form != block_form:
         c.fail(fkey, f"is {form!r} but the compliance block's form is {block_form!r}",
                hint="options.compliance names the form of the compliance block (null for a rigid calibration)")
+    blocks = {}
     if d["compliance"] is not None:
-        identified, compliance = _compliance_from_block(c, d["compliance"], identified, model, tracker_T_base)
+        blocks["compliance"] = _compliance_from_block(c, d["compliance"], model)
+    tflag, tkey = options.get("transmission", False), "options.transmission"
+    c.boolean(tflag, tkey)
+    tblock = d.get("transmission")
+    if tflag != (tblock is not None):
+        c.fail(tkey, f"is {str(tflag).lower()} but the transmission block is {'absent' if tblock is None else 'present'}",
+               hint="options.transmission says whether the transmission block exists")
+    if tblock is not None:
+        blocks["transmission"] = _transmission_from_block(c, tblock, model)
+    joint_errors = None
+    if blocks:
+        from ..calibration.joint_errors import JointErrorModel
+
+        joint_errors = JointErrorModel.from_zero_pose_terms(model, blocks, fk_T_frame=tracker_T_base)
+        identified = joint_errors.with_geometry(identified)
+        if "compliance" in blocks:
+            compliance = joint_errors
     _check_frames(c, d["frames"], tracker_T_base, model.tool, position_only)
     _check_parameters(c, d["parameters"], identified, position_only, nominal)
     _check_summaries(c, d, identified)
@@ -598,12 +633,53 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
         _check_cross_validation(c, d["cross_validation"], position_only)
     return Calibration(method=method, robot=robot, nominal_robot=nominal, tracker_T_base=tracker_T_base,
                        measurement_model=model, position_only=position_only, data=d, source=source,
-                       identified_model=identified, compliance=compliance)
+                       identified_model=identified, compliance=compliance, joint_errors=joint_errors)
 
 
-def _compliance_from_block(c: _Check, block, identified: KinematicModel, model: KinematicModel,
-                           tracker_T_base: np.ndarray):
-    """The ``compliance`` block checked key by key; returns the deflecting identified and measurement models."""
+def _transmission_from_block(c: _Check, block, model: KinematicModel) -> dict:
+    """The ``transmission`` block checked key by key; returns it in the form
+    :meth:`~kincal.calibration.transmission.TransmissionTerm.from_zero_pose_terms` takes."""
+    from ..calibration.transmission import TransmissionTerm, amplitude_phase
+
+    c.mapping(block, "transmission")
+    joints, jkey = c.get(block, "joints", "transmission")
+    c.listof(joints, jkey)
+    n = model.n_joints
+    for i, j in enumerate(joints):
+        if isinstance(j, bool) or not isinstance(j, int) or not 1 <= j <= n or model.joint_types[j - 1] != "R":
+            c.fail(f"{jkey}[{i}]", f"{j!r} is not a revolute joint of the arm (1 … {n})",
+                   hint="a transmission harmonic belongs to a revolute joint; restore the file kincal wrote")
+    if joints != sorted(set(joints)):
+        c.fail(jkey, "expected distinct joint numbers in ascending order")
+    term = TransmissionTerm(tuple(j - 1 for j in joints))
+    expected = list(term.names(model))
+    names, nkey = c.get(block, "names", "transmission")
+    if c.listof(names, nkey) != expected:
+        c.fail(nkey, f"expected the {len(expected)} coordinates {', '.join(expected)}" if expected else "expected []",
+               hint="the names are fixed by the joints; restore the file kincal wrote")
+    units, ukey = c.get(block, "units", "transmission")
+    if c.listof(units, ukey, len(expected)) != list(term.units(model)):
+        c.fail(ukey, "expected urad for every coordinate")
+    values = c.vector(*c.get(block, "values", "transmission"), len(expected))
+    if np.any(np.abs(values) > 1e5):
+        c.fail("transmission.values", f"{np.abs(values).max():g} µrad is beyond ±1e5 µrad (5.7°), not a gear's "
+                                      "eccentricity", hint="restore the values kincal wrote (µrad)")
+    A, phi = amplitude_phase(values)
+    amp = c.vector(*c.get(block, "amplitude_urad", "transmission"), len(joints))
+    ph = c.vector(*c.get(block, "phase_deg", "transmission"), len(joints))
+    gap = np.abs((ph - np.rad2deg(phi) + 180.0) % 360.0 - 180.0)
+    if np.any(np.abs(amp - A) > 1e-6 * np.maximum(1.0, A)) or np.any((gap > 1e-6) & (A > 1e-9)):
+        c.fail("transmission.amplitude_urad", "amplitude / phase disagree with the values",
+               hint="amplitude_urad and phase_deg are derived from values; edit values instead")
+    mc, mkey = c.get(block, "model_choice", "transmission")
+    if mc is not None:
+        c.mapping(mc, mkey)
+    return {"joints": list(joints), "values": values.tolist()}
+
+
+def _compliance_from_block(c: _Check, block, model: KinematicModel) -> dict:
+    """The ``compliance`` block checked key by key; returns it in the form
+    :meth:`~kincal.calibration.compliance.GravityTerm.from_zero_pose_terms` takes."""
     from ..calibration.compliance import FORMS, ComplianceModel, lumped_bodies
 
     c.mapping(block, "compliance")
@@ -614,13 +690,14 @@ def _compliance_from_block(c: _Check, block, identified: KinematicModel, model: 
     n = model.n_joints
     # The names a form has, in the robot-frame (zero-pose) description the block stores.
     probe = ComplianceModel(model, lumped_bodies()) if form == "lumped" else None
-    expected = (probe.zero_pose_terms()["names"] if probe is not None else [f"c{i + 1}" for i in range(n)])
+    expected = (probe.zero_pose_terms()["compliance"]["names"] if probe is not None
+                else [f"c{i + 1}" for i in range(n)])
     names, nkey = c.get(block, "names", "compliance")
     if c.listof(names, nkey) != expected:
         c.fail(nkey, f"expected the {len(expected)} {form} coordinates {expected[0]} … {expected[-1]}",
                hint="the names are fixed by the form and the joint count; restore the file kincal wrote")
     units, ukey = c.get(block, "units", "compliance")
-    exp_units = (probe.zero_pose_terms()["units"] if probe is not None else ["urad/Nm"] * n)
+    exp_units = (probe.zero_pose_terms()["compliance"]["units"] if probe is not None else ["urad/Nm"] * n)
     if c.listof(units, ukey, len(expected)) != exp_units:
         c.fail(ukey, f"expected {exp_units[0]} … for the {form} form")
     values = c.vector(*c.get(block, "values", "compliance"), len(expected))
@@ -648,8 +725,7 @@ def _compliance_from_block(c: _Check, block, identified: KinematicModel, model: 
     mc, mkey = c.get(block, "model_choice", "compliance")
     if mc is not None:
         c.mapping(mc, mkey)
-    comp = ComplianceModel.from_zero_pose_terms(model, terms, fk_T_frame=tracker_T_base)
-    return comp.with_geometry(identified), comp
+    return terms
 
 
 def _check_covariance(c: _Check, block, identified: KinematicModel) -> None:
@@ -751,7 +827,8 @@ def _check_parameters(c: _Check, rows, identified: KinematicModel, position_only
 
     c.listof(rows, "parameters")
     names, units = identified.error_names, identified.error_units
-    comp_values = dict(zip(getattr(identified, "compliance_names", ()), getattr(identified, "theta", ())))
+    joint_errors = dict(zip(getattr(identified, "joint_error_names", ()),
+                            zip(getattr(identified, "joint_error_kinds", ()), getattr(identified, "theta", ()))))
     identified = getattr(identified, "geometry", identified)
     if len(rows) != len(names):
         c.fail("parameters", f"has {len(rows)} rows; the identified {identified.convention} model has {len(names)} "
@@ -784,11 +861,13 @@ def _check_parameters(c: _Check, rows, identified: KinematicModel, position_only
                        hint="the nominal values are derived from nominal_robot_file")
         elif name in pvals:
             c.fail(f"{k}.value_of", f"{name} is a parameter of the model, so value_of must be 'parameter'")
-        elif (kind == "compliance") != (name in comp_values):
-            c.fail(f"{k}.value_of", f"{name}: value_of 'compliance' is for the compliance coordinates only")
-        elif kind == "compliance" and abs(v1 - comp_values[name]) > 1e-6 * max(1.0, abs(v1)):
-            c.fail(f"{k}.identified", f"{name} = {v1!r} disagrees with the compliance block ({comp_values[name]!r})",
-                   hint="compliance rows are derived from the compliance block; edit that instead")
+        elif name in joint_errors and kind != joint_errors[name][0]:
+            c.fail(f"{k}.value_of", f"{name}: value_of must be {joint_errors[name][0]!r}")
+        elif name not in joint_errors and kind in ("compliance", "transmission"):
+            c.fail(f"{k}.value_of", f"{name}: value_of {kind!r} is for the {kind} coordinates only")
+        elif name in joint_errors and abs(v1 - joint_errors[name][1]) > 1e-6 * max(1.0, abs(v1)):
+            c.fail(f"{k}.identified", f"{name} = {v1!r} disagrees with the {kind} block ({joint_errors[name][1]!r})",
+                   hint=f"{kind} rows are derived from the {kind} block; edit that instead")
         d = v1 - v0
         if unit == "rad":
             d = (d + np.pi) % (2 * np.pi) - np.pi
@@ -971,6 +1050,7 @@ def convert_calibration(cal: Calibration, to: str, samples: int = 5000) -> tuple
     step = fk_discrepancy(cal.measurement_model, new_model, n=samples, limits=limits)
     d = json.loads(json.dumps(cal.data))  # a deep copy; keeps every key, "warnings" included
     identified = cal.identified_model if cal.identified_model is not None else cal.measurement_model
+    identified = getattr(identified, "geometry", identified)  # the joint errors keep their own blocks
     d["convention"] = new_model.convention
     d["model"] = _model_block(new_model)
     d["robot_file"] = robot_to_dict(robot.with_model(new_robot_model))

@@ -1,0 +1,116 @@
+"""Joint transmission errors: the first harmonic of each revolute joint's angle (gear eccentricity).
+
+An eccentric output gear (or a bent output shaft, a strain-wave generator's wobble) makes the
+joint's actual angle differ from the encoder's by a term periodic in the joint's own angle. Its
+first harmonic is
+
+    ``Δq_i = 1e-6 · (s_i sin q_i + c_i cos q_i)``  (rad; ``s_i``, ``c_i`` in µrad)
+
+with ``q_i`` the model joint value (the robot's controller map applied to the controller
+reading). The constant term of the series is the joint zero offset the geometry already has;
+``s_i sin q_i + c_i cos q_i = A_i sin(q_i + φ_i)`` with amplitude ``A_i = hypot(s_i, c_i)`` and
+phase ``φ_i = atan2(c_i, s_i)``. The term is a
+:class:`~kincal.calibration.joint_errors.JointErrorModel` term (``kind = "transmission"``):
+linear in ``(s_i, c_i)``, so its Jacobian columns are ``J_q · B`` like any joint error.
+
+Which joints
+------------
+* Prismatic joints get no term: a ball screw's lead error is periodic in the *motor's* turns,
+  not in the slide's travel, and is not a first harmonic of the joint value.
+* A revolute joint whose travel is short cannot tell ``cos q_i`` from its zero offset (over
+  ±20° ``cos`` varies by 6 %) or ``sin q_i`` from the joint's scale; the identifiability analysis
+  (QR with column pivoting, :func:`~kincal.calibration.identify.analyze`) then fixes the
+  coordinate at 0 and lists it as redundant. With position-only data the last joint of an arm
+  whose target sits on (or near) the flange axis is not seen at all. The QR decides per data set;
+  the calibration's model-choice guard (BIC, cross-validation) says whether what is left pays.
+
+The coordinates do not depend on the kinematic convention: every convention kincal converts
+between keeps the joint variable, so the block stored in CAL.json is the same for the ZRM and
+the converted MDH table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..kinematics.models import KinematicModel
+
+__all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase"]
+
+_MICRO = 1e-6
+
+
+def harmonic_names(joint: int) -> tuple[str, str]:
+    """Error-coordinate names of joint ``joint`` (0-based): ``tr{j}.sin``, ``tr{j}.cos``."""
+    return f"tr{joint + 1}.sin", f"tr{joint + 1}.cos"
+
+
+def amplitude_phase(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(A µrad, φ rad)`` per joint from interleaved ``(s, c)`` µrad: ``s sin q + c cos q = A sin(q + φ)``."""
+    v = np.asarray(values, float).reshape(-1, 2)
+    return np.hypot(v[:, 0], v[:, 1]), np.arctan2(v[:, 1], v[:, 0])
+
+
+@dataclass(frozen=True, eq=False)
+class TransmissionTerm:
+    """First-harmonic transmission error of the revolute joints ``joints`` (0-based, ascending).
+
+    Coordinates per joint ``j``: ``tr{j}.sin``, ``tr{j}.cos`` in µrad (see the module docstring).
+    """
+
+    joints: tuple[int, ...]
+    kind: ClassVar[str] = "transmission"
+
+    def __post_init__(self):
+        j = tuple(int(k) for k in self.joints)
+        if list(j) != sorted(set(j)) or any(k < 0 for k in j):
+            raise ValueError(f"transmission joints {j}: expected distinct ascending 0-based indices")
+        object.__setattr__(self, "joints", j)
+
+    def _check(self, geometry: KinematicModel) -> None:
+        for k in self.joints:
+            if k >= geometry.n_joints or geometry.joint_types[k] != "R":
+                raise ValueError(f"transmission term on joint {k + 1}: not a revolute joint of the arm")
+
+    def names(self, geometry: KinematicModel) -> tuple[str, ...]:
+        self._check(geometry)
+        return tuple(n for k in self.joints for n in harmonic_names(k))
+
+    def units(self, geometry: KinematicModel) -> tuple[str, ...]:
+        return ("urad",) * (2 * len(self.joints))
+
+    def basis(self, geometry: KinematicModel, q: np.ndarray) -> np.ndarray:
+        """Joint error per µrad of each coordinate, (N, 2·len(joints), n) rad."""
+        q = np.atleast_2d(np.asarray(q, float))
+        B = np.zeros((q.shape[0], 2 * len(self.joints), geometry.n_joints))
+        for r, k in enumerate(self.joints):
+            B[:, 2 * r, k] = np.sin(q[:, k]) * _MICRO
+            B[:, 2 * r + 1, k] = np.cos(q[:, k]) * _MICRO
+        return B
+
+    def zero_pose_terms(self, geometry: KinematicModel, theta: np.ndarray,
+                        frame_T_fk: np.ndarray | None = None) -> dict:
+        """The CAL.json ``transmission`` block: ``joints`` (1-based), ``names``, ``units``, ``values``
+        (µrad), and, derived from them, ``amplitude_urad`` and ``phase_deg`` per joint.
+
+        Frame-free (a joint angle), so ``frame_T_fk`` is not used.
+        """
+        theta = np.asarray(theta, float)
+        A, phi = amplitude_phase(theta)
+        return {"joints": [k + 1 for k in self.joints], "names": list(self.names(geometry)),
+                "units": list(self.units(geometry)), "values": theta.tolist(),
+                "amplitude_urad": A.tolist(), "phase_deg": np.rad2deg(phi).tolist()}
+
+    @classmethod
+    def from_zero_pose_terms(cls, geometry: KinematicModel, block: dict,
+                             fk_T_frame: np.ndarray | None = None) -> tuple["TransmissionTerm", np.ndarray]:
+        """Inverse of :meth:`zero_pose_terms`: ``(term, theta)``."""
+        return cls(tuple(int(j) - 1 for j in block["joints"])), np.asarray(block["values"], float)
+
+
+def transmission_term(model: KinematicModel) -> TransmissionTerm:
+    """The term on every revolute joint of ``model`` (prismatic joints have none)."""
+    return TransmissionTerm(tuple(k for k, t in enumerate(model.joint_types) if t == "R"))
