@@ -130,8 +130,8 @@ def tcp_models(calibration, flange_T_tool: np.ndarray | None = None,
     Returns
     -------
     calibrated, nominal : KinematicModel
-        ``base_T_tool(q)`` of the calibrated arm (deflecting under gravity when the calibration
-        identified compliance) and of the nominal model (its file's tool replaced).
+        ``base_T_tool(q)`` of the calibrated arm (with its identified joint errors: gravity
+        deflection, transmission harmonics) and of the nominal model (its file's tool replaced).
     """
     robot, nominal = _robots(calibration)
     cal_model, nom_model = robot.model, nominal.model
@@ -143,7 +143,7 @@ def tcp_models(calibration, flange_T_tool: np.ndarray | None = None,
         if flange_T_tool.shape != (4, 4) or not np.all(np.isfinite(flange_T_tool)) or not is_rigid(flange_T_tool):
             raise ValueError(f"flange_T_tool must be a finite rigid (4, 4) transform, got {flange_T_tool.tolist()}")
         calflange_T_tool = C @ flange_T_tool
-    if calibration.compliance is not None or payload_kg is not None:
+    if calibration.joint_errors is not None or payload_kg is not None:
         cal_model = calibration.deflecting_model(payload_kg, frame="base")
     return cal_model.with_frames(tool=calflange_T_tool), nom_model.with_frames(tool=inv_T(C) @ calflange_T_tool)
 

@@ -331,8 +331,8 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
         payload_kg = _payload(payload, cal, robot)
         if cal is not None:
             model = cal.measurement_model if frame == "tracker" else _cal_robot(cal, "has no rigid base frame").model
-            if cal.compliance is not None or payload_kg is not None:
-                model = cal.deflecting_model(payload_kg, frame)  # with the identified gravity deflection
+            if cal.joint_errors is not None or payload_kg is not None:
+                model = cal.deflecting_model(payload_kg, frame)  # with the identified joint errors
             r = cal.robot or cal.nominal_robot
         else:
             model = r.model
@@ -506,10 +506,12 @@ def _print_cv(cvr: dict) -> None:
               show_default=True, help="dynamics: masses from the robot file's dynamics section; lumped: unknown "
                                       "mass·lever products; auto: dynamics when the robot file has link masses")
 @click.option("--payload", default=None, help="payload during the measurements, with its unit (e.g. 1.2kg, 800g)")
+@click.option("--transmission", is_flag=True, help="identify each revolute joint's transmission error (first "
+                                                   "harmonic: gear eccentricity) with the geometry")
 @_ERROR_MODEL
 @_ANGLE_UNIT
 def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
-                  compliance_form, payload, error_model, angle_unit):
+                  compliance_form, payload, transmission, error_model, angle_unit):
     """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
 
     ROBOT may be an earlier CAL.json: the calibration then starts from that result (the rig frames
@@ -534,6 +536,8 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         if not compliance:
             raise KincalInputError("--payload is for --compliance", key="--payload", hint="add --compliance")
         comp = {"compliance": compliance_form, "payload_kg": None if payload is None else parse_mass(payload)}
+    if transmission:
+        comp = (comp or {}) | {"transmission": True}
     if output is None:
         raise KincalInputError("missing option -o CAL.json", key="-o", hint="add -o CAL.json")
     with Outputs(inputs=[meas, val, robot]) as out:
@@ -558,19 +562,24 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     res = calibrate(r, m, validation=v, input_file=meas, **opts, **(comp or {}))
     if cvr is not None:
         res.cross_validation = cvr
-        if comp:  # the model-choice guard: the same folds without compliance
-            from ..calibration.calibrate import compliance_cv_check
+        if comp:  # the model-choice guard: the same folds without each joint-error term
+            from ..calibration.calibrate import joint_error_cv_check
 
-            compliance_cv_check(res, cvr, cross_validate(r, m, cv, **opts))
+            for kind, off in (("compliance", {"compliance": None, "payload_kg": None}),
+                              ("transmission", {"transmission": False})):
+                if comp.get(kind):
+                    joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
     a = res.analysis
     console.print(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
     console.print(a.summary())
     console.print(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
                   f"σ0 = {res.fit.sigma0:.3f}")
-    if comp:
+    if comp and comp.get("compliance"):
         mc = res.options["model_choice"]
         console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identifiable; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
+    if comp and comp.get("transmission"):
+        _print_transmission(res)
     corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
     if corr:  # information, not a fault: the standard deviations account for it
         top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])
@@ -603,6 +612,32 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
         console.print(f"wrote report {report}/index.html")
+
+
+def _print_transmission(res) -> None:
+    """The identified transmission harmonics: amplitude ± σ and phase per joint, dropped ones named."""
+    import numpy as np
+
+    from ..calibration.transmission import amplitude_phase
+
+    mc = res.options["transmission_choice"]
+    term, theta = res.model.term("transmission")
+    A, phi = amplitude_phase(theta)
+    std = dict(zip(res.fit.free, res.fit.std))
+    t = _table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
+               title="transmission error Δq = A sin(q + φ) (first harmonic, model joint angle)")
+    for k, (j, a, p) in enumerate(zip(term.joints, A, phi)):
+        s_n, c_n = f"tr{j + 1}.sin", f"tr{j + 1}.cos"
+        kept = [n for n in (s_n, c_n) if n in std]
+        # σ of the amplitude to first order: the component of (σ_s, σ_c) along (s, c)/A.
+        sig = (float(np.hypot(std.get(s_n, 0.0) * theta[2 * k], std.get(c_n, 0.0) * theta[2 * k + 1]) / a)
+               if a > 0 and kept else float("nan"))
+        status = "identified" if len(kept) == 2 else ("partly fixed by the QR" if kept else "not identifiable")
+        t.add_row(f"{j + 1}", f"{a:.1f}", "" if not np.isfinite(sig) else f"{sig:.1f}", f"{np.rad2deg(p):.1f}",
+                  status)
+    console.print(t)
+    console.print(f"transmission: {mc['n_parameters']} harmonic coordinates identifiable; BIC {mc['bic']:.1f} with, "
+                  f"{mc['bic_without']:.1f} without (lower is better)")
 
 
 def _report_accuracy_map(res, robot, meas, val) -> dict | None:
@@ -644,7 +679,7 @@ def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
     with Outputs(inputs=[cal, joints]) as out:
         dest = out.file(output, "-o")
         c = load_calibration(cal)
-        model = c.deflecting_model(_payload(payload, c, cal))  # with the gravity deflection, if identified
+        model = c.deflecting_model(_payload(payload, c, cal))  # with the identified joint errors, if any
         # The joint columns are controller readings; the embedded robot holds the controller map.
         robot_ = c.robot or c.nominal_robot
         q, rows = _read_joint_file(joints, model, angle_unit)
@@ -781,16 +816,19 @@ def _sampler_budget(robot, region, n_poses: int) -> int:
                                              " default the paper's 1000 mm cube at (550, 0, 550)")
 @click.option("--no-orientation", is_flag=True, help="position-only data (a single SMR)")
 @click.option("--compliance", is_flag=True, help="add gravity-induced joint deflection")
+@click.option("--transmission", is_flag=True, help="add joint transmission errors (gear eccentricity: 30–80 µrad first "
+                                                   "harmonic per revolute joint, 5–10 µrad second harmonic)")
 @click.option("--validation", type=click.IntRange(0, 10_000_000), default=0,
               help="also write this many held-out poses of the same arm to OUTPUT's '-val' sibling")
 @click.option("--iso9283", is_flag=True, help="an ISO 9283 pose test run instead (pose_id, cycle columns) of the "
                                               "--region cube or the largest cube; same arm and rig as the seed's")
 @click.option("--cycles", default=30, show_default=True, type=click.IntRange(2, 100_000), help="--iso9283 cycles")
-def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, validation, iso9283, cycles):
+def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, transmission, validation,
+                 iso9283, cycles):
     """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin)."""
     if iso9283:
-        if poses is not None or validation or compliance:
-            _fail("--iso9283 takes --cycles, not --poses, --validation or --compliance")
+        if poses is not None or validation or compliance or transmission:
+            _fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
         from .iso9283 import simulate_run
 
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles)
@@ -810,9 +848,13 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         reg = _parse_region(region)
         sizes = [poses] + ([validation] if validation else [])
         budget = _sampler_budget(r, reg, sum(sizes))
+        if transmission:
+            from ..sim.simulate import Transmission
+
+            transmission = Transmission.for_robot(r)
         try:
             sets, tr = simulate_sets(r, sizes, seed, region=reg, orientation=not no_orientation,
-                                     compliance=compliance, max_tries=budget)
+                                     compliance=compliance, transmission=transmission or None, max_tries=budget)
         except ValueError as exc:  # e.g. a region the arm cannot reach
             raise KincalInputError(str(exc).split(";")[0],
                                    hint="move the --region closer to the robot or enlarge it") from None

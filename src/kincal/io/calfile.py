@@ -605,7 +605,8 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
     c.boolean(tflag, tkey)
     tblock = d.get("transmission")
     if tflag != (tblock is not None):
-        c.fail(tkey, f"is {str(tflag).lower()} but the transmission block is {'absent' if tblock is None else 'present'}",
+        state = "absent" if tblock is None else "present"
+        c.fail(tkey, f"is {str(tflag).lower()} but the transmission block is {state}",
                hint="options.transmission says whether the transmission block exists")
     if tblock is not None:
         blocks["transmission"] = _transmission_from_block(c, tblock, model)

@@ -295,6 +295,8 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
     robot = robot if robot is not None else cal.nominal_robot
     _, nominal = tcp_models(cal)  # robot base frame, TCP = the measured target
     before = nominal.with_frames(base=cal.tracker_T_base @ nominal.base)
-    out = evaluate_run(run, robot, before, cal.tracker_T_base, cal.measurement_model, min_cycles)
+    # "After" predicts with every identified joint error (gravity deflection, transmission harmonics):
+    # the pose a compensation with this calibration aimed for.
+    out = evaluate_run(run, robot, before, cal.tracker_T_base, cal.deflecting_model(), min_cycles)
     out["flange_T_target"] = np.asarray(cal.flange_T_target, float).tolist()
     return out

@@ -67,7 +67,8 @@ class IsoSimulation:
 
 def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = None,
                      tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
-                     orientation: bool = True, rig=None, errors=None, compliance=None, run: int = 0) -> IsoSimulation:
+                     orientation: bool = True, rig=None, errors=None, compliance=None, run: int = 0,
+                     transmission=None) -> IsoSimulation:
     """Measure the commanded steps ``q`` ((N, n) controller joints, rad / mm) on the twin of ``robot``.
 
     Parameters
@@ -83,12 +84,13 @@ def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = No
         Include probe orientations.
     run : int
         Index of the run on this twin (≥ 0): each run draws its own scatter and noise.
-    rig, errors, compliance
+    rig, errors, compliance, transmission
         As for :func:`kincal.sim.simulate.simulate_sets` (default: its random rig and errors, rigid arm).
     """
     q = np.atleast_2d(np.asarray(q, float))
     kw = {} if errors is None else {"errors": errors}
-    _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=orientation, compliance=compliance, **kw)
+    _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=orientation, compliance=compliance,
+                             transmission=transmission, **kw)
     rep = repeatability_mm if repeatability_mm is not None else robot.metadata.get("repeatability_mm")
     rep = DEFAULT_REPEATABILITY_MM if rep is None else float(rep)
     if not (np.isfinite(rep) and rep >= 0 and np.isfinite(tracker_sigma_mm) and tracker_sigma_mm >= 0):
@@ -114,7 +116,8 @@ def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = No
                          robot_sigma_mm=sigma_r, tracker_sigma_mm=float(tracker_sigma_mm))
 
 
-def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, compliance=None) -> dict:
+def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, compliance=None,
+                         transmission=None) -> dict:
     """ISO 9283 before / after calibration on the twin of ``seed``, as the RESULT.json mapping.
 
     "before": the plan's nominal joints are commanded and the attained poses are compared with the
@@ -137,7 +140,8 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     comp = compensate_joints(cal, plan.q)
     if not comp.ok.all():
         raise ValueError(f"compensation failed for {int((~comp.ok).sum())} of the plan's commands")
-    runs = [simulate_iso9283(robot, q, seed, compliance=compliance, run=k) for k, q in enumerate((plan.q, comp.q))]
+    runs = [simulate_iso9283(robot, q, seed, compliance=compliance, transmission=transmission, run=k)
+            for k, q in enumerate((plan.q, comp.q))]
     res = [evaluate_with_calibration(IsoRun(meas=s.meas, pose_id=plan.pose_id, cycle=plan.cycle,
                                             approach_from=plan.approach_from), cal, robot, min_cycles=cycles)
            for s in runs]

@@ -19,7 +19,7 @@ Lengths in mm, angles in rad, masses in kg, torques in N·m (N for prismatic joi
 
 A simulated measurement of pose ``j`` is::
 
-    q_true   = C · q_commanded + c + joint_offsets (+ gravity deflection, if enabled)
+    q_true   = C · q_commanded + c + joint_offsets (+ transmission error, + gravity deflection, if enabled)
     T_true   = tracker_T_base · true_model.fk(q_true) · flange_T_target
     position = T_true.p + e_repeat + e_tracker,   orientation = exp(ω) · T_true.R
 
@@ -55,6 +55,7 @@ __all__ = [
     "Compliance",
     "gravity_torques",
     "gravity_deflection",
+    "Transmission",
     "Rig",
     "random_rig",
     "Region",
@@ -394,6 +395,92 @@ def gravity_deflection(model: KinematicModel, q: np.ndarray, compliance: Complia
     """
     q = np.atleast_2d(np.asarray(q, float))
     return gravity_torques(model, q, compliance) / compliance.stiffness_for(model.n_joints)
+
+
+# ============================================================================================
+# Transmission error (gear eccentricity)
+# ============================================================================================
+
+#: Default first-harmonic transmission error of a 6-axis arm, µrad, joints 1…6: assumed values of
+#: the order an eccentric output stage gives (tens of µrad: 20–30 arc-seconds on the main axes),
+#: not manufacturer data. At a 0.7 m lever 80 µrad is 0.056 mm.
+DEFAULT_TRANSMISSION_URAD = (60.0, 80.0, 70.0, 40.0, 40.0, 30.0)
+#: Their phases, degrees: arbitrary, spread so no two joints are alike.
+DEFAULT_TRANSMISSION_PHASE_DEG = (30.0, 110.0, 200.0, 290.0, 60.0, 150.0)
+
+
+@dataclass(frozen=True)
+class Transmission:
+    """Joint transmission error of the twin: each revolute joint's actual angle differs from the
+    commanded one by
+
+        ``Δq_i = 1e-6 · (A1_i sin(q_i + φ1_i) + A2_i sin(2 q_i + φ2_i))`` rad,
+
+    ``q_i`` the true joint angle before the error (controller map and zero offset applied). The
+    second harmonic (default none) is a part the identification's first-harmonic model does not
+    have. Prismatic joints get none (the amplitudes there must be 0).
+
+    Attributes
+    ----------
+    amplitude_urad, phase_deg : tuple of float, optional
+        First harmonic per joint, µrad and degrees. Default for a 6-joint arm:
+        :data:`DEFAULT_TRANSMISSION_URAD`, :data:`DEFAULT_TRANSMISSION_PHASE_DEG`.
+    second_urad, second_phase_deg : tuple of float, optional
+        Second harmonic per joint (default 0 µrad, 0°).
+    """
+
+    amplitude_urad: tuple[float, ...] | None = None
+    phase_deg: tuple[float, ...] | None = None
+    second_urad: tuple[float, ...] | None = None
+    second_phase_deg: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        for name in ("amplitude_urad", "phase_deg", "second_urad", "second_phase_deg"):
+            v = getattr(self, name)
+            if v is not None:
+                v = tuple(float(x) for x in np.atleast_1d(v))
+                if not all(np.isfinite(v)):
+                    raise ValueError(f"Transmission.{name} must be finite")
+                object.__setattr__(self, name, v)
+
+    @classmethod
+    def for_robot(cls, robot, second: bool = True) -> "Transmission":
+        """Typical errors for any arm: the 6-axis defaults repeated along the revolute joints (none on
+        prismatic ones) and, with ``second``, a second harmonic of 10 µrad on the first three joints
+        and 5 µrad on the others (phases 0°, 45°, 90°, …), which a first-harmonic model cannot fit."""
+        rev = np.array([t == "R" for t in robot.model.joint_types], float)
+        k = np.arange(robot.n_joints)
+        a1 = rev * np.take(DEFAULT_TRANSMISSION_URAD, k % 6)
+        p1 = np.take(DEFAULT_TRANSMISSION_PHASE_DEG, k % 6)
+        a2 = rev * np.where(k < 3, 10.0, 5.0) * float(second)
+        return cls(tuple(a1), tuple(p1), tuple(a2), tuple(45.0 * k))
+
+    def harmonics(self, n: int) -> np.ndarray:
+        """(4, n): first amplitude (rad), first phase (rad), second amplitude (rad), second phase (rad)."""
+        defaults = {"amplitude_urad": DEFAULT_TRANSMISSION_URAD, "phase_deg": DEFAULT_TRANSMISSION_PHASE_DEG,
+                    "second_urad": (0.0,) * n, "second_phase_deg": (0.0,) * n}
+        out = []
+        for name, scale in (("amplitude_urad", 1e-6), ("phase_deg", np.pi / 180), ("second_urad", 1e-6),
+                            ("second_phase_deg", np.pi / 180)):
+            v = getattr(self, name)
+            if v is None:
+                v = defaults[name]
+                if len(v) != n:
+                    raise ValueError(f"default transmission errors are defined for 6-joint arms; give "
+                                     f"Transmission({name}=...) with {n} values")
+            if len(v) != n:
+                raise ValueError(f"Transmission.{name} has {len(v)} values, the arm has {n} joints")
+            out.append(np.asarray(v, float) * scale)
+        return np.array(out)
+
+    def error(self, joint_types: Sequence[str], q: np.ndarray) -> np.ndarray:
+        """``Δq`` (N, n), rad (0 for prismatic joints), at true joint angles ``q`` (N, n)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        a1, p1, a2, p2 = self.harmonics(q.shape[1])
+        prismatic = np.array([t != "R" for t in joint_types])
+        if np.any((a1 != 0) & prismatic) or np.any((a2 != 0) & prismatic):
+            raise ValueError("Transmission: a prismatic joint has no harmonic transmission error (give it 0)")
+        return a1 * np.sin(q + p1) + a2 * np.sin(2.0 * q + p2)
 
 
 # ============================================================================================
@@ -814,6 +901,8 @@ class Truth:
         as ``seed`` again reproduces the experiment.
     errors : GeometricErrors
         Standard deviations the true arm was drawn with.
+    transmission : Transmission or None
+        Joint transmission error used, None if the gears were perfect.
     """
 
     robot: object
@@ -823,6 +912,7 @@ class Truth:
     compliance: Compliance | None
     seed: int | None
     errors: GeometricErrors = GeometricErrors()
+    transmission: Transmission | None = None
 
     def __post_init__(self):
         o = np.array(self.joint_offsets, float)
@@ -856,9 +946,12 @@ class Truth:
 
     def true_joints(self, q: np.ndarray) -> np.ndarray:
         """Actual model joint values (N, n) for commanded controller values ``q`` (N, n): the
-        controller map, the zero offsets, plus deflection if compliant."""
+        controller map, the zero offsets, the transmission error (if any), plus deflection if
+        compliant (at the angles the gears give)."""
         q = np.atleast_2d(np.asarray(q, float))
         qt = self.robot.to_model_joints(q) + self.joint_offsets
+        if self.transmission is not None:
+            qt = qt + self.transmission.error(self.true_model.joint_types, qt)
         if self.compliance is not None:
             qt = qt + gravity_deflection(self.target_model(), qt, self.compliance)
         return qt
@@ -892,6 +985,7 @@ def truth_to_dict(truth: Truth) -> dict:
         "joint_offsets_units": ["rad" if t == "R" else "mm" for t in truth.true_model.joint_types],
         "rig": truth.rig.to_dict(),
         "compliance": comp,
+        "transmission": None if truth.transmission is None else asdict(truth.transmission),
         "errors": asdict(truth.errors),
     }
 
@@ -907,9 +1001,12 @@ def truth_from_dict(d: dict) -> Truth:
     comp = d.get("compliance")
     if comp is not None:
         comp = Compliance(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in comp.items()})
+    tr = d.get("transmission")
+    if tr is not None:
+        tr = Transmission(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in tr.items()})
     return Truth(robot=nominal, true_model=true_robot.model, joint_offsets=np.array(d["joint_offsets"]),
                  rig=Rig.from_dict(d["rig"]), compliance=comp, seed=d.get("seed"),
-                 errors=GeometricErrors(**d.get("errors", {})))
+                 errors=GeometricErrors(**d.get("errors", {})), transmission=tr)
 
 
 def measure(truth: Truth, q: np.ndarray, rng=None, orientation: bool = True) -> Measurements:
@@ -966,7 +1063,8 @@ def _seed_sequence(seed) -> np.random.SeedSequence:
 def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
                   region: Region | Sequence[Region | None] | None = None, orientation: bool = True,
                   compliance: Compliance | bool | None = None, errors: GeometricErrors = GeometricErrors(),
-                  rig: Rig | None = None, **sampling) -> tuple[list[Measurements], Truth]:
+                  rig: Rig | None = None, transmission: Transmission | bool | None = None,
+                  **sampling) -> tuple[list[Measurements], Truth]:
     """Several measured pose sets of ONE simulated arm and rig (e.g. calibration and test sets).
 
     The true arm (:func:`perturb_model`) and, unless given, the rig (:func:`random_rig`) are drawn
@@ -992,6 +1090,10 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
         Gravity deflection; True means :meth:`Compliance.for_robot` (robot's payload); None: rigid.
     errors : GeometricErrors
         σ of the true arm's geometric errors.
+    transmission : Transmission, True or None
+        Joint transmission error; True means the defaults of :class:`Transmission`; None: none.
+        It draws no random numbers, so the same seed gives the same arm, poses and noise with and
+        without it.
     rig : Rig, optional
         Measurement set-up; default a :func:`random_rig` around the :func:`travel_centre`. Its
         ``repeatability_mm=None`` is resolved from the robot's metadata (0 if absent).
@@ -1018,8 +1120,14 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
         compliance = Compliance.for_robot(robot)
     elif compliance is False:
         compliance = None
+    if transmission is True:
+        transmission = Transmission()
+    elif transmission is False:
+        transmission = None
+    if transmission is not None:
+        transmission.harmonics(robot.n_joints)  # a wrong count fails before any work
     truth = Truth(robot=robot, true_model=true_model, joint_offsets=offsets, rig=rig, compliance=compliance,
-                  seed=ss.entropy, errors=errors)
+                  seed=ss.entropy, errors=errors, transmission=transmission)
     sizes = [int(s) for s in sizes]
     regions = list(region) if isinstance(region, (list, tuple)) else [region] * len(sizes)
     if len(regions) != len(sizes):
@@ -1034,7 +1142,8 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
 
 def simulate(robot, n_poses: int, seed=None, region: Region | None = None, orientation: bool = True,
              compliance: Compliance | bool | None = None, errors: GeometricErrors = GeometricErrors(),
-             rig: Rig | None = None, **sampling) -> tuple[Measurements, Truth]:
+             rig: Rig | None = None, transmission: Transmission | bool | None = None,
+             **sampling) -> tuple[Measurements, Truth]:
     """One simulated measured pose set of a perturbed arm, and its ground truth.
 
     Equivalent to the first set of :func:`simulate_sets` with the same arguments, so the same seed
@@ -1042,5 +1151,6 @@ def simulate(robot, n_poses: int, seed=None, region: Region | None = None, orien
     content of the returned :class:`~kincal.io.measurements.Measurements`.
     """
     sets, truth = simulate_sets(robot, [n_poses], seed, region=region, orientation=orientation,
-                                compliance=compliance, errors=errors, rig=rig, **sampling)
+                                compliance=compliance, errors=errors, rig=rig, transmission=transmission,
+                                **sampling)
     return sets[0], truth
