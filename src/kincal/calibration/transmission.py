@@ -38,7 +38,7 @@ import numpy as np
 
 from ..kinematics.models import KinematicModel
 
-__all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase"]
+__all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase", "harmonic_table"]
 
 _MICRO = 1e-6
 
@@ -114,3 +114,44 @@ class TransmissionTerm:
 def transmission_term(model: KinematicModel) -> TransmissionTerm:
     """The term on every revolute joint of ``model`` (prismatic joints have none)."""
     return TransmissionTerm(tuple(k for k, t in enumerate(model.joint_types) if t == "R"))
+
+
+def harmonic_table(model, fit) -> list[dict]:
+    """Per joint of ``model``'s transmission term: the identified first harmonic as a human reads it.
+
+    Parameters
+    ----------
+    model : JointErrorModel
+        With a ``transmission`` term (e.g. ``CalibrationResult.model``).
+    fit : FitResult
+        The identification (its free coordinates, standard deviations and correlations).
+
+    Returns
+    -------
+    list of dict
+        ``joint`` (1-based), ``amplitude_urad``, ``amplitude_std_urad`` (first order, from the
+        covariance of ``(s, c)``; None when a coordinate was not free), ``phase_deg`` and
+        ``status``: ``identified`` (both coordinates free), ``partly identified`` (the QR fixed
+        one) or ``not identifiable`` (the QR fixed both at 0).
+    """
+    t = model.term("transmission")
+    if t is None:
+        return []
+    term, theta = t
+    A, phi = amplitude_phase(theta)
+    free = list(fit.free)
+    std = np.asarray(fit.std, float)
+    corr = np.asarray(fit.correlation, float)
+    rows = []
+    for k, j in enumerate(term.joints):
+        idx = [free.index(n) if n in free else None for n in harmonic_names(j)]
+        kept = [i for i in idx if i is not None]
+        sig = None
+        if len(kept) == 2 and A[k] > 0:
+            g = theta[2 * k: 2 * k + 2] / A[k]  # ∂A/∂(s, c)
+            C = corr[np.ix_(kept, kept)] * np.outer(std[kept], std[kept])
+            sig = float(np.sqrt(max(g @ C @ g, 0.0)))
+        status = {2: "identified", 1: "partly identified", 0: "not identifiable"}[len(kept)]
+        rows.append({"joint": j + 1, "amplitude_urad": float(A[k]), "amplitude_std_urad": sig,
+                     "phase_deg": float(np.rad2deg(phi[k])), "status": status})
+    return rows

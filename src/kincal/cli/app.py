@@ -616,25 +616,15 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
 
 def _print_transmission(res) -> None:
     """The identified transmission harmonics: amplitude ± σ and phase per joint, dropped ones named."""
-    import numpy as np
-
-    from ..calibration.transmission import amplitude_phase
+    from ..calibration.transmission import harmonic_table
 
     mc = res.options["transmission_choice"]
-    term, theta = res.model.term("transmission")
-    A, phi = amplitude_phase(theta)
-    std = dict(zip(res.fit.free, res.fit.std))
     t = _table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
                title="transmission error Δq = A sin(q + φ) (first harmonic, model joint angle)")
-    for k, (j, a, p) in enumerate(zip(term.joints, A, phi)):
-        s_n, c_n = f"tr{j + 1}.sin", f"tr{j + 1}.cos"
-        kept = [n for n in (s_n, c_n) if n in std]
-        # σ of the amplitude to first order: the component of (σ_s, σ_c) along (s, c)/A.
-        sig = (float(np.hypot(std.get(s_n, 0.0) * theta[2 * k], std.get(c_n, 0.0) * theta[2 * k + 1]) / a)
-               if a > 0 and kept else float("nan"))
-        status = "identified" if len(kept) == 2 else ("partly fixed by the QR" if kept else "not identifiable")
-        t.add_row(f"{j + 1}", f"{a:.1f}", "" if not np.isfinite(sig) else f"{sig:.1f}", f"{np.rad2deg(p):.1f}",
-                  status)
+    for r in harmonic_table(res.model, res.fit):
+        sig = r["amplitude_std_urad"]
+        t.add_row(f"{r['joint']}", f"{r['amplitude_urad']:.1f}", "" if sig is None else f"{sig:.1f}",
+                  f"{r['phase_deg']:.1f}", r["status"])
     console.print(t)
     console.print(f"transmission: {mc['n_parameters']} harmonic coordinates identifiable; BIC {mc['bic']:.1f} with, "
                   f"{mc['bic_without']:.1f} without (lower is better)")
@@ -879,25 +869,27 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
 @click.option("--trials", default=1, show_default=True, type=click.IntRange(1, 100_000),
               help="Monte Carlo over this many seeded twins (mean ± std)")
 @click.option("--compliance", is_flag=True, help="also run with gravity compliance (non-geometric error)")
+@click.option("--transmission", is_flag=True, help="also calibrate a twin with joint transmission errors, with and "
+                                                   "without --transmission")
 @click.option("--report", "report_dir", default="kincal-demo-report", show_default=True,
               type=click.Path(file_okay=False), help="report folder (HTML + PNG)")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 256), help="local processes")
 @click.option("--scheduler", default=None, help="dask.distributed scheduler address, tcp://host:port")
-def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler):
+def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, scheduler):
     """The seed paper's experiment (§5) on a simulated Stäubli TX60 + laser tracker."""
     import time
 
     t0 = time.perf_counter()
     with Outputs() as out:
         stage = out.folder(report_dir, "--report")
-        exp = _demo(seed, trials, compliance, workers, scheduler)
+        exp = _demo(seed, trials, compliance, workers, scheduler, transmission)
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)
     console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)")
 
 
-def _demo(seed, trials, compliance, workers, scheduler) -> dict:
+def _demo(seed, trials, compliance, workers, scheduler, transmission=False) -> dict:
     from rich.console import Console
     from rich.progress import Progress
 
@@ -919,6 +911,11 @@ def _demo(seed, trials, compliance, workers, scheduler) -> dict:
             by = {m["key"]: m for m in exp_c["methods"]}
             geo = {m["key"]: m for m in exp["methods"]}["zrm-mdh"]["test"]["pos_mean"]
             exp["compliance"] = {"geometric_only": geo, "with_compliance": by["zrm-mdh"]["test"]["pos_mean"]}
+    if transmission:
+        from ..sim.experiment import transmission_study
+
+        st = transmission_study(seed)
+        exp["transmission"] = {k: v for k, v in st.items() if k != "results"}
     wide = Console(width=max(console.width, 132))
     wide.print(summary_table(exp, "position"))
     wide.print(summary_table(exp, "orientation"))
@@ -937,6 +934,12 @@ def _demo(seed, trials, compliance, workers, scheduler) -> dict:
         c = exp["compliance"]
         console.print(f"with gravity compliance: {c['with_compliance']:.4f} mm vs {c['geometric_only']:.4f} mm "
                       f"geometric-only — {c['with_compliance'] - c['geometric_only']:.4f} mm is non-geometric")
+    if "transmission" in exp:
+        t = exp["transmission"]
+        console.print(f"with transmission errors (seed {t['seed']}, validation poses): {t['geometric_only']:.4f} mm "
+                      f"geometric-only → {t['with_transmission']:.4f} mm with --transmission (floor "
+                      f"{t['floor']:.4f} mm: {100 * t['gap_closed']:.0f} % of the gap closed); on the twin without "
+                      f"them --transmission changes the error by {100 * t['null_change']:+.1f} %")
     console.print(exp.get("winner_line", ""))
     iso = exp.get("iso9283")
     if iso:

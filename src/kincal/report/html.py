@@ -449,6 +449,31 @@ def _param_rows_html(rows) -> tuple[str, dict]:
                    "status"], body, row_classes=classes) + note, counts
 
 
+def _transmission_html(res) -> list[str]:
+    """The identified transmission harmonics per joint and the model-choice figures (empty without)."""
+    from ..calibration.transmission import harmonic_table
+
+    model = res.model
+    if not hasattr(model, "term") or model.term("transmission") is None:
+        return []
+    rows = [(str(r["joint"]), (_fmt(r["amplitude_urad"], ".1f"), "n"), (_fmt(r["amplitude_std_urad"], ".1f"), "n"),
+             (_fmt(r["phase_deg"], ".1f"), "n"), r["status"]) for r in harmonic_table(model, res.fit)]
+    out = ["<h3>Transmission error (first harmonic per joint)</h3>",
+           "<p>Δq = A sin(q + φ) in each revolute joint's model angle q (gear eccentricity); the QR fixes at 0 "
+           "the harmonics these data cannot tell from the geometry.</p>",
+           _table(["joint", "A (µrad)", "σ_A (µrad)", "φ (deg)", "status"], rows)]
+    mc = res.options.get("transmission_choice")
+    if mc:
+        pairs = [("identifiable harmonic coordinates", mc["n_parameters"]),
+                 ("BIC with / without", f"{mc['bic']:.1f} / {mc['bic_without']:.1f} (lower is better)"),
+                 ("AIC with / without", f"{mc['aic']:.1f} / {mc['aic_without']:.1f}")]
+        if mc.get("cv_pos_mean") is not None:
+            pairs.append(("cross-validated mean error with / without",
+                          f"{mc['cv_pos_mean']:.4f} / {mc['cv_pos_mean_without']:.4f} mm"))
+        out.append(_kv_table(pairs))
+    return out
+
+
 _TOOL_ORIENTATION = ("tool.roll", "tool.pitch", "tool.yaw")
 
 
@@ -458,7 +483,7 @@ def _output_model_table(res) -> str:
     from ..kinematics.models import HayatiMDHModel
 
     out_model = res.robot_model
-    out_model = getattr(out_model, "geometry", out_model)  # a ComplianceModel's rigid table
+    out_model = getattr(out_model, "geometry", out_model)  # a JointErrorModel's rigid table
     try:
         if out_model.convention == "hayati-mdh" and not isinstance(res.robot.model, HayatiMDHModel):
             nom = to_hayati_mdh(res.robot.model)
@@ -671,6 +696,7 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
     name = _parameter_change_figure(folder, res)
     if name:
         body.append(_img(name, "Identified change of each free error coordinate with ±2σ bars (mm, deg)."))
+    body.extend(_transmission_html(res))
     if res.model.convention != res.identified_model.convention:
         body.append(f"<h3>Output model ({_e(res.model.convention)}, robot base frame)</h3>")
         body.append("<p>The table a controller takes (analogue of the paper's Table 5), next to the nominal "
@@ -1185,6 +1211,14 @@ def _build_experiment(folder: Path, exp: dict) -> None:
     if _val(comp, "with_compliance") is not None:
         notes.append(("mean position error, geometric + compliance model",
                       f"{_val(comp, 'with_compliance'):.4f} mm"))
+    trn = exp.get("transmission") or {}
+    if _val(trn, "geometric_only") is not None:
+        notes += [("mean position error, geometric model only (transmission error in the data; validation poses)",
+                   f"{_val(trn, 'geometric_only'):.4f} mm"),
+                  ("… with --transmission", f"{_val(trn, 'with_transmission'):.4f} mm"),
+                  ("… with --transmission on the same twin without transmission error (floor)",
+                   f"{_val(trn, 'floor'):.4f} mm"),
+                  ("share of the gap closed by --transmission", f"{100 * _val(trn, 'gap_closed'):.0f} %")]
     if notes:
         body.append(_kv_table(notes))
 
@@ -1289,7 +1323,8 @@ def write_experiment_report(experiment: dict, out_dir) -> Path:
     ``CalibrationResult.parameter_rows()``} (keys ``zrm``, ``hayati-mdh``, ``zrm-mdh``,
     ``paper-cpa`` get the paper's table titles); ``matrices`` {label: 4×4} (e.g. the paper's T0);
     ``noise_floor`` {``pos_mean``, ``rot_mean``}; ``compliance`` {``geometric_only``,
-    ``with_compliance``} (mm).
+    ``with_compliance``} (mm); ``transmission`` (:func:`kincal.sim.experiment.transmission_study`'s
+    numbers: ``geometric_only``, ``with_transmission``, ``floor`` mm, ``gap_closed``).
 
     Returns
     -------

@@ -25,7 +25,7 @@ from ..kinematics.transforms import matrix_to_quat
 from ..robots import load_robot
 from .simulate import paper_cube, paper_regions, simulate_sets
 
-__all__ = ["PAPER", "METHOD_LABELS", "run_trial", "run_experiment", "summary_table"]
+__all__ = ["PAPER", "METHOD_LABELS", "run_trial", "run_experiment", "summary_table", "transmission_study"]
 
 #: Published numbers of Qiao et al. 2021 §5 (mm, rad). Per-axis figures are the paper's
 #: "after calibration" means; ``pos_mean`` is the mean comprehensive error on its 40 test poses;
@@ -123,6 +123,54 @@ def run_trial(seed: int, robot_name: str = "staubli-tx60", compliance: bool = Fa
     boxes = {n: regions[n] for n in names} | {"cube": paper_cube()}
     out["region_boxes"] = {n: {"centre": np.asarray(b.centre, float).tolist(),
                                "side": np.asarray(b.side, float).tolist()} for n, b in boxes.items()}
+    return out
+
+
+def transmission_study(seed: int = 1, robot_name: str = "staubli-tx60", transmission=None, n_cal: int = 50,
+                       n_val: int = 40, method: str = "zrm-mdh", orientation: bool = True) -> dict:
+    """Does ``--transmission`` recover a true transmission error, and stay harmless without one?
+
+    Two twins of the same seed — the same arm, rig, poses and noise (the transmission error draws
+    no random numbers) — one with ``transmission`` (default
+    :meth:`~kincal.sim.simulate.Transmission.for_robot`: first and second harmonics), one without.
+    Each is calibrated geometric-only and with ``transmission=True``; every figure is the mean
+    position error on the ``n_val`` held-out poses (mm).
+
+    Returns
+    -------
+    dict
+        ``geometric_only``, ``with_transmission``: on the twin with the error; ``floor``: the
+        transmission-aware calibration of the twin without it (what the model reaches with no
+        transmission error left to find); ``null_geometric_only``: the geometric calibration of that
+        twin; ``gap_closed``: ``(geometric_only − with_transmission) / (geometric_only − floor)``;
+        ``null_change``: ``floor / null_geometric_only − 1``; ``warnings`` / ``null_warnings``: the
+        warning codes of the two transmission-aware fits; ``harmonics``: the identified table
+        (:func:`~kincal.calibration.transmission.harmonic_table`); ``true``: the true first harmonic
+        (amplitude µrad, phase deg per joint).
+    """
+    from ..calibration.transmission import harmonic_table
+    from .simulate import Transmission
+
+    robot = load_robot(robot_name)
+    tr = Transmission.for_robot(robot) if transmission is None else transmission
+    out = {"seed": seed, "robot": robot_name, "method": method, "n_cal": n_cal, "n_val": n_val}
+    fits = {}
+    for tag, t in (("on", tr), ("off", None)):
+        (cal, val), _ = simulate_sets(robot, (n_cal, n_val), seed, transmission=t, orientation=orientation)
+        for with_t in (False, True):
+            fits[tag, with_t] = calibrate(robot, cal, method, validation=val, transmission=with_t)
+    v = {k: r.validation["after"]["pos_mean"] for k, r in fits.items()}
+    out.update(geometric_only=v["on", False], with_transmission=v["on", True], floor=v["off", True],
+               null_geometric_only=v["off", False])
+    gap = v["on", False] - v["off", True]
+    out["gap_closed"] = float((v["on", False] - v["on", True]) / gap) if gap > 0 else float("nan")
+    out["null_change"] = float(v["off", True] / v["off", False] - 1.0)
+    out["warnings"] = [w.code for w in fits["on", True].warnings]
+    out["null_warnings"] = [w.code for w in fits["off", True].warnings]
+    out["harmonics"] = harmonic_table(fits["on", True].model, fits["on", True].fit)
+    a1, p1, _, _ = tr.harmonics(robot.n_joints)
+    out["true"] = {"amplitude_urad": (a1 * 1e6).tolist(), "phase_deg": np.rad2deg(p1).tolist()}
+    out["results"] = fits  # the calibrations themselves (not JSON); drop before saving
     return out
 
 
