@@ -16,7 +16,7 @@ Methods
 from __future__ import annotations
 
 import datetime as _dt
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -306,6 +306,16 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     free = _free_set(method, before, set(fixed or ()))
     analysis = analyze(before, meas, weights, error_model, free=free, rank_tol=rank_tol,
                        priority=_paper_priority(before) if method.startswith("paper") else None)
+    weak = []
+    if transmission:  # harmonics the QR keeps but these poses cannot determine: fixed at 0 as well
+        from .transmission import unsupported_harmonics
+
+        weak = unsupported_harmonics(before, meas, weights, error_model, analysis.kept)
+        if weak:
+            analysis = analyze(before, meas, weights, error_model, free=free - set(weak), rank_tol=rank_tol,
+                               priority=_paper_priority(before) if method.startswith("paper") else None)
+            analysis = replace(analysis, names=analysis.names + tuple(weak),
+                               redundant=analysis.redundant + tuple(weak))
     _check_data(meas, error_model, analysis)
     # Every method starts from the best rig fit; the paper's variants keep those rig frames frozen
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
@@ -335,6 +345,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
                    "fixed": sorted(fixed or ()), "n_poses": meas.n_poses,
                    "compliance": identified.bodies.form if compliance else None,
                    "transmission": bool(transmission)}
+    if transmission:
+        res.options["transmission_unsupported"] = list(weak)
     res.provenance = {"kincal_version": __version__, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
                       "input_file": input_file or meas.source,
                       "input_sha256": file_sha256(input_file or meas.source) if (input_file or meas.source)

@@ -102,6 +102,9 @@ class Thresholds:
     axis_rad : largest plausible change of an axis direction (twist / tilt), rad.
     zero_rad : largest plausible change of a revolute joint zero, rad.
     conversion_mm, conversion_rad : largest acceptable FK loss of a model conversion.
+    transmission_rad : largest plausible first-harmonic transmission error of a joint, rad: a
+        gear's eccentricity is tens of µrad; a strain-wave gear's whole transmission error is
+        about 1 arc-minute (0.3 mrad).
     """
 
     sigma0: float = 3.0
@@ -111,6 +114,7 @@ class Thresholds:
     zero_rad: float = float(np.deg2rad(3.0))
     conversion_mm: float = 1e-3
     conversion_rad: float = 1e-6
+    transmission_rad: float = 2e-3
 
     def length_limit(self, reach_mm: float) -> float:
         """Largest plausible length change for an arm of ``reach_mm``, mm."""
@@ -303,6 +307,26 @@ def _noise_text(meas: Measurements, weights, error_model: str) -> str:
     return text
 
 
+def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
+    """An identified transmission harmonic larger than any gear's: the term is absorbing something else."""
+    from .transmission import amplitude_phase
+
+    model = res.identified_model
+    t = model.term("transmission") if hasattr(model, "term") else None
+    if t is None:
+        return []
+    A, _ = amplitude_phase(t[1])
+    big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
+    if not big:
+        return []
+    text = ", ".join(f"joint {j}: {a:.0f} µrad" for j, a in big)
+    return [QualityWarning("transmission-implausible",
+                           f"identified transmission harmonics larger than a gear's eccentricity ({text}; limit "
+                           f"{th.transmission_rad * 1e6:.0f} µrad) — they absorb another error (units, a wrong "
+                           "--robot or controller map, an outlier); check those, or --fix that joint's tr*.sin / "
+                           "tr*.cos")]
+
+
 def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | None = None) -> list[QualityWarning]:
     """All quality warnings of the calibration ``res`` fitted to ``meas`` (empty: nothing found).
 
@@ -351,7 +375,7 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
                                                          "arm over the joint range — use --method zrm-mdh for an "
                                                          "exact conversion"))
 
-    geometry = getattr(res.identified_model, "geometry", res.identified_model)  # a ComplianceModel's rigid arm
+    geometry = getattr(res.identified_model, "geometry", res.identified_model)  # a JointErrorModel's rigid arm
     robot_frame = geometry.with_frames(base=inv_T(res.tracker_T_base) @ geometry.base)
     try:
         g = geometry_change(robot.model, robot_frame)
@@ -368,8 +392,8 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     if high_sigma:
         out.append(QualityWarning("sigma0", f"σ0 = {fit.sigma0:.3g}: the residuals are {fit.sigma0:.3g}× the assumed "
                                             f"noise ({_noise_text(meas, weights, error_model)}): the model does "
-                                            "not explain the data (incomplete model, outliers, thermal or compliance "
-                                            "errors) or the stated noise is too optimistic"))
+                                            "not explain the data (incomplete model, outliers, thermal, compliance or "
+                                            "transmission errors) or the stated noise is too optimistic"))
     if moved:
         out.append(QualityWarning("geometry", f"the identified geometry moved further from the nominal {robot.name} "
                                               f"than a real arm's errors ({'; '.join(moved)}; limits "
@@ -384,10 +408,14 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     if rms_nominal > th.length_limit(reach):
         out.extend(_diagnose(robot, meas, weights, error_model, rms_nominal, th.length_limit(reach)))
 
+    out.extend(_transmission_checks(res, th))
     expected = complete_count(robot.model.joint_types, error_model)
-    if an.rank < expected:
+    # Joint-error coordinates (compliance, transmission) do not make an incomplete geometry complete.
+    extra = set(getattr(res.identified_model, "joint_error_names", ()))
+    geo_rank = an.rank - sum(n in extra for n in an.kept)
+    if geo_rank < expected:
         why = _incomplete_reason(res, expected)
-        out.append(QualityWarning("incomplete-model", f"rank {an.rank} is below the complete-model count "
+        out.append(QualityWarning("incomplete-model", f"rank {geo_rank} is below the complete-model count "
                                                       f"N = {expected} for {robot.name} ({why})"))
 
     q_controller = robot.to_controller_joints(meas.q)  # limits are on the controller's joints

@@ -18,11 +18,14 @@ Which joints
 * Prismatic joints get no term: a ball screw's lead error is periodic in the *motor's* turns,
   not in the slide's travel, and is not a first harmonic of the joint value.
 * A revolute joint whose travel is short cannot tell ``cos q_i`` from its zero offset (over
-  ±20° ``cos`` varies by 6 %) or ``sin q_i`` from the joint's scale; the identifiability analysis
-  (QR with column pivoting, :func:`~kincal.calibration.identify.analyze`) then fixes the
-  coordinate at 0 and lists it as redundant. With position-only data the last joint of an arm
-  whose target sits on (or near) the flange axis is not seen at all. The QR decides per data set;
-  the calibration's model-choice guard (BIC, cross-validation) says whether what is left pays.
+  ±20° ``cos`` varies by 6 %). The identifiability analysis (QR,
+  :func:`~kincal.calibration.identify.analyze`) fixes a coordinate at 0 and lists it as
+  redundant when its column depends on the others; one that is independent but so weakly
+  determined that its predicted standard deviation exceeds :data:`SUPPORT_LIMIT_URAD` (200 µrad,
+  more than a gear's eccentricity) is fixed the same way (:func:`unsupported_harmonics`).
+  With position-only data, a target on (or near) the last axis hides that joint's harmonic.
+  Both are decided per data set; the calibration's model-choice guard (BIC, cross-validation)
+  then says whether the harmonics left pay for themselves.
 
 The coordinates do not depend on the kinematic convention: every convention kincal converts
 between keeps the joint variable, so the block stored in CAL.json is the same for the ZRM and
@@ -38,7 +41,8 @@ import numpy as np
 
 from ..kinematics.models import KinematicModel
 
-__all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase", "harmonic_table"]
+__all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase", "harmonic_table",
+           "unsupported_harmonics", "SUPPORT_LIMIT_URAD"]
 
 _MICRO = 1e-6
 
@@ -155,3 +159,47 @@ def harmonic_table(model, fit) -> list[dict]:
         rows.append({"joint": j + 1, "amplitude_urad": float(A[k]), "amplitude_std_urad": sig,
                      "phase_deg": float(np.rad2deg(phi[k])), "status": status})
     return rows
+
+
+#: A harmonic coordinate that the poses determine no better than this (predicted one-σ, µrad) is
+#: not supported by them: 200 µrad is more than a gear's whole eccentricity, so its estimate would
+#: be mostly noise (and would move the geometry coordinates it correlates with).
+SUPPORT_LIMIT_URAD = 200.0
+
+
+def unsupported_harmonics(model, meas, weights, error_model: str, kept, limit_urad: float = SUPPORT_LIMIT_URAD
+                          ) -> list[str]:
+    """Transmission coordinates among ``kept`` the data cannot support, worst first.
+
+    The QR keeps every column that is not numerically dependent; a harmonic over a short joint
+    travel (``cos q`` over ±10° differs from a constant by 1.5 %) passes it and is still
+    undetermined in practice. This predicts each free coordinate's standard deviation from the
+    weighted Jacobian at ``model`` (σ of unit weight 1, i.e. the stated measurement noise) with
+    the ``kept`` columns free, removes the transmission coordinate with the largest σ above
+    ``limit_urad`` and repeats until none is left above it.
+
+    Parameters
+    ----------
+    model : JointErrorModel
+        With a ``transmission`` term; the identification's starting model.
+    meas, weights, error_model
+        As for :func:`~kincal.calibration.identify.analyze`.
+    kept : sequence of str
+        The free coordinates the QR kept.
+    """
+    from .identify import _rows, _scaled_r_factor
+
+    names = list(model.error_names)
+    harmonic = set(model.names_of("transmission"))
+    cols = [n for n in kept]
+    R = _scaled_r_factor(model, meas, weights, _rows(error_model, meas), [names.index(n) for n in cols])
+    dropped = []
+    while True:
+        live = [i for i, n in enumerate(cols) if n not in dropped]
+        Rl = R[:, live]
+        # σ_i² = [(RᵀR)⁻¹]_ii through the pseudo-inverse of the (upper-triangular, well-scaled) R.
+        sig = np.sqrt(np.maximum(np.sum(np.linalg.pinv(Rl) ** 2, axis=1), 0.0))
+        cand = [(s, cols[i]) for s, i in zip(sig, live) if cols[i] in harmonic and s > limit_urad]
+        if not cand:
+            return dropped
+        dropped.append(max(cand)[1])
