@@ -50,6 +50,7 @@ def workspace(tmp_path_factory) -> Path:
     write_measurements(ws / "meas.csv", meas)
     write_measurements(ws / "val.csv", val)
     save_calibration(calibrate(tx60, meas, "zrm-mdh"), ws / "cal.json")
+    save_calibration(calibrate(tx60, meas, "zrm-mdh", transmission=True), ws / "cal-tr.json")
     save_robot(load_robot("ur5e"), ws / "robot.yaml")
     for name in ("joints.csv", "tracker_export.csv", "joints_for_tracker.csv", "three_smr.csv"):
         shutil.copy(EXAMPLES / name, ws / name)
@@ -183,6 +184,12 @@ WRITERS = [
      ".json"),
     ("simulate-iso9283", ("simulate", "--robot", "staubli-tx60", "--iso9283", "--region", f"cube:{ISO_CUBE}", "-o",
                           "{OUT}"), None, ".csv"),
+    ("calibrate-transmission", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "--transmission", "-o", "{OUT}"),
+     "meas.csv", ".json"),
+    ("simulate-transmission", ("simulate", "--robot", "ur5e", "--poses", "5", "--transmission", "-o", "{OUT}"), None,
+     ".csv"),
+    ("predict-transmission", ("predict", "cal-tr.json", "joints.csv", "-o", "{OUT}"), "cal-tr.json", ".csv"),
+    ("compensate-transmission", ("compensate", "cal-tr.json", "joints.csv", "-o", "{OUT}"), "cal-tr.json", ".csv"),
 ]
 
 OUTPUT_FAULTS = [
@@ -476,6 +483,28 @@ INPUT_CASES = [
          "robot-track-m.yaml"),
     Case("calibrate:track-limits-in-wrong-unit", ("calibrate", "meas.csv", "--robot", "robot-track-m.yaml", "-o",
                                                   "c.json"), 2, "limits"),
+    # The transmission option and its CAL.json block.
+    Case("predict:transmission-values-text", ("predict", "cal-tr-text.json", "joints.csv", "-o", "p.csv"), 2,
+         "transmission.values"),
+    Case("predict:transmission-joint-zero", ("predict", "cal-tr-joint0.json", "joints.csv", "-o", "p.csv"), 2,
+         "transmission.joints[0]"),
+    Case("fk:transmission-no-amplitude", ("fk", "cal-tr-noamp.json", "joints.csv", "-o", "p.csv"), 2,
+         "transmission.amplitude_urad"),
+    Case("compensate:transmission-flag-off", ("compensate", "cal-tr-flag.json", "joints.csv", "-o", "j.csv"), 2,
+         "options.transmission"),
+    Case("predict:transmission-huge", ("predict", "cal-tr-huge.json", "joints.csv", "-o", "p.csv"), 2,
+         "transmission.values"),
+    Case("predict:transmission-short-values", ("predict", "cal-tr-short.json", "joints.csv", "-o", "p.csv"), 2,
+         "transmission.values"),
+    Case("show:transmission-block-list", ("show", "cal-tr-list.json"), 2, "transmission"),
+    Case("iso9283-evaluate:transmission-names", ("iso9283", "evaluate", "iso.csv", "--cal", "cal-tr-names.json",
+                                                 "-o", "r.json"), 2, "transmission.names"),
+    Case("calibrate:transmission-payload", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "--transmission",
+                                            "--payload", "2kg", "-o", "c.json"), 2, "--payload"),
+    Case("simulate:transmission-iso9283", ("simulate", "--robot", "staubli-tx60", "--iso9283", "--transmission",
+                                           "-o", "s.csv"), 2, "--transmission"),
+    Case("predict:transmission-payload", ("predict", "cal-tr.json", "joints.csv", "-o", "p.csv", "--payload", "2kg"),
+         2, "--payload"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]
@@ -496,6 +525,21 @@ def _edited_calibrations(ws: Path) -> None:
     d = json.loads(json.dumps(cal))
     d["tracker_T_base"][0][3] = 1e300
     (ws / "cal-huge-frame.json").write_text(json.dumps(d))
+    tr = json.loads((ws / "cal-tr.json").read_text())
+
+    def edit(name, change):
+        d = json.loads(json.dumps(tr))
+        change(d)
+        (ws / name).write_text(json.dumps(d))
+
+    edit("cal-tr-text.json", lambda d: d["transmission"]["values"].__setitem__(2, "12.5"))
+    edit("cal-tr-joint0.json", lambda d: d["transmission"]["joints"].__setitem__(0, 0))
+    edit("cal-tr-noamp.json", lambda d: d["transmission"].pop("amplitude_urad"))
+    edit("cal-tr-flag.json", lambda d: d["options"].__setitem__("transmission", False))
+    edit("cal-tr-huge.json", lambda d: d["transmission"]["values"].__setitem__(0, 1e300))
+    edit("cal-tr-short.json", lambda d: d["transmission"]["values"].pop())
+    edit("cal-tr-list.json", lambda d: d.__setitem__("transmission", [1, 2, 3]))
+    edit("cal-tr-names.json", lambda d: d["transmission"]["names"].__setitem__(0, "tr1.sine"))
 
 
 @pytest.fixture()
