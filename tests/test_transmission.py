@@ -131,15 +131,20 @@ def test_transmission_closes_the_gap_and_is_harmless_without(study):
 
 
 def test_compensated_true_arm_with_transmission_reaches_the_noise_level(study):
+    """Targets the true arm reaches, compensated through the (CAL.json-round-tripped) calibrations and
+    run on the true arm: with --transmission the error left is the one the same calibration leaves on
+    the twin without transmission error (seed 1: 0.0140 vs 0.0130 mm); geometric-only leaves 0.030."""
     from kincal.sim.compensation import edge_joints, score_compensation
 
-    (cal, _), truth = simulate_sets(TX60, (50, 40), 1, transmission=Transmission.for_robot(TX60))
+    (_, _), truth = simulate_sets(TX60, (50, 40), 1, transmission=Transmission.for_robot(TX60))
+    (_, _), truth0 = simulate_sets(TX60, (50, 40), 1)
     q_cmd = edge_joints(TX60, 60, np.random.default_rng([1, 7]))
     with_t = score_compensation(truth, study["results"]["on", True], q_cmd)
     geo = score_compensation(truth, study["results"]["on", False], q_cmd)
+    floor = score_compensation(truth0, study["results"]["off", True], q_cmd)
     assert with_t["ok_fraction"] == 1.0
-    # Repeatability (0.02 mm) and tracker noise limit what is left; the geometric-only model leaves more.
-    assert with_t["after"] < 0.035 and with_t["after"] < 0.8 * geo["after"], (with_t, geo)
+    assert with_t["after"] < 1.25 * floor["after"], (with_t, floor)
+    assert geo["after"] > 1.8 * floor["after"], (geo, floor)
 
 
 def test_cal_json_carries_the_harmonics(study, tmp_path):
