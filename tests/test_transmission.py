@@ -133,7 +133,7 @@ def test_transmission_closes_the_gap_and_is_harmless_without(study):
 def test_compensated_true_arm_with_transmission_reaches_the_noise_level(study):
     """Targets the true arm reaches, compensated through the (CAL.json-round-tripped) calibrations and
     run on the true arm: with --transmission the error left is the one the same calibration leaves on
-    the twin without transmission error (seed 1: 0.0140 vs 0.0130 mm); geometric-only leaves 0.030."""
+    the twin without transmission error (seed 1: 0.0136 vs 0.0127 mm); geometric-only leaves 0.0321."""
     from kincal.sim.compensation import edge_joints, score_compensation
 
     (_, _), truth = simulate_sets(TX60, (50, 40), 1, transmission=Transmission.for_robot(TX60))
