@@ -299,3 +299,15 @@ def test_write_read_by_pandas(tmp_path):
     write_measurements(tmp_path / "m.csv", cal)
     df = pd.read_csv(tmp_path / "m.csv")
     assert len(df) == 5 and np.isfinite(df[["x", "y", "z"]].to_numpy()).all()
+
+
+def test_export_says_the_harmonics_stay_behind(study, tmp_path, capsys):
+    """A kinematic table cannot hold the harmonics: export writes the rigid geometry and says so."""
+    from kincal.io.calfile import save_calibration
+
+    save_calibration(study["results"]["on", True], tmp_path / "CAL.json")
+    assert main(["export", str(tmp_path / "CAL.json"), "--format", "robot", "-o", str(tmp_path / "r.json")]) == 0
+    err = capsys.readouterr().err
+    assert "transmission harmonics" in err and "rigid geometry" in err
+    exported = json.loads((tmp_path / "r.json").read_text())
+    assert "transmission" not in json.dumps(exported.get("joints", ""))

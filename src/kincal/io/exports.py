@@ -505,10 +505,17 @@ class ExportSource:
     def notes(self) -> list[str]:
         """What the user must know about the source itself (e.g. an undetermined tool orientation)."""
         c = self.calibration
+        out = []
         if c is not None and c.position_only:
-            return [f"{Path(c.source).name} was calibrated from positions only: the tool (target) orientation is "
-                    "not determined, only its position; give the tool frame its real orientation before use"]
-        return []
+            out.append(f"{Path(c.source).name} was calibrated from positions only: the tool (target) orientation is "
+                       "not determined, only its position; give the tool frame its real orientation before use")
+        kinds = getattr(getattr(c, "joint_errors", None), "kinds", ())
+        if kinds:
+            what = " and ".join({"compliance": "gravity compliance", "transmission": "transmission harmonics"}[k]
+                                for k in kinds)
+            out.append(f"{Path(c.source).name} also identified joint errors ({what}) that a kinematic table has no "
+                       "place for: the export is the rigid geometry; kincal compensate / filter apply them")
+        return out
 
 
 def load_export_source(spec: str | Path) -> ExportSource:
