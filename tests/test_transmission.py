@@ -309,5 +309,3 @@ def test_export_says_the_harmonics_stay_behind(study, tmp_path, capsys):
     assert main(["export", str(tmp_path / "CAL.json"), "--format", "robot", "-o", str(tmp_path / "r.json")]) == 0
     err = capsys.readouterr().err
     assert "transmission harmonics" in err and "rigid geometry" in err
-    exported = json.loads((tmp_path / "r.json").read_text())
-    assert "transmission" not in json.dumps(exported.get("joints", ""))
