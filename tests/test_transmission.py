@@ -309,3 +309,14 @@ def test_export_says_the_harmonics_stay_behind(study, tmp_path, capsys):
     assert main(["export", str(tmp_path / "CAL.json"), "--format", "robot", "-o", str(tmp_path / "r.json")]) == 0
     err = capsys.readouterr().err
     assert "transmission harmonics" in err and "rigid geometry" in err
+
+
+def test_demo_report_shows_the_study(study, tmp_path):
+    """``demo --transmission`` puts the study's numbers in the experiment report."""
+    from kincal.report import write_experiment_report
+
+    exp = {"methods": [{"key": "before"}, {"key": "zrm", "test": {"pos_mean": 0.02}}],
+           "transmission": {k: v for k, v in study.items() if k != "results"}}
+    json.dumps(exp["transmission"], allow_nan=False)  # JSON-ready without the calibrations
+    text = write_experiment_report(exp, tmp_path / "rep").read_text()
+    assert f"{study['with_transmission']:.4f} mm" in text and f"{100 * study['gap_closed']:.0f} %" in text
