@@ -200,29 +200,21 @@ def load_robot(name_or_path: str | Path) -> Robot:
         raise KincalInputError(f"unknown robot {s!r}",
                                hint=f"use one of {', '.join(builtin_names())} or a robot file path")
     else:
-        from ..io.calfile import calibration_from_dict, is_calibration_file, load_calibration, looks_like_calibration
+        from ..io.calfile import calibration_from_dict, calibration_if_file, looks_like_calibration
 
-        if is_calibration_file(p):
-            return _calibrated_robot(load_calibration(p))
+        cal = calibration_if_file(p)
+        if cal is not None:
+            return cal.require_robot("stand in for a robot")
         label = s
         data = load_document(p, s, lines)
         if looks_like_calibration(data):  # e.g. a CAL.json whose 'format' was lost
-            return _calibrated_robot(calibration_from_dict(data, label))
+            return calibration_from_dict(data, label).require_robot("stand in for a robot")
     try:
         return robot_from_dict(data, label)
     except KincalInputError as exc:
         if exc.row is None and exc.key:  # point at the line too, as the CSV readers do
             exc.row = line_of(exc.key, lines)
         raise
-
-
-def _calibrated_robot(cal) -> Robot:
-    """A CAL.json is a robot too: the calibrated arm in its base frame (tool = the measured target)."""
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration ({cal.method}) has no rigid robot base (the paper's fitted T0), "
-                               "so it cannot stand in for a robot", file=cal.source,
-                               hint="calibrate with --method zrm-mdh for a table a controller can take")
-    return cal.robot
 
 
 def _suggest(key: str, allowed) -> str:
@@ -270,9 +262,13 @@ class _Reader:
             if default is None:
                 self.fail(where + key, "missing", hint=f"add '{key}'")
             return default
-        x = self._finite(d[key], where + key) * scale
+        return self.scaled(d[key], where + key, scale, bound, unit)
+
+    def scaled(self, v, key: str, scale: float = 1.0, bound: float | None = None, unit: str = "") -> float:
+        """The finite number ``v`` (at ``key``) times ``scale``; ``bound`` (after scaling) caps its magnitude."""
+        x = self._finite(v, key) * scale
         if bound is not None and abs(x) > bound:
-            self.fail(where + key, f"{d[key]!r} is implausibly large (more than {bound / scale:g} {unit})",
+            self.fail(key, f"{v!r} is implausibly large (more than {bound / scale:g} {unit})",
                       hint="check the value and the file's units")
         return x
 
@@ -551,13 +547,9 @@ def _controller_from_dict(r: _Reader, c, joint_types, joint_names, L: float, A: 
         return float(x)
 
     def offset(x, key, i):
-        rev = joint_types[i] == "R"
-        v = r._finite(x, key) * (A if rev else L)
-        bound = 2 * np.pi * MAX_TURNS if rev else MAX_REACH_MM
-        if abs(v) > bound:
-            r.fail(key, f"offset {x!r} is implausibly large (more than {bound / (A if rev else L):g} "
-                   f"{au if rev else lu})", hint="check the value and the file's units")
-        return v
+        if joint_types[i] == "R":
+            return r.scaled(x, key, A, 2 * np.pi * MAX_TURNS, au)
+        return r.scaled(x, key, L, MAX_REACH_MM, lu)
 
     s = per_joint("sign", 1.0, sign)
     o = per_joint("offset", 0.0, offset)
