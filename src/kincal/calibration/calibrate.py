@@ -257,7 +257,7 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     compliance : {"auto", "dynamics", "lumped"}, optional
         Identify joint compliance under gravity with the geometry (:mod:`.compliance`); ``auto``
         takes ``dynamics`` when the robot file has link masses. ``result.model`` then deflects the
-        joints (a :class:`~kincal.calibration.compliance.ComplianceModel`).
+        joints (a :class:`~kincal.calibration.joint_errors.JointErrorModel` with a gravity term).
     payload_kg : float, optional
         Payload during the measurements, kg (the ``dynamics`` form; default the robot file's).
     model_choice : bool, default True
