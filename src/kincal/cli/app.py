@@ -325,8 +325,8 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
                 model = cal.measurement_model
             else:
                 model = cal.require_robot("give poses in the base frame (use --frame tracker)").model
-            if cal.compliance is not None or payload_kg is not None:
-                model = cal.deflecting_model(payload_kg, frame)  # with the identified gravity deflection
+            if cal.joint_errors is not None or payload_kg is not None:
+                model = cal.deflecting_model(payload_kg, frame)  # with the identified joint errors
             r = cal.robot or cal.nominal_robot
         else:
             model = r.model
@@ -500,10 +500,12 @@ def _print_cv(cvr: dict) -> None:
               show_default=True, help="dynamics: masses from the robot file's dynamics section; lumped: unknown "
                                       "mass·lever products; auto: dynamics when the robot file has link masses")
 @click.option("--payload", default=None, help="payload during the measurements, with its unit (e.g. 1.2kg, 800g)")
+@click.option("--transmission", is_flag=True, help="identify each revolute joint's transmission error (first "
+                                                   "harmonic: gear eccentricity) with the geometry")
 @_ERROR_MODEL
 @_ANGLE_UNIT
 def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
-                  compliance_form, payload, error_model, angle_unit):
+                  compliance_form, payload, transmission, error_model, angle_unit):
     """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
 
     ROBOT may be an earlier CAL.json: the calibration then starts from that result (the rig frames
@@ -528,6 +530,8 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         if not compliance:
             raise KincalInputError("--payload is for --compliance", key="--payload", hint="add --compliance")
         comp = {"compliance": compliance_form, "payload_kg": None if payload is None else parse_mass(payload)}
+    if transmission:
+        comp = (comp or {}) | {"transmission": True}
     if output is None:
         raise KincalInputError("missing option -o CAL.json", key="-o", hint="add -o CAL.json")
     with Outputs(inputs=[meas, val, robot]) as out:
@@ -552,19 +556,24 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     res = calibrate(r, m, validation=v, input_file=meas, **opts, **(comp or {}))
     if cvr is not None:
         res.cross_validation = cvr
-        if comp:  # the model-choice guard: the same folds without compliance
-            from ..calibration.calibrate import compliance_cv_check
+        if comp:  # the model-choice guard: the same folds without each joint-error term
+            from ..calibration.calibrate import joint_error_cv_check
 
-            compliance_cv_check(res, cvr, cross_validate(r, m, cv, **opts))
+            for kind, off in (("compliance", {"compliance": None, "payload_kg": None}),
+                              ("transmission", {"transmission": False})):
+                if comp.get(kind):
+                    joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
     a = res.analysis
     console.print(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
     console.print(a.summary())
     console.print(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
                   f"σ0 = {res.fit.sigma0:.3f}")
-    if comp:
+    if comp and comp.get("compliance"):
         mc = res.options["model_choice"]
         console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identifiable; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
+    if comp and comp.get("transmission"):
+        _print_transmission(res)
     corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
     if corr:  # information, not a fault: the standard deviations account for it
         top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])
@@ -597,6 +606,22 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
         console.print(f"wrote report {report}/index.html")
+
+
+def _print_transmission(res) -> None:
+    """The identified transmission harmonics: amplitude ± σ and phase per joint, dropped ones named."""
+    from ..calibration.transmission import harmonic_table
+
+    mc = res.options["transmission_choice"]
+    t = _table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
+               title="transmission error Δq = A sin(q + φ) (first harmonic, model joint angle)")
+    for r in harmonic_table(res.model, res.fit):
+        sig = r["amplitude_std_urad"]
+        t.add_row(f"{r['joint']}", f"{r['amplitude_urad']:.1f}", "" if sig is None else f"{sig:.1f}",
+                  f"{r['phase_deg']:.1f}", r["status"])
+    console.print(t)
+    console.print(f"transmission: {mc['n_parameters']} harmonic coordinates identifiable; BIC {mc['bic']:.1f} with, "
+                  f"{mc['bic_without']:.1f} without (lower is better)")
 
 
 def _report_accuracy_map(res, robot, meas, val) -> dict | None:
@@ -638,7 +663,7 @@ def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
     with Outputs(inputs=[cal, joints]) as out:
         dest = out.file(output, "-o")
         c = load_calibration(cal)
-        model = c.deflecting_model(_payload(payload, c, cal))  # with the gravity deflection, if identified
+        model = c.deflecting_model(_payload(payload, c, cal))  # with the identified joint errors, if any
         # The joint columns are controller readings; the embedded robot holds the controller map.
         robot_ = c.robot or c.nominal_robot
         q, rows = _read_joint_file(joints, model, angle_unit)
@@ -785,16 +810,19 @@ def _sampler_budget(robot, region, n_poses: int) -> int:
                                              "the arm's own box on other arms (spanning a track)")
 @click.option("--no-orientation", is_flag=True, help="position-only data (a single SMR)")
 @click.option("--compliance", is_flag=True, help="add gravity-induced joint deflection")
+@click.option("--transmission", is_flag=True, help="add joint transmission errors (gear eccentricity: 30–80 µrad first "
+                                                   "harmonic per revolute joint, 5–10 µrad second harmonic)")
 @click.option("--validation", type=click.IntRange(0, 10_000_000), default=0,
               help="also write this many held-out poses of the same arm to OUTPUT's '-val' sibling")
 @click.option("--iso9283", is_flag=True, help="an ISO 9283 pose test run instead (pose_id, cycle columns) of the "
                                               "--region cube or the largest cube; same arm and rig as the seed's")
 @click.option("--cycles", default=30, show_default=True, type=click.IntRange(2, 100_000), help="--iso9283 cycles")
-def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, validation, iso9283, cycles):
+def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, transmission, validation,
+                 iso9283, cycles):
     """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin)."""
     if iso9283:
-        if poses is not None or validation or compliance:
-            _fail("--iso9283 takes --cycles, not --poses, --validation or --compliance")
+        if poses is not None or validation or compliance or transmission:
+            _fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
         from .iso9283 import simulate_run
 
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles)
@@ -818,9 +846,14 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         reg = _parse_region(region, boxes)
         sizes = [poses] + ([validation] if validation else [])
         budget = _sampler_budget(r, reg, sum(sizes))
+        if transmission:
+            from ..sim.simulate import Transmission
+
+            transmission = Transmission.for_robot(r)
         try:
             sets, tr = simulate_sets(r, sizes, seed, region=reg, orientation=not no_orientation,
-                                     compliance=compliance, max_tries=budget, rig=twin_rig(r, seed, boxes))
+                                     compliance=compliance, transmission=transmission or None, max_tries=budget,
+                                     rig=twin_rig(r, seed, boxes))
         except ValueError as exc:  # e.g. a region the arm cannot reach
             raise KincalInputError(str(exc).split(";")[0],
                                    hint="move the --region closer to the robot or enlarge it") from None
@@ -845,6 +878,8 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
 @click.option("--trials", default=1, show_default=True, type=click.IntRange(1, 100_000),
               help="Monte Carlo over this many seeded twins (mean ± std)")
 @click.option("--compliance", is_flag=True, help="also run with gravity compliance (non-geometric error)")
+@click.option("--transmission", is_flag=True, help="also calibrate a twin with joint transmission errors, with and "
+                                                   "without --transmission")
 @click.option("--report", "report_dir", default="kincal-demo-report", show_default=True,
               type=click.Path(file_okay=False), help="report folder (HTML + PNG)")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 256), help="local processes")
@@ -852,7 +887,7 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
 @click.option("--robot", default="staubli-tx60", show_default=True,
               help="built-in name or robot file: the arm of the simulated experiment (the paper's is the TX60; "
                    "other arms get sampling boxes and a tracker placement from their own workspace)")
-def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler, robot):
+def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, scheduler, robot):
     """The seed paper's experiment (§5) on a simulated Stäubli TX60 (or --robot) + laser tracker."""
     import time
 
@@ -862,14 +897,14 @@ def demo_cmd(seed, trials, compliance, report_dir, workers, scheduler, robot):
         r = _load_robot(robot)
         if compliance:
             _check_compliance(r)
-        exp = _demo(seed, trials, compliance, workers, scheduler, r)
+        exp = _demo(seed, trials, compliance, workers, scheduler, r, transmission)
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)
     console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)")
 
 
-def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
+def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=False) -> dict:
     from rich.console import Console
     from rich.progress import Progress
 
@@ -891,6 +926,11 @@ def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
             by = {m["key"]: m for m in exp_c["methods"]}
             geo = {m["key"]: m for m in exp["methods"]}["zrm-mdh"]["test"]["pos_mean"]
             exp["compliance"] = {"geometric_only": geo, "with_compliance": by["zrm-mdh"]["test"]["pos_mean"]}
+    if transmission:
+        from ..sim.experiment import transmission_study
+
+        st = transmission_study(seed, robot)
+        exp["transmission"] = {k: v for k, v in st.items() if k != "results"}
     wide = Console(width=max(console.width, 132))
     wide.print(summary_table(exp, "position"))
     wide.print(summary_table(exp, "orientation"))
@@ -913,6 +953,12 @@ def _demo(seed, trials, compliance, workers, scheduler, robot) -> dict:
         c = exp["compliance"]
         console.print(f"with gravity compliance: {c['with_compliance']:.4f} mm vs {c['geometric_only']:.4f} mm "
                       f"geometric-only — {c['with_compliance'] - c['geometric_only']:.4f} mm is non-geometric")
+    if "transmission" in exp:
+        t = exp["transmission"]
+        console.print(f"with transmission errors (seed {t['seed']}, validation poses): {t['geometric_only']:.4f} mm "
+                      f"geometric-only → {t['with_transmission']:.4f} mm with --transmission (floor "
+                      f"{t['floor']:.4f} mm: {100 * t['gap_closed']:.0f} % of the gap closed); on the twin without "
+                      f"them --transmission changes the error by {100 * t['null_change']:+.1f} %")
     console.print(exp.get("winner_line", ""))
     iso = exp.get("iso9283")
     if iso:
