@@ -40,6 +40,7 @@ from .identify import (
     levenberg_marquardt,
 )
 from .quality import QualityWarning, check_fit
+from .selection import Elimination, backward_elimination
 
 __all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
            "minimum_poses", "cross_validate", "compliance_cv_check"]
@@ -74,6 +75,7 @@ class CalibrationResult:
     options: dict = field(default_factory=dict)
     warnings: list[QualityWarning] = field(default_factory=list)  # from quality.check_fit
     cross_validation: dict = field(default_factory=dict)  # cross_validate's result, when asked for
+    elimination: Elimination | None = None  # insignificant coordinates dropped after the QR (lumped compliance)
 
     @property
     def robot_model(self) -> KinematicModel:
@@ -85,20 +87,24 @@ class CalibrationResult:
         Keys: ``name``, ``unit`` (``mm`` / ``rad``), ``value_of`` (what ``nominal`` / ``identified``
         measure, see :func:`coordinate_values`), ``nominal``, ``identified``, ``change``, ``std`` (one
         standard deviation from the fit covariance; ``None`` when not free) and ``status``:
-        ``identified``, ``redundant`` (fixed at nominal by the QR), ``fixed`` (by the user) or
-        ``undetermined`` (the data cannot determine it at all: the target's orientation in the
-        flange from position-only data).
+        ``identified``, ``redundant`` (fixed at nominal by the QR), ``insignificant`` (kept by the
+        QR, then fixed at nominal by the backward elimination, :attr:`elimination`), ``fixed`` (by
+        the user) or ``undetermined`` (the data cannot determine it at all: the target's
+        orientation in the flange from position-only data).
         """
         ident = self.identified_model
         nom = convert(self.nominal, ident.convention) if self.nominal.convention != ident.convention else self.nominal
         std = dict(zip(self.fit.free, self.fit.std))
         position_only = self.analysis.error_model == "position"
+        insignificant = set(self.elimination.dropped_names) if self.elimination is not None else set()
         rows = []
         for name, unit, (kind, v0, v1) in zip(ident.error_names, ident.error_units, coordinate_values(nom, ident)):
             if name in std:
                 status = "identified"
             elif position_only and name in UNDETERMINED_BY_POSITIONS:
                 status = "undetermined"
+            elif name in insignificant:
+                status = "insignificant"
             else:
                 status = "redundant" if name in self.analysis.redundant else "fixed"
             change = v1 - v0
@@ -292,6 +298,9 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     # Every method starts from the best rig fit; the paper's variants keep those rig frames frozen
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
     fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss)
+    elimination = None
+    if compliance and before.bodies.form == "lumped":
+        fit, elimination = _eliminate_lumped(before, meas, fit, weights, error_model, max_iter, loss)
     identified = fit.model
     geometry = identified.geometry if compliance else identified
     model, disc = identified, None
@@ -309,7 +318,7 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     tracker_T_base = identified.base @ inv_T(start.base)
     res = CalibrationResult(method=method, robot=robot, nominal=nominal, before=before, model=model,
                             tracker_T_base=tracker_T_base, analysis=analysis, fit=fit, identified_model=identified,
-                            conversion_discrepancy=disc)
+                            conversion_discrepancy=disc, elimination=elimination)
     res.fit_stats = {"before": error_statistics(before, meas, frame=tracker_T_base),
                      "after": error_statistics(model, meas, frame=tracker_T_base)}
     if validation is not None:
@@ -330,6 +339,18 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     return res
 
 
+def _eliminate_lumped(model, meas: Measurements, fit: FitResult, weights: Weights, error_model: str, max_iter: int,
+                      loss: str) -> tuple[FitResult, Elimination]:
+    """The lumped form's mass·lever products that are not significant go back to zero (:mod:`.selection`).
+
+    Its ~30 coefficients a 6R arm keeps after the QR are a family most of whose members are zero
+    or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
+    validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
+    """
+    return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model,
+                                max_iter=max_iter, loss=loss)
+
+
 def _compliance_choice(res, rigid: KinematicModel, meas: Measurements, weights: Weights, error_model: str,
                        max_iter: int, loss: str, free: set[str]) -> dict:
     """BIC / AIC of the fit with compliance against the same fit without it (same data, weights)."""
@@ -342,8 +363,10 @@ def _compliance_choice(res, rigid: KinematicModel, meas: Measurements, weights: 
     with_c = information_criteria(res.fit.cost, L, len(res.fit.free))
     without = information_criteria(fit0.cost, L, len(fit0.free))
     n_c = len(res.fit.free) - len(fit0.free)
+    el = res.elimination
     return {"form": res.options["compliance"], "n_compliance": int(n_c),
             "compliance_kept": [n for n in res.fit.free if n not in set(rigid.error_names)],
+            "compliance_dropped": list(el.dropped_names) if el is not None else [],
             "bic": with_c["bic"], "bic_rigid": without["bic"], "aic": with_c["aic"], "aic_rigid": without["aic"],
             "cost": float(res.fit.cost), "cost_rigid": float(fit0.cost)}
 
@@ -357,14 +380,22 @@ def compliance_cv_check(res, cv_with: dict, cv_without: dict) -> None:
 
 def _compliance_warnings(choice: dict) -> list[QualityWarning]:
     out = []
-    if choice["bic"] >= choice["bic_rigid"]:
+    dropped = choice.get("compliance_dropped") or []
+    if choice["n_compliance"] == 0 and dropped:
+        out.append(QualityWarning(
+            "compliance-not-supported",
+            f"none of the {len(dropped)} compliance parameters ({choice['form']} form) is significant on these data "
+            "(backward elimination, Bonferroni-corrected t-test at 5 %): all were dropped and the model is the "
+            "rigid one — the arm's sag is below the noise here; calibrate without --compliance"))
+    elif choice["bic"] >= choice["bic_rigid"]:
         out.append(QualityWarning(
             "compliance-not-supported",
             f"the {choice['n_compliance']} compliance parameters ({choice['form']} form) do not pay for themselves "
             f"on these data: BIC {choice['bic']:.1f} with them, {choice['bic_rigid']:.1f} without (lower is better) — "
             "the arm's sag is below the noise here; calibrate without --compliance"))
     cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_rigid")
-    if cv is not None and cv0 is not None and cv >= cv0:
+    # Equal within rounding (every fold dropped every coefficient: the same rigid fits) is not better.
+    if cv is not None and cv0 is not None and cv >= cv0 * (1.0 - 1e-9):
         out.append(QualityWarning(
             "compliance-cv",
             f"cross-validation: {cv:.4f} mm mean held-out error with compliance, {cv0:.4f} mm without — the extra "

@@ -569,8 +569,12 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
                   f"σ0 = {res.fit.sigma0:.3f}")
     if comp:
         mc = res.options["model_choice"]
-        console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identifiable; "
+        console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
+        if res.elimination is not None and res.elimination.dropped:
+            el = res.elimination
+            console.print(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
+                          f"{el.t_critical:.2f}, Bonferroni {el.alpha:.0%}): {', '.join(el.dropped_names)}")
     corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
     if corr:  # information, not a fault: the standard deviations account for it
         top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])

@@ -44,7 +44,7 @@ _STAT_AXES = ("pos_mean_abs", "pos_rms_xyz", "pos_max_abs", "rot_mean_abs", "rot
 #: Outlier lines kept in the file; the full per-pose list is in the ``--residuals`` CSV.
 MAX_OUTLIER_LINES = 100
 _OBSERVABILITY = ("O1", "O2", "O3", "O4", "O5")
-_STATUSES = ("identified", "redundant", "fixed", "undetermined")
+_STATUSES = ("identified", "redundant", "insignificant", "fixed", "undetermined")
 _VALUE_OF = ("parameter", "tilt", "shift", "twist", "compliance")
 # FK agreement a derived section must have with its source (written at full precision, so far below).
 _TOL_MM, _TOL_RAD = 1e-6, 1e-9
@@ -189,6 +189,8 @@ def _compliance_block(res) -> dict | None:
     out = comp.zero_pose_terms(inv_T(res.tracker_T_base))
     out["payload_kg"] = comp.bodies.payload_kg
     out["model_choice"] = res.options.get("model_choice")
+    el = getattr(res, "elimination", None)
+    out["elimination"] = None if el is None else el.to_dict()
     return out
 
 
@@ -584,6 +586,7 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
         identified, compliance = _compliance_from_block(c, d["compliance"], identified, model, tracker_T_base)
     _check_frames(c, d["frames"], tracker_T_base, model.tool, position_only)
     _check_parameters(c, d["parameters"], identified, position_only, nominal)
+    _check_elimination(c, d)
     _check_summaries(c, d, identified)
     if "converted_from" in d:
         c.string(d["converted_from"], "converted_from", tuple(CONVENTIONS))
@@ -650,6 +653,33 @@ def _compliance_from_block(c: _Check, block, identified: KinematicModel, model: 
         c.mapping(mc, mkey)
     comp = ComplianceModel.from_zero_pose_terms(model, terms, fk_T_frame=tracker_T_base)
     return comp.with_geometry(identified), comp
+
+
+def _check_elimination(c: _Check, d: dict) -> None:
+    """``compliance.elimination`` (optional: older files lack it) lists exactly the rows of status
+    ``insignificant``, each with its estimate, standard deviation and t-value."""
+    block = d["compliance"] if isinstance(d["compliance"], dict) else {}
+    el = block.get("elimination")
+    insignificant = [r["name"] for r in d["parameters"] if r["status"] == "insignificant"]
+    if el is None:
+        if insignificant:
+            c.fail("compliance.elimination", f"missing, but {insignificant[0]} has status 'insignificant'")
+        return
+    key = "compliance.elimination"
+    c.mapping(el, key)
+    for k in ("alpha", "t_critical"):
+        c.number(*c.get(el, k, key))
+    c.integer(*c.get(el, "rounds", key))
+    dropped, dkey = c.get(el, "dropped", key)
+    names = []
+    for i, row in enumerate(c.listof(dropped, dkey)):
+        c.mapping(row, f"{dkey}[{i}]")
+        names.append(c.string(*c.get(row, "name", f"{dkey}[{i}]")))
+        for k in ("value", "std", "t"):
+            c.number(*c.get(row, k, f"{dkey}[{i}]"))
+    if sorted(names) != sorted(insignificant):
+        c.fail(dkey, f"lists {len(names)} coordinates, the parameter rows have {len(insignificant)} of status "
+                     "'insignificant'", hint="the two are written together; restore the file kincal wrote")
 
 
 def _check_covariance(c: _Check, block, identified: KinematicModel) -> None:

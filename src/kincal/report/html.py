@@ -236,7 +236,7 @@ th,td{border:1px solid #dde3ea;padding:3px 8px;text-align:left;vertical-align:to
 th{background:#eef2f6} tbody tr:nth-child(even){background:#f8fafb}
 td.n{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 td.paper{background:#fff8e1} th.paper{background:#ffecb3}
-tr.redundant td{color:#8a8f96} tr.fixed td{color:#8a8f96;font-style:italic}
+tr.redundant td,tr.insignificant td{color:#8a8f96} tr.fixed td{color:#8a8f96;font-style:italic}
 figure{margin:14px 0 22px} figure img{max-width:100%;border:1px solid #e3e7ec}
 figcaption{font-size:.86em;color:#4a5561;margin-top:4px}
 code{background:#f0f2f5;padding:0 3px;border-radius:3px}
@@ -665,6 +665,7 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
     table, counts = _param_rows_html(res.parameter_rows())
     body.append(f"<p>Identified model: <code>{_e(res.identified_model.convention)}</code> — "
                 f"{counts.get('identified', 0)} identified, {counts.get('redundant', 0)} redundant"
+                f"{', ' + str(counts.get('insignificant')) + ' insignificant' if counts.get('insignificant') else ''}"
                 f"{', ' + str(counts.get('fixed')) + ' fixed' if counts.get('fixed') else ''} "
                 "(analogue of the paper's Table 3). std: one standard deviation from the fit covariance.</p>")
     body.append(table)
@@ -699,6 +700,14 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
     ]))
     body.append(f"<p><b>Redundant / fixed coordinates ({len(an.redundant)}):</b> "
                 f"{_e(', '.join(an.redundant) if an.redundant else 'none')}</p>")
+    el = getattr(res, "elimination", None)
+    if el is not None:
+        dropped = "; ".join(f"{d.name} (t = {d.t:+.2f})" for d in el.dropped) or "none"
+        body.append(f"<p><b>Insignificant coordinates ({len(el.dropped)} of {len(el.candidates)} compliance "
+                    f"coordinates the QR kept):</b> {_e(dropped)}. Backward elimination: the coordinate with the "
+                    f"smallest |t| = |estimate| / std goes back to zero and the rest are refitted while |t| &lt; "
+                    f"{el.t_critical:.2f}, the two-sided Bonferroni-corrected {el.alpha:.0%} level over the family."
+                    "</p>")
     body.append(_img(_identifiability_figure(folder, res),
                      "Top: singular values of the scaled identification Jacobian (kept columns). Bottom: |R_kk| of "
                      "the priority-order QR per error coordinate; below the tolerance a coordinate is redundant."))
