@@ -50,6 +50,8 @@ def workspace(tmp_path_factory) -> Path:
     write_measurements(ws / "meas.csv", meas)
     write_measurements(ws / "val.csv", val)
     save_calibration(calibrate(tx60, meas, "zrm-mdh"), ws / "cal.json")
+    # Lumped compliance on a rigid twin: every coefficient dropped as insignificant (compliance.elimination).
+    save_calibration(calibrate(tx60, meas, compliance="lumped"), ws / "lumped-cal.json")
     save_robot(load_robot("ur5e"), ws / "robot.yaml")
     for name in ("joints.csv", "tracker_export.csv", "joints_for_tracker.csv", "three_smr.csv"):
         shutil.copy(EXAMPLES / name, ws / name)
@@ -476,6 +478,8 @@ INPUT_CASES = [
          "robot-track-m.yaml"),
     Case("calibrate:track-limits-in-wrong-unit", ("calibrate", "meas.csv", "--robot", "robot-track-m.yaml", "-o",
                                                   "c.json"), 2, "limits"),
+    Case("predict:cal-elimination-edited", ("predict", "cal-elimination-edited.json", "joints.csv", "-o", "p.csv"),
+         2, "compliance.elimination.dropped"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]
@@ -496,6 +500,9 @@ def _edited_calibrations(ws: Path) -> None:
     d = json.loads(json.dumps(cal))
     d["tracker_T_base"][0][3] = 1e300
     (ws / "cal-huge-frame.json").write_text(json.dumps(d))
+    d = json.loads((ws / "lumped-cal.json").read_text())
+    d["compliance"]["elimination"]["dropped"].pop()  # a row still says 'insignificant'
+    (ws / "cal-elimination-edited.json").write_text(json.dumps(d))
 
 
 @pytest.fixture()

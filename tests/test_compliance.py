@@ -14,24 +14,10 @@ from kincal.errors import KincalInputError
 from kincal.io.measurements import write_measurements
 from kincal.kinematics.convert import convert
 from kincal.robots import load_robot, robot_from_dict, robot_to_dict
-from kincal.sim.simulate import DEFAULT_MASS_PER_PAYLOAD, simulate_sets
+from kincal.sim.dynamics import cad_dynamics
+from kincal.sim.simulate import simulate_sets
 
 TX60 = load_robot("staubli-tx60")
-
-
-def cad_dynamics(robot, flange_T_target, payload_kg=3.0):
-    """What a user would put in the robot file from a CAD model: link masses (here the simulator's
-    rule of thumb) with centres midway between the nominal joint points at zero joints, the payload
-    at the target. Built from the nominal arm, not the simulated (perturbed) one."""
-    z = convert(robot.model, "zrm")
-    q0 = np.zeros((1, robot.n_joints))
-    o = z.chain.joint_frames(q0)[0][:, :3, 3]
-    tip = z.with_frames(tool=z.tool @ flange_T_target).fk(q0)[0][:3, 3]
-    com = 0.5 * (o + np.vstack([o[1:], tip]))
-    masses = payload_kg * np.array(DEFAULT_MASS_PER_PAYLOAD)
-    return {"gravity": [0.0, 0.0, -9.80665],
-            "links": [{"mass_kg": float(m), "com_mm": c.tolist()} for m, c in zip(masses, com)],
-            "payload": {"mass_kg": payload_kg, "com_mm": flange_T_target[:3, 3].tolist()}}
 
 
 @pytest.fixture(scope="module")
@@ -114,11 +100,93 @@ def test_dynamics_form_recovers_the_stiffness(experiments):
 def test_compliance_off_changes_little_and_warns(experiments):
     res, _, _ = experiments[False]
     geo = res[None].validation["after"]["pos_mean"]
-    assert abs(res["dynamics"].validation["after"]["pos_mean"] / geo - 1) < 0.05
     for form in ("dynamics", "lumped"):
+        assert abs(res[form].validation["after"]["pos_mean"] / geo - 1) < 0.05, form
         assert "compliance-not-supported" in [w.code for w in res[form].warnings], form
-        mc = res[form].options["model_choice"]
-        assert mc["bic"] >= mc["bic_rigid"]
+    mc = res["dynamics"].options["model_choice"]
+    assert mc["bic"] >= mc["bic_rigid"]
+    # Lumped: every mass·lever product the QR kept is insignificant on a rigid arm and is dropped.
+    mc, el = res["lumped"].options["model_choice"], res["lumped"].elimination
+    assert mc["n_compliance"] == 0 and mc["compliance_kept"] == []
+    assert len(el.dropped) == len(el.candidates) == 30 and sorted(mc["compliance_dropped"]) == sorted(el.candidates)
+    assert "none of the 30 compliance parameters" in str(res["lumped"].warnings[-1])
+
+
+@pytest.mark.parametrize("name, seed", [("kuka-kr6-r900", 2), ("ur5e", 3)])
+def test_lumped_meets_the_targets_on_other_arms(name, seed):
+    """Issue 9 on arms with other layouts (a KUKA with its offset shoulder, a UR with parallel 2-3-4
+    axes): switched on for a rigid arm the lumped form changes the validation error by < 5 %; on a
+    sagging arm it closes ≥ 80 % of the gap between geometry only and the noise floor."""
+    robot = load_robot(name)
+    for compliant in (False, True):
+        (cal, val), truth = simulate_sets(robot, (50, 40), seed=seed, compliance=compliant)
+        geo = calibrate(robot, cal, validation=val).validation["after"]["pos_mean"]
+        res = calibrate(robot, cal, validation=val, compliance="lumped")
+        after = res.validation["after"]["pos_mean"]
+        if compliant:
+            floor = float(np.linalg.norm(val.position - truth.true_poses(val.q)[:, :3, 3], axis=1).mean())
+            assert (geo - after) / (geo - floor) >= 0.8
+            assert res.elimination.kept and not [w for w in res.warnings if w.code.startswith("compliance")]
+        else:
+            assert abs(after / geo - 1) < 0.05
+            assert "compliance-not-supported" in [w.code for w in res.warnings]
+
+
+def test_elimination_keeps_exactly_the_significant(experiments):
+    """At the final fit every kept lumped coefficient has |t| ≥ the Bonferroni critical value (Student t
+    from scipy.stats, independent of kincal's), every dropped one is exactly zero in the model and had
+    |t| below it when it was dropped."""
+    from scipy import stats
+
+    res, _, _ = experiments[True]
+    r = res["lumped"]
+    el, fit, model = r.elimination, r.fit, r.identified_model
+    L = r.analysis.n_rows
+    crit = stats.t.ppf(1 - el.alpha / (2 * len(el.candidates)), L - len(fit.free))
+    assert el.t_critical == pytest.approx(crit, rel=1e-9)
+    theta = dict(zip(model.compliance_names, model.theta))
+    std = dict(zip(fit.free, fit.std))
+    assert 4 <= len(el.kept) < len(el.candidates)
+    for name in el.kept:
+        assert abs(theta[name] / std[name]) >= crit * 0.999, name
+    for d in el.dropped:
+        assert theta[d.name] == 0.0 and abs(d.t) < crit * 1.001 and d.name not in fit.free
+    assert {d.name for d in el.dropped} | set(el.kept) == set(el.candidates)
+    rows = {row["name"]: row for row in r.parameter_rows()}
+    assert all(rows[d.name]["status"] == "insignificant" and rows[d.name]["std"] is None for d in el.dropped)
+    assert all(rows[n]["status"] == "identified" for n in el.kept)
+
+
+def test_elimination_downdate_predicts_the_refit():
+    """Dropping one coordinate on the linearisation (rank-one downdate) predicts the cost and the other
+    estimates of an explicit Levenberg–Marquardt refit without it."""
+    from kincal.calibration.compliance import wrap_for_identification
+    from kincal.calibration.identify import Weights, _normal_equations, analyze, fit_rig, levenberg_marquardt
+    from kincal.calibration.selection import _linear_pass
+
+    (cal,), _ = simulate_sets(TX60, (40,), seed=11, compliance=True)
+    w = Weights.from_measurements(cal)
+    _, rig = fit_rig(convert(TX60.model, "zrm"), cal, w)
+    model = wrap_for_identification(TX60, "lumped", rig, np.eye(4))
+    an = analyze(model, cal, w)
+    fit = levenberg_marquardt(model, cal, an.kept, w)
+    cols = np.array([model.error_names.index(n) for n in fit.free])
+    JtJ, _ = _normal_equations(fit.model, cal, w, 6, cols, fit.pose_weights, None)
+    comp = [i for i, n in enumerate(fit.free) if n in set(model.compliance_names)]
+    # The first candidate the pass drops (a vanishing α: an infinite critical t, every candidate goes).
+    dropped, _ = _linear_pass(fit, JtJ, an.n_rows, comp, 1, 1e-300, 1)
+    assert len(dropped) == len(comp)
+    first = dropped[0].name
+    C = np.linalg.inv(JtJ)
+    i = fit.free.index(first)
+    predicted_cost = fit.cost + fit.delta[i] ** 2 / C[i, i]
+    predicted = fit.delta - C[:, i] * fit.delta[i] / C[i, i]
+    refit = levenberg_marquardt(model, cal, [n for n in fit.free if n != first], w)
+    assert refit.cost == pytest.approx(predicted_cost, rel=1e-4)
+    keep = [j for j in comp if j != i]
+    got = dict(zip(model.compliance_names, refit.model.theta))
+    np.testing.assert_allclose([got[fit.free[j]] for j in keep], predicted[keep],
+                               atol=1e-3 * np.abs(predicted[keep]).max())
 
 
 def test_parameter_rows_carry_compliance(experiments):
@@ -316,3 +384,27 @@ def test_jacobian_rows_match_the_full_jacobian_for_any_column_order():
     Jp, Jr = model.jacobian_rows(q, cols)
     np.testing.assert_allclose(Jp, J[:, :3, cols], atol=1e-12)
     np.testing.assert_allclose(Jr, J[:, 3:, cols], atol=1e-12)
+
+
+def test_cal_json_lists_the_dropped_coefficients(meas_files, tmp_path):
+    """CAL.json (read back by json, not kincal): rows of status 'insignificant' are exactly the
+    elimination's dropped list; an edit that breaks the pairing is refused, naming the key."""
+    import json
+
+    from kincal.io.calfile import load_calibration
+
+    out = tmp_path / "L.json"
+    assert main(["calibrate", str(meas_files / "meas.csv"), "--robot", "staubli-tx60", "--compliance",
+                 "-o", str(out)]) == 0
+    d = json.loads(out.read_text())
+    el = d["compliance"]["elimination"]
+    insignificant = [r["name"] for r in d["parameters"] if r["status"] == "insignificant"]
+    assert insignificant and sorted(insignificant) == sorted(x["name"] for x in el["dropped"])
+    assert el["n_candidates"] == len(el["kept"]) + len(el["dropped"]) == 30
+    assert all(abs(x["t"]) < el["t_critical"] * 1.001 and x["std"] > 0 for x in el["dropped"])
+    kept = {r["name"] for r in d["parameters"] if r["status"] == "identified"}
+    assert set(el["kept"]) <= kept and set(el["kept"]) == set(d["compliance"]["model_choice"]["compliance_kept"])
+    del el["dropped"][0]
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(KincalInputError, match=r"compliance\.elimination\.dropped"):
+        load_calibration(tmp_path / "bad.json")

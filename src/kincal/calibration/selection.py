@@ -7,13 +7,14 @@ zero — the ``lumped`` compliance form's ~30 mass·lever products on a 6R arm �
 estimates that are pure noise, and each of them adds its variance to every prediction (on a
 rigid twin, +6 … +19 % validation error).
 
-Backward elimination (standard in regression and in calibration practice) drops them one at a time: at the fit, the coordinate with the smallest
-``|t| = |θ̂| / σ(θ̂)`` goes back to its starting value (0 for compliance) while ``|t|`` is below
-the critical value, the remaining coordinates are re-estimated, and the next smallest is
-tested. The level is Bonferroni-corrected over the whole family of ``m`` candidates — a
-two-sided Student-t test at ``α / m`` — so that on data with no effect at all the probability
-that *any* coefficient survives is at most ``α`` (5 %): without the correction about ``m · 5 %``
-of the coefficients would survive by chance, and those few carry the whole over-fit.
+Backward elimination (standard in regression and in calibration practice) drops them one at a
+time: at the fit, the coordinate with the smallest ``|t| = |θ̂| / σ(θ̂)`` goes back to its
+starting value (0 for compliance) while ``|t|`` is below the critical value, the remaining
+coordinates are re-estimated, and the next smallest is tested. The level is Bonferroni-corrected
+over the whole family of ``m`` candidates — a two-sided Student-t test at ``α / m`` — so that on
+data with no effect at all the probability that *any* coefficient survives is at most ``α``
+(5 %): without the correction about ``m · 5 %`` of the coefficients would survive by chance,
+and those few carry the whole over-fit.
 
 Each pass works on the linearisation at the current fit (dropping coordinate ``j`` is a rank-one
 downdate of the covariance: ``θ ← θ − C[:, j] θ_j / C_jj``, cost ``+ θ_j² / C_jj``), then the
@@ -126,7 +127,8 @@ def _linear_pass(fit: FitResult, JtJ: np.ndarray, L: int, candidates: list[int],
 
 
 def backward_elimination(model, meas: Measurements, fit: FitResult, candidates, weights: Weights,
-                         error_model: str = "pose", alpha: float = ALPHA, **lm_options) -> tuple[FitResult, Elimination]:
+                         error_model: str = "pose", alpha: float = ALPHA,
+                         **lm_options) -> tuple[FitResult, Elimination]:
     """Drop the insignificant ``candidates`` from ``fit`` and refit (see the module docstring).
 
     Parameters
