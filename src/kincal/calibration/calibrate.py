@@ -241,7 +241,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
               weights: Weights | None = None, loss: str = "linear", fixed: set[str] | None = None,
               validation: Measurements | None = None, rank_tol: float = 1e-7, max_iter: int = 100,
               input_file: str | None = None, compliance: str | None = None,
-              payload_kg: float | None = None, model_choice: bool = True) -> CalibrationResult:
+              payload_kg: float | None = None, model_choice: bool = True,
+              compliance_alpha: float | None = 0.05) -> CalibrationResult:
     """Calibrate ``robot`` from ``meas`` with ``method`` (see the module docstring).
 
     Parameters
@@ -265,6 +266,10 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     model_choice : bool, default True
         With ``compliance``: also fit without it and compare the two (BIC/AIC, a warning when the
         compliance does not pay). Cross-validation folds skip it: only their held-out error is used.
+    compliance_alpha : float or None, default 0.05
+        ``lumped`` form: family-wise level of the backward elimination of insignificant
+        coefficients (:mod:`.selection`; ``result.elimination``); None keeps every coefficient
+        the QR keeps.
 
     Raises
     ------
@@ -278,6 +283,9 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     """
     if method not in METHODS:
         raise KincalInputError(f"unknown method {method!r}", hint=f"use one of {', '.join(METHODS)}")
+    if compliance_alpha is not None and not 0.0 < compliance_alpha < 1.0:
+        raise KincalInputError(f"compliance_alpha {compliance_alpha!r}: a significance level must lie in (0, 1)",
+                               key="compliance_alpha", hint="use e.g. 0.05, or None to keep every coefficient")
     _check_joint_count(robot, meas)
     meas = robot.model_measurements(meas)  # controller readings → the model's joint variables
     error_model = error_model or ("pose" if meas.full_pose else "position")
@@ -299,8 +307,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
     fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss)
     elimination = None
-    if compliance and before.bodies.form == "lumped":
-        fit, elimination = _eliminate_lumped(before, meas, fit, weights, error_model, max_iter, loss)
+    if compliance and before.bodies.form == "lumped" and compliance_alpha is not None:
+        fit, elimination = _eliminate_lumped(before, meas, fit, weights, error_model, max_iter, loss, compliance_alpha)
     identified = fit.model
     geometry = identified.geometry if compliance else identified
     model, disc = identified, None
@@ -340,14 +348,14 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
 
 
 def _eliminate_lumped(model, meas: Measurements, fit: FitResult, weights: Weights, error_model: str, max_iter: int,
-                      loss: str) -> tuple[FitResult, Elimination]:
+                      loss: str, alpha: float) -> tuple[FitResult, Elimination]:
     """The lumped form's mass·lever products that are not significant go back to zero (:mod:`.selection`).
 
     Its ~30 coefficients a 6R arm keeps after the QR are a family most of whose members are zero
     or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
     validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
     """
-    return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model,
+    return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
                                 max_iter=max_iter, loss=loss)
 
 
