@@ -41,7 +41,7 @@ def critical_t(n_candidates: int, dof: int, alpha: float = ALPHA) -> float:
     """Two-sided Student-t critical value at the Bonferroni level ``alpha / n_candidates``.
 
     A coefficient is significant when ``|θ̂| / σ(θ̂)`` exceeds it; ``dof`` is the residual degrees
-    of freedom (equations − free coordinates). E.g. 30 candidates, 260 dof, α = 5 %: 3.19.
+    of freedom (equations − free coordinates). E.g. 30 candidates, 240 dof, α = 5 %: 3.18.
     """
     from scipy.special import stdtrit  # scipy.stats would add ~0.3 s to the command's start
 
