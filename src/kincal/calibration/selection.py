@@ -99,7 +99,10 @@ def _linear_pass(fit: FitResult, JtJ: np.ndarray, L: int, candidates: list[int],
                  round_no: int) -> tuple[list[Dropped], float]:
     """Drop candidates (indices into ``fit.free``) on the linearisation at ``fit``; returns the
     dropped ones and the critical |t| at the last test."""
-    C = np.linalg.inv(JtJ)  # covariance / σ0²
+    try:
+        C = np.linalg.inv(JtJ)  # covariance / σ0²
+    except np.linalg.LinAlgError:  # the QR kept independent columns; a singular matrix is rounding
+        C = np.linalg.pinv(JtJ)
     theta = np.array(fit.delta, float)  # change from the starting value, the tested hypothesis
     cost = float(fit.cost)
     p = len(fit.free)
@@ -118,10 +121,7 @@ def _linear_pass(fit: FitResult, JtJ: np.ndarray, L: int, candidates: list[int],
         dropped.append(Dropped(fit.free[i], float(theta[i]), float(np.sqrt(var[j])), float(t[j]), round_no))
         cost += theta[i] ** 2 / C[i, i]
         theta = theta - C[:, i] * (theta[i] / C[i, i])
-        C = C - np.outer(C[:, i], C[i, :]) / C[i, i]
-        C[i, :] = C[:, i] = 0.0
-        C[i, i] = 1.0  # a fixed coordinate: keeps the matrix invertible-shaped, never tested again
-        theta[i] = 0.0
+        C = C - np.outer(C[:, i], C[i, :]) / C[i, i]  # row and column i vanish: coordinate i is fixed
         p -= 1
     return dropped, t_crit
 
