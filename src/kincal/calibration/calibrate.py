@@ -375,6 +375,7 @@ def _compliance_choice(res, rigid: KinematicModel, meas: Measurements, weights: 
     return {"form": res.options["compliance"], "n_compliance": int(n_c),
             "compliance_kept": [n for n in res.fit.free if n not in set(rigid.error_names)],
             "compliance_dropped": list(el.dropped_names) if el is not None else [],
+            "compliance_alpha": el.alpha if el is not None else None,
             "bic": with_c["bic"], "bic_rigid": without["bic"], "aic": with_c["aic"], "aic_rigid": without["aic"],
             "cost": float(res.fit.cost), "cost_rigid": float(fit0.cost)}
 
@@ -393,8 +394,9 @@ def _compliance_warnings(choice: dict) -> list[QualityWarning]:
         out.append(QualityWarning(
             "compliance-not-supported",
             f"none of the {len(dropped)} compliance parameters ({choice['form']} form) is significant on these data "
-            "(backward elimination, Bonferroni-corrected t-test at 5 %): all were dropped and the model is the "
-            "rigid one — the arm's sag is below the noise here; calibrate without --compliance"))
+            f"(backward elimination, Bonferroni-corrected t-test at {choice.get('compliance_alpha') or 0.05:.0%}): "
+            "all were dropped and the model is the rigid one — the arm's sag is below the noise here; calibrate "
+            "without --compliance"))
     elif choice["bic"] >= choice["bic_rigid"]:
         out.append(QualityWarning(
             "compliance-not-supported",
