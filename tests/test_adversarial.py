@@ -51,6 +51,8 @@ def workspace(tmp_path_factory) -> Path:
     write_measurements(ws / "val.csv", val)
     save_calibration(calibrate(tx60, meas, "zrm-mdh"), ws / "cal.json")
     save_calibration(calibrate(tx60, meas, "zrm-mdh", transmission=True), ws / "cal-tr.json")
+    # Lumped compliance on a rigid twin: every coefficient dropped as insignificant (compliance.elimination).
+    save_calibration(calibrate(tx60, meas, compliance="lumped"), ws / "lumped-cal.json")
     save_robot(load_robot("ur5e"), ws / "robot.yaml")
     for name in ("joints.csv", "tracker_export.csv", "joints_for_tracker.csv", "three_smr.csv"):
         shutil.copy(EXAMPLES / name, ws / name)
@@ -522,6 +524,8 @@ INPUT_CASES = [
                                            "-o", "s.csv"), 2, "--transmission"),
     Case("predict:transmission-payload", ("predict", "cal-tr.json", "joints.csv", "-o", "p.csv", "--payload", "2kg"),
          2, "--payload"),
+    Case("predict:cal-elimination-edited", ("predict", "cal-elimination-edited.json", "joints.csv", "-o", "p.csv"),
+         2, "compliance.elimination.dropped"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]
@@ -557,6 +561,9 @@ def _edited_calibrations(ws: Path) -> None:
     edit("cal-tr-short.json", lambda d: d["transmission"]["values"].pop())
     edit("cal-tr-list.json", lambda d: d.__setitem__("transmission", [1, 2, 3]))
     edit("cal-tr-names.json", lambda d: d["transmission"]["names"].__setitem__(0, "tr1.sine"))
+    d = json.loads((ws / "lumped-cal.json").read_text())
+    d["compliance"]["elimination"]["dropped"].pop()  # a row still says 'insignificant'
+    (ws / "cal-elimination-edited.json").write_text(json.dumps(d))
 
 
 @pytest.fixture()

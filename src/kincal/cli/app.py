@@ -570,8 +570,12 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
                   f"σ0 = {res.fit.sigma0:.3f}")
     if comp and comp.get("compliance"):
         mc = res.options["model_choice"]
-        console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identifiable; "
+        console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
+        if res.elimination is not None and res.elimination.dropped:
+            el = res.elimination
+            console.print(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
+                          f"{el.t_critical:.2f}, Bonferroni {el.alpha:.0%}): {', '.join(el.dropped_names)}")
     if comp and comp.get("transmission"):
         _print_transmission(res)
     corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
