@@ -95,6 +95,10 @@ def _load_robot(spec: str):
     return load_robot(spec)
 
 
+#: Commands that never touch numpy: the group does not load it (nor set its BLAS threads) for them.
+_NO_NUMERICS = frozenset({"robots"})
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="kincal")
 @click.option("--threads", metavar="N|auto", envvar="KINCAL_THREADS", default=None,
@@ -113,6 +117,8 @@ def cli(ctx, threads):
     else:
         from_env = ctx.get_parameter_source("threads") == click.core.ParameterSource.ENVIRONMENT
         n = parse_threads(threads, "KINCAL_THREADS" if from_env else "--threads")
+    if ctx.invoked_subcommand in _NO_NUMERICS:  # (a bad --threads is still an error above)
+        return
     ctx.with_resource(blas_threads(n))  # before numpy's first import: OpenBLAS then starts with n threads
     import numpy as np
 
@@ -122,12 +128,11 @@ def cli(ctx, threads):
 @cli.command("robots")
 def robots_cmd():
     """List the built-in robots."""
-    from ..robots import builtin_names
+    from ..builtin_robots import summaries  # the files' top-level keys: no numpy, no models
 
     t = _table("name", "convention", "joints", "description")
-    for name in builtin_names():
-        r = _load_robot(name)
-        t.add_row(name, r.model.convention, str(r.n_joints), r.description)
+    for r in summaries():
+        t.add_row(r.name, r.convention, str(r.n_joints), r.description)
     console.print(t)
 
 

@@ -17,12 +17,12 @@ import json
 import re
 import reprlib
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from ..builtin_robots import builtin_names, builtin_path
 from ..errors import KincalInputError
 from ..kinematics.models import (
     CONVENTIONS,
@@ -168,12 +168,6 @@ class Robot:
         return replace(meas, q=self.to_model_joints(meas.q))
 
 
-def builtin_names() -> list[str]:
-    """Names of the built-in robots."""
-    data = resources.files("kincal.robots") / "data"
-    return sorted(p.name[:-5] for p in data.iterdir() if p.name.endswith(".yaml"))
-
-
 def load_robot(name_or_path: str | Path) -> Robot:
     """A built-in robot by name, a robot file (YAML or JSON) or a CAL.json by path.
 
@@ -193,7 +187,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
     p = Path(s)
     lines: dict[str, int] = {}
     if s in builtin_names():
-        src = resources.files("kincal.robots") / "data" / f"{s}.yaml"
+        src = builtin_path(s)
         label = f"built-in:{s}"
         data = parse_yaml(src.read_text(encoding="utf-8"), label, lines)
     elif not p.suffix and not p.exists():
