@@ -77,15 +77,104 @@ def test_kernel_equals_numpy_reference():
 
 
 @needs_numba
-def test_large_batches_use_the_kernel(monkeypatch):
+def test_sincos_matches_libm():
+    """The kernels' own sine and cosine (reduction + polynomials) against numpy's, over angles far
+    beyond any joint range and at the quadrant boundaries where the reduction switches."""
+    rng = np.random.default_rng(7)
+    k = np.arange(-400, 401)
+    x = np.concatenate([rng.uniform(-100, 100, 20000), k * np.pi / 4, np.nextafter(k * np.pi / 4, np.inf),
+                        np.nextafter(k * np.pi / 4, -np.inf), [0.0, -0.0, 1e-300, 1e4 + 0.1]])
+    s, c = kernel.sincos(x)
+    np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=3e-16)
+    np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=3e-16)
+
+
+def _columns_cases(chain):
+    m = chain.xi.shape[-1]
+    rng = np.random.default_rng(m)
+    return [None, list(rng.permutation(m)[: max(1, m // 3)]), [m - 1, 0]] if m else [None]
+
+
+@needs_numba
+def test_jacobian_kernels_equal_numpy_reference(monkeypatch):
+    """Parameter Jacobian (every built-in convention, column subsets in any order), joint Jacobian
+    and joint frames from the kernels against the numpy path, to ~1e-13 of their scale."""
+    for name in builtin_names():
+        model = load_robot(name).model
+        chain = model.chain
+        q = _q(chain, 700, seed=2)
+        # position rows are lever arms × angles: their rounding scales with the arm's size, even
+        # in a column whose exact values are all zero
+        reach = np.abs(chain._frames(q, keep=False)[0][:, :, 3]).max()
+        for columns in _columns_cases(chain):
+            monkeypatch.setenv(kernel.ENV_VAR, "numpy")
+            ref_p, ref_r = chain.jacobian_rows(q, columns)
+            monkeypatch.setenv(kernel.ENV_VAR, "always")
+            Jp, Jr = chain.jacobian_rows(q, columns)
+            np.testing.assert_allclose(Jp, ref_p, rtol=0, atol=1e-13 * max(reach, np.abs(ref_p).max()))
+            np.testing.assert_allclose(Jr, ref_r, rtol=0, atol=1e-13 * max(1.0, np.abs(ref_r).max()))
+        for method in ("joint_jacobian", "joint_frames", "fk"):
+            monkeypatch.setenv(kernel.ENV_VAR, "numpy")
+            ref = getattr(chain, method)(q)
+            monkeypatch.setenv(kernel.ENV_VAR, "always")
+            got = getattr(chain, method)(q)
+            np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * max(reach, np.abs(ref).max()),
+                                       err_msg=f"{name} {method}")
+
+
+@needs_numba
+def test_jacobian_kernel_against_finite_differences(monkeypatch):
+    """An independent check of the kernel itself: the parameter Jacobian of a ZRM model (world
+    frame: δp of the tool point, rotation vector of δR Rᵀ) by central differences of its FK."""
+    from kincal.kinematics.transforms import rotation_error
+
+    monkeypatch.setenv(kernel.ENV_VAR, "always")
+    model = load_robot("staubli-tx60").model
+    q = _q(model.chain, 5, seed=4)
+    J = model.jacobian(q)
+    h = 1e-6
+    for k in range(0, J.shape[-1], 4):
+        e = np.zeros(J.shape[-1])
+        e[k] = h
+        Tp, Tm = model.retract(e).fk(q), model.retract(-e).fk(q)
+        dp = (Tp[:, :3, 3] - Tm[:, :3, 3]) / (2 * h)
+        dth = rotation_error(Tp[:, :3, :3], Tm[:, :3, :3]) / (2 * h)
+        np.testing.assert_allclose(J[:, :3, k], dp, rtol=0, atol=1e-5 * max(1.0, np.abs(dp).max()))
+        np.testing.assert_allclose(J[:, 3:, k], dth, rtol=0, atol=1e-7)
+
+
+def test_dispatch_rule(monkeypatch):
+    """One rule for every Chain method: large batches load the kernels, and once loaded they serve
+    any batch; KINCAL_KERNEL=numpy never, =always always; nothing without numba."""
     monkeypatch.delenv(kernel.ENV_VAR, raising=False)
+    monkeypatch.setattr(kernel, "_numba_installed", lambda: True)
+    monkeypatch.setattr(kernel, "loaded", lambda: False)
+    assert not kernel.use_kernel(kernel.MIN_POSES - 1) and kernel.use_kernel(kernel.MIN_POSES)
+    monkeypatch.setattr(kernel, "loaded", lambda: True)
+    assert kernel.use_kernel(1)
+    monkeypatch.setenv(kernel.ENV_VAR, "numpy")
+    assert not kernel.use_kernel(10**7)
+    monkeypatch.setenv(kernel.ENV_VAR, "always")
+    monkeypatch.setattr(kernel, "loaded", lambda: False)
+    assert kernel.use_kernel(1)
+    monkeypatch.setattr(kernel, "_numba_installed", lambda: False)
+    assert not kernel.available() and not kernel.use_kernel(10**7)
+
+
+@needs_numba
+def test_every_chain_method_goes_through_the_dispatch(monkeypatch):
+    monkeypatch.delenv(kernel.ENV_VAR, raising=False)
+    monkeypatch.setattr(kernel, "loaded", lambda: False)
     calls = []
-    real = kernel.fk
-    monkeypatch.setattr(kernel, "fk", lambda *a: calls.append(len(a[2])) or real(*a))
+    for fn in ("fk", "frames", "jacobian_rows"):
+        real = getattr(kernel, fn)
+        monkeypatch.setattr(kernel, fn, lambda *a, _f=fn, _r=real: calls.append(_f) or _r(*a))
     chain = load_robot("ur5e").model.chain
-    chain.fk(_q(chain, kernel.MIN_POSES - 1))
+    small = _q(chain, 50)
+    chain.fk(small), chain.joint_frames(small), chain.jacobian(small), chain.joint_jacobian(small)
     assert calls == []
-    q = _q(chain, kernel.MIN_POSES)
-    T = chain.fk(q)
-    assert calls == [kernel.MIN_POSES]
-    np.testing.assert_allclose(T[::997], np.array([_product(chain, row) for row in q[::997]]), rtol=0, atol=1e-10)
+    big = _q(chain, kernel.MIN_POSES)
+    T = chain.fk(big)
+    chain.joint_frames(big[:kernel.MIN_POSES]), chain.joint_jacobian(big)
+    assert calls == ["fk", "frames", "jacobian_rows"]
+    np.testing.assert_allclose(T[::997], np.array([_product(chain, row) for row in big[::997]]), rtol=0, atol=1e-10)

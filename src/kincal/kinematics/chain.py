@@ -107,11 +107,11 @@ class Chain:
     def fk(self, q: np.ndarray) -> np.ndarray:
         """World-to-tool transforms (N×4×4, mm) for joint values ``q`` (N×n; rad / mm).
 
-        Batches of :data:`kincal.kinematics.kernel.MIN_POSES` poses or more run in the compiled
-        kernel when numba is installed (``kincal[fast]``); this numpy product is the reference.
+        Runs in the compiled kernel when :func:`kincal.kinematics.kernel.use_kernel` says so
+        (numba installed, ``kincal[fast]``); this numpy product is the reference.
         """
         q = self._check_q(q)
-        if q.shape[0] >= _kernel.MIN_POSES and _kernel.available():
+        if _kernel.use_kernel(q.shape[0]):
             return _kernel.fk(self.consts, self.joint_types, q)
         A, _ = self._frames(q, keep=False)
         return _to_homogeneous(A)
@@ -122,6 +122,8 @@ class Chain:
         The joint's axis is the frame's z axis and passes through its origin.
         """
         q = self._check_q(q)
+        if _kernel.use_kernel(q.shape[0]):
+            return _to_homogeneous(_kernel.frames(self.consts, self.joint_types, q))
         _, after = self._frames(q, keep=True)
         N = q.shape[0]
         out = np.empty((N, self.n_joints, 4, 4))
@@ -134,8 +136,11 @@ class Chain:
 
     def _jacobian_rows(self, q, xi_all):
         """Position rows (N, 3, m) and rotation rows (N, 3, m) of the pose Jacobian for the
-        generator matrices ``xi_all`` (n+1, 6, m)."""
+        generator matrices ``xi_all`` (n+1, 6, m): the compiled kernel's when
+        :func:`kincal.kinematics.kernel.use_kernel` says so, else the numpy reference below."""
         q = self._check_q(q)
+        if _kernel.use_kernel(q.shape[0]):
+            return _kernel.jacobian_rows(self.consts, self.joint_types, xi_all, q)
         A, after = self._frames(q, keep=True)
         p_tool = A[:, :, 3]
         N, K, m = q.shape[0], xi_all.shape[0], xi_all.shape[-1]
