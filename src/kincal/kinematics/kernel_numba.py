@@ -30,6 +30,15 @@ SIN_COEFFS = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 9))
 COS_COEFFS = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(1, 9))
 
 njit = functools.partial(numba.njit, cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+
+# One signature per kernel, inputs typed read-only: a writable array converts to it, so frozen
+# models' constants, read-only measurement arrays and fresh arrays all reach the same (cached)
+# machine code instead of each combination compiling its own.
+_f8 = numba.types.float64
+_IN = {d: numba.types.Array(_f8, d, "C", readonly=True) for d in (1, 2, 3)}
+_OUT = {d: numba.types.Array(_f8, d, "C") for d in (1, 3, 4)}
+_FLAGS = numba.types.Array(numba.types.boolean, 1, "C", readonly=True)
+_INDEX = numba.types.Array(numba.types.int64, 1, "C", readonly=True)
 s1, s2, s3, s4, s5, s6, s7, s8 = SIN_COEFFS
 c1, c2, c3, c4, c5, c6, c7, c8 = COS_COEFFS
 pio2_1, pio2_2, pio2_3, two_over_pi = PIO2_1, PIO2_2, PIO2_3, TWO_OVER_PI
@@ -52,7 +61,7 @@ def sincos_one(x):
     return s, c
 
 
-@njit
+@njit(numba.void(_IN[1], _OUT[1], _OUT[1]))
 def sincos_array(x, s_out, c_out):
     for i in range(x.shape[0]):
         s_out[i], c_out[i] = sincos_one(x[i])
@@ -184,7 +193,7 @@ def const_step(F, M, m):
         F[11, p] = a0 * m03 + a1 * m13 + a2 * m23 + a3
 
 
-@njit
+@njit(numba.void(_IN[3], _FLAGS, _IN[2], _OUT[3]))
 def fk_kernel(consts, prismatic, q, out):
     N, n = q.shape
     flat = out.reshape(N, 16)
@@ -204,7 +213,7 @@ def fk_kernel(consts, prismatic, q, out):
             T[12], T[13], T[14], T[15] = 0.0, 0.0, 0.0, 1.0
 
 
-@njit
+@njit(numba.void(_IN[3], _FLAGS, _IN[2], _OUT[4]))
 def frames_kernel(consts, prismatic, q, out):
     """out (N, n, 3, 4): each joint's frame just before its motion."""
     N, n = q.shape
@@ -222,7 +231,7 @@ def frames_kernel(consts, prismatic, q, out):
             joint_step(F, qb[j], sb[j], cb[j], m, prismatic[j], consts[j + 1])
 
 
-@njit
+@njit(numba.void(_IN[3], _FLAGS, _IN[2], _INDEX, _INDEX, _INDEX, _IN[3], _IN[3], _OUT[3], _OUT[3]))
 def jacobian_kernel(consts, prismatic, q, slot, ptr, cols, V, W, Jp, Jr):
     """Jp, Jr (N, 3, m), zeroed by the caller. Frame i (0: world, i ≥ 1: after joint i) carries
     generators when slot[i] ≥ 0; its columns are cols[ptr[slot]:ptr[slot + 1]], with the
