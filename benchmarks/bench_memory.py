@@ -5,13 +5,17 @@ simulated once in a child process and saved as ``.npz``; then each measurement r
 :func:`kincal.calibration.calibrate.calibrate` (default method ``zrm``) in a fresh child
 process and reports that child's peak resident set size (``resource.getrusage(RUSAGE_SELF)
 .ru_maxrss``, Linux: KiB), together with the RSS right after loading the data, so the
-pipeline's own share can be told from the input arrays. Wall time is printed for information.
+pipeline's own share can be told from the input arrays. Wall time and the child's CPU time
+(user + system of the calibration, ``time.process_time``; the better figure on a shared machine)
+are printed, and whether the compiled kernels ran (``kernel``) or the numpy path (``numpy``,
+e.g. with ``KINCAL_KERNEL=numpy``).
 
 Run from the repository root::
 
     python benchmarks/bench_memory.py                       # 1,000,000 poses (about 1–2 min)
     python benchmarks/bench_memory.py --poses 100000 200000 # several sizes
     python benchmarks/bench_memory.py --method hayati-mdh
+    python benchmarks/bench_memory.py --kernel auto numpy   # compiled kernels vs numpy path, same data
 
 Target: 1,000,000 poses within 3 GB peak.
 """
@@ -54,11 +58,13 @@ m = Measurements(q=d["q"], position=d["position"], quaternion=d["quaternion"], s
                  sigma_r=d["sigma_r"])
 del d
 loaded = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t = time.perf_counter()
+t, c = time.perf_counter(), time.process_time()
 res = calibrate(load_robot("staubli-tx60"), m, sys.argv[2])
-dt = time.perf_counter() - t
+dt, dc = time.perf_counter() - t, time.process_time() - c
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(loaded, peak, dt, res.fit.converged, res.fit.iterations, res.fit.sigma0, len(res.warnings))
+from kincal.kinematics import kernel
+print(loaded, peak, dt, res.fit.converged, res.fit.iterations, res.fit.sigma0, len(res.warnings), dc,
+      "kernel" if kernel.loaded() else "numpy")
 """
 
 
@@ -66,19 +72,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, nargs="+", default=[1_000_000])
     ap.add_argument("--method", default="zrm")
+    ap.add_argument("--kernel", nargs="+", default=["auto"], choices=["auto", "numpy", "always"],
+                    help="KINCAL_KERNEL of the calibration child, one run each on the same data (default auto)")
     args = ap.parse_args(argv)
     print(f"kincal calibrate --method {args.method}, staubli-tx60 twin, full poses; OPENBLAS_NUM_THREADS="
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')}")
-    print(f"{'poses':>10} {'data MiB':>9} {'peak MiB':>9} {'pipeline MiB':>13} {'time s':>7}  fit")
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')}; load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    print(f"{'poses':>10} {'data MiB':>9} {'peak MiB':>9} {'pipeline MiB':>13} {'wall s':>7} {'CPU s':>7}  path  fit")
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.poses:
             path = str(Path(tmp) / f"meas{n}.npz")
             subprocess.run([sys.executable, "-c", _SIMULATE, str(n), path], check=True, env=_env())
-            out = subprocess.run([sys.executable, "-c", _CALIBRATE, path, args.method], check=True, env=_env(),
-                                 capture_output=True, text=True).stdout.split()
-            loaded, peak = int(out[0]) / 1024, int(out[1]) / 1024
-            print(f"{n:>10} {loaded:>9.0f} {peak:>9.0f} {peak - loaded:>13.0f} {float(out[2]):>7.1f}  "
-                  f"converged={out[3]} iterations={out[4]} σ0={float(out[5]):.3f} warnings={out[6]}")
+            for mode in args.kernel:
+                env = _env()
+                env.pop("KINCAL_KERNEL", None)
+                if mode != "auto":
+                    env["KINCAL_KERNEL"] = mode
+                out = subprocess.run([sys.executable, "-c", _CALIBRATE, path, args.method], check=True, env=env,
+                                     capture_output=True, text=True).stdout.split()
+                loaded, peak = int(out[0]) / 1024, int(out[1]) / 1024
+                print(f"{n:>10} {loaded:>9.0f} {peak:>9.0f} {peak - loaded:>13.0f} {float(out[2]):>7.1f} "
+                      f"{float(out[7]):>7.1f}  {out[8]:<6}converged={out[3]} iterations={out[4]} "
+                      f"σ0={float(out[5]):.3f} warnings={out[6]}", flush=True)
     return 0
 
 

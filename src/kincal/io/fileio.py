@@ -8,7 +8,6 @@ then renamed over the destination in one atomic step.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import stat
 import tempfile
@@ -165,6 +164,8 @@ def file_sha256(path: str | os.PathLike) -> str:
     str
         Lower-case hexadecimal digest (64 characters).
     """
+    import hashlib  # here, not at start-up: only the checksum writers need it
+
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):

@@ -15,7 +15,6 @@ empty one), never a folder of the user's, and never one that holds an input of t
 from __future__ import annotations
 
 import os
-import shutil
 import stat
 import tempfile
 import uuid
@@ -229,7 +228,7 @@ class Outputs:
             except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
                 pass
         for _, stage, _ in self._folders:
-            shutil.rmtree(stage, ignore_errors=True)
+            _rmtree(stage)
         self._files, self._folders = [], []
 
     def _publish(self) -> None:
@@ -265,7 +264,7 @@ class Outputs:
                 except BaseException:
                     os.rename(old, final)
                     raise
-                shutil.rmtree(old, ignore_errors=True)
+                _rmtree(old)
             else:
                 try:
                     os.rename(stage, final)
@@ -283,3 +282,9 @@ class Outputs:
             published.append((final, replaced))
         self._files, self._folders = [], []
         self.published = published
+
+
+def _rmtree(path) -> None:
+    import shutil  # imported here: it loads bz2 and lzma, start-up time a command never needs otherwise
+
+    shutil.rmtree(path, ignore_errors=True)

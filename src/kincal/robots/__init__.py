@@ -12,7 +12,6 @@ file and the key (``joints[3].alpha``) and saying what to do.
 
 from __future__ import annotations
 
-import difflib
 import json
 import re
 import reprlib
@@ -220,6 +219,8 @@ def _calibrated_robot(cal) -> Robot:
 
 
 def _suggest(key: str, allowed) -> str:
+    import difflib  # only for an error message
+
     close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
     return f"did you mean '{close[0]}'?" if close else f"allowed keys: {', '.join(allowed)}"
 
