@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import sys
 import time
 from pathlib import Path
@@ -51,13 +52,26 @@ SEED = 12345
 
 def best_time(fn, repeats: int) -> float:
     """Best wall time (s) of ``repeats`` calls of ``fn``, after one untimed warm-up call."""
+    return best_times(fn, repeats)[0]
+
+
+def best_times(fn, repeats: int, min_sample: float = 0.05) -> tuple[float, float]:
+    """Best wall time and best user CPU time (``resource.getrusage``) per call of ``fn``, s: one
+    warm-up call, then ``repeats`` samples of enough calls to last ``min_sample`` seconds each (so
+    the CPU clock's resolution does not matter). On a shared machine the CPU time is the better
+    estimate of what an idle one would show."""
     fn()
-    best = float("inf")
+    t0 = time.perf_counter()
+    fn()
+    calls = max(1, int(min_sample / max(time.perf_counter() - t0, 1e-9)))
+    best_wall = best_cpu = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        u0, t0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best_wall = min(best_wall, (time.perf_counter() - t0) / calls)
+        best_cpu = min(best_cpu, (resource.getrusage(resource.RUSAGE_SELF).ru_utime - u0) / calls)
+    return best_wall, best_cpu
 
 
 def random_q(robot, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -66,7 +80,9 @@ def random_q(robot, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def environment() -> list[str]:
-    lines = [f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, {os.cpu_count()} cpu"]
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    lines = [f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, {os.cpu_count()} cpu, "
+             f"load average {load}"]
     for var in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
         lines.append(f"  {var}={os.environ.get(var, '(unset)')}")
     try:
@@ -80,9 +96,12 @@ def environment() -> list[str]:
     return lines
 
 
-def row(label: str, n: int, seconds: float, unit: str = "poses/s") -> float:
-    rate = n / seconds
-    print(f"  {label:<44s} {seconds * 1e3:10.2f} ms   {rate:14,.0f} {unit}")
+def row(label: str, n: int, seconds, unit: str = "poses/s") -> float:
+    """One result line; ``seconds`` is a wall time or a (wall, user CPU) pair. Returns the wall rate."""
+    wall, cpu = seconds if isinstance(seconds, tuple) else (seconds, None)
+    rate = n / wall
+    extra = "" if cpu is None or cpu <= 0 else f"   (CPU {n / cpu:14,.0f} {unit})"
+    print(f"  {label:<52s} {wall * 1e3:10.2f} ms   {rate:14,.0f} {unit}{extra}")
     return rate
 
 
@@ -103,33 +122,45 @@ def main(argv=None) -> int:
     robots = {name: load_robot(name) for name in ("puma560", "staubli-tx60")}
     qs = {name: random_q(r, N, rng) for name, r in robots.items()}
 
-    print("\nkincal")
+    print("\nkincal (wall: best of the repeats; CPU: best user CPU time of the process, per call)")
+    from kincal.kinematics import kernel
+
     rates = {}
     for name, r in robots.items():
         m, q = r.model, qs[name]
         m.fk(q[:1])  # compile the chain outside the timing
-        rates[name] = row(f"{name} ({m.convention}) fk", N, best_time(lambda: m.fk(q), args.repeats))
-    from kincal.kinematics import kernel
-
-    print(f"  (model.fk takes the compiled kernel from {kernel.MIN_POSES:,} poses when numba is installed; "
-          f"here: {'kernel' if N >= kernel.MIN_POSES and kernel.available() else 'numpy'})")
-    for name, r in robots.items():
-        ch, q = r.model.chain, qs[name]
-        A = best_time(lambda: ch._frames(q, keep=False), args.repeats)  # noqa: B023
-        row(f"{name} fk, numpy path (3x4 frames)", N, A)
-        if kernel.available():
-            kernel.fk(ch.consts, ch.joint_types, q[:1])  # compile, or load the cached machine code
-            diff = np.abs(kernel.fk(ch.consts, ch.joint_types, q)[:, :3] - ch._frames(q, keep=False)[0]).max()
-            row(f"{name} fk, numba kernel (max diff {diff:.1e})", N,
-                best_time(lambda: kernel.fk(ch.consts, ch.joint_types, q), args.repeats))  # noqa: B023
+        rates[name] = row(f"{name} ({m.convention}) fk", N, best_times(lambda: m.fk(q), args.repeats))  # noqa: B023
+    print(f"  (model.fk loads the compiled kernels from {kernel.MIN_POSES:,} poses when numba is installed, and "
+          f"then uses them for any size; here: {'kernel' if kernel.use_kernel(N) else 'numpy'})")
     if not kernel.available():
-        print("  numba kernel: not available (pip install 'kincal[fast]'; KINCAL_KERNEL=numpy turns it off)")
-    for name, r in robots.items():
-        m, q = r.model, qs[name]
-        ne = len(m.error_names)
-        row(f"{name} jacobian (6x{ne})", N, best_time(lambda: m.jacobian(q), args.repeats), "configs/s")
-        row(f"{name} joint_jacobian (6x{m.n_joints})", N, best_time(lambda: m.joint_jacobian(q), args.repeats),
-            "configs/s")
+        print("  numba kernels: not available (pip install 'kincal[fast]'; KINCAL_KERNEL=numpy turns them off)")
+    # Each method on both paths, forced with KINCAL_KERNEL (read at every call by kernel.use_kernel).
+    saved = os.environ.get(kernel.ENV_VAR)
+    paths = ["numpy"] + (["always"] if kernel.available() else [])
+    try:
+        for name, r in robots.items():
+            m, q = r.model, qs[name]
+            ne = len(m.error_names)
+            ref = {}
+            for method, label, unit in (("fk", "fk", "poses/s"), ("jacobian", f"jacobian (6x{ne})", "configs/s"),
+                                        ("joint_jacobian", f"joint_jacobian (6x{m.n_joints})", "configs/s")):
+                fn = getattr(m, method)
+                for path in paths:
+                    os.environ[kernel.ENV_VAR] = path
+                    out = fn(q)
+                    note = ""
+                    if path == "numpy":
+                        ref[method] = out
+                    else:
+                        diff = np.abs(out - ref[method]).max() / max(1.0, np.abs(ref[method]).max())
+                        note = f" (rel diff {diff:.0e})"
+                    what = "numpy path" if path == "numpy" else "numba kernel"
+                    row(f"{name} {label}, {what}{note}", N, best_times(lambda: fn(q), args.repeats), unit)  # noqa: B023
+    finally:
+        if saved is None:
+            os.environ.pop(kernel.ENV_VAR, None)
+        else:
+            os.environ[kernel.ENV_VAR] = saved
 
     if args.no_rtb:
         return 0

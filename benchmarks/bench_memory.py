@@ -91,7 +91,7 @@ def main(argv=None) -> int:
                                      capture_output=True, text=True).stdout.split()
                 loaded, peak = int(out[0]) / 1024, int(out[1]) / 1024
                 print(f"{n:>10} {loaded:>9.0f} {peak:>9.0f} {peak - loaded:>13.0f} {float(out[2]):>7.1f} "
-                      f"{float(out[7]):>7.1f}  {out[8]:<6}converged={out[3]} iterations={out[4]} "
+                      f"{float(out[7]):>7.1f}  {out[8]:<7}converged={out[3]} iterations={out[4]} "
                       f"σ0={float(out[5]):.3f} warnings={out[6]}", flush=True)
     return 0
 

@@ -20,7 +20,7 @@ HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
 
 def _python(code: str, env: dict | None = None, args: tuple = ()) -> subprocess.CompletedProcess:
     e = {k: v for k, v in os.environ.items()
-         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KINCAL_KERNEL")}
     e["PYTHONPATH"] = SRC + os.pathsep + e.get("PYTHONPATH", "")
     e.update(env or {})
     p = subprocess.run([sys.executable, "-c", code, *args], env=e, capture_output=True, text=True, timeout=120)

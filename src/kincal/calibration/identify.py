@@ -173,11 +173,20 @@ def _scaled_r_factor(model: KinematicModel, meas: Measurements, weights: Weights
     """R of a QR of the weighted identification Jacobian (columns in ``order``), pose block by pose
     block (a tall-skinny QR): ``AᵀA = RᵀR``, so column norms, Gram–Schmidt residuals and singular
     values of R are those of A, without A ever being held whole."""
-    R = np.zeros((0, len(order)))
+    m = len(order)
+    R = np.zeros((0, m))
     for b in _pose_blocks(meas.n_poses):
         groups = _weighted_rows(model, meas.q[b], weights.sigma_p[b], weights.sigma_r[b], k, order)
-        R = np.linalg.qr(np.vstack([R] + [G.reshape(-1, len(order)) for G in groups]), mode="r")
+        rows = groups[0].reshape(-1, m) if len(groups) == 1 else np.vstack([G.reshape(-1, m) for G in groups])
+        # LAPACK's QR of m ≈ 45 columns is level-2 work (one pass over the rows per column): on
+        # _QR_ROWS rows at a time the matrix stays in cache (2.4x faster at 8192 poses, measured).
+        for s in range(0, max(len(rows), 1), _QR_ROWS):
+            R = np.linalg.qr(np.vstack([R, rows[s:s + _QR_ROWS]]), mode="r")
     return R
+
+
+#: Rows per QR step of :func:`_scaled_r_factor` (4096 × 45 coordinates: 1.5 MB, within L2).
+_QR_ROWS = 4096
 
 
 @dataclass(frozen=True)

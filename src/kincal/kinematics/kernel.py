@@ -137,7 +137,7 @@ def jacobian_rows(consts: np.ndarray, joint_types: tuple[str, ...], xi: np.ndarr
     V = np.ascontiguousarray(xi[used, :3]) if used else np.zeros((0, 3, xi.shape[-1]))
     W = np.ascontiguousarray(xi[used, 3:]) if used else np.zeros((0, 3, xi.shape[-1]))
     N, m = q.shape[0], xi.shape[-1]
-    Jp, Jr = np.zeros((N, 3, m)), np.zeros((N, 3, m))
+    Jp, Jr = np.empty((N, 3, m)), np.empty((N, 3, m))
     _compiled()[2](consts, prismatic, q, slot, ptr, cols, V, W, Jp, Jr)
     return Jp, Jr
 

@@ -233,7 +233,7 @@ def frames_kernel(consts, prismatic, q, out):
 
 @njit(numba.void(_IN[3], _FLAGS, _IN[2], _INDEX, _INDEX, _INDEX, _IN[3], _IN[3], _OUT[3], _OUT[3]))
 def jacobian_kernel(consts, prismatic, q, slot, ptr, cols, V, W, Jp, Jr):
-    """Jp, Jr (N, 3, m), zeroed by the caller. Frame i (0: world, i ≥ 1: after joint i) carries
+    """Jp, Jr (N, 3, m), overwritten. Frame i (0: world, i ≥ 1: after joint i) carries
     generators when slot[i] ≥ 0; its columns are cols[ptr[slot]:ptr[slot + 1]], with the
     generator parts V, W (n_used, 3, m)."""
     N, n = q.shape
@@ -264,6 +264,8 @@ def jacobian_kernel(consts, prismatic, q, slot, ptr, cols, V, W, Jp, Jr):
         for p in range(m):
             P = Jp[start + p]
             Q = Jr[start + p]
+            P[:, :] = 0.0  # here, while the rows are in cache, not in a separate pass over all of them
+            Q[:, :] = 0.0
             t0, t1, t2 = F[3, p], F[7, p], F[11, p]  # the tool point
             for k in range(used):
                 r00, r01, r02 = Fs[k, 0, p], Fs[k, 1, p], Fs[k, 2, p]
