@@ -190,7 +190,7 @@ def show_cmd(robot):
     r, cal = _load_any_model(robot)
     undetermined = ()
     if cal is not None:
-        r = _cal_robot(cal, "has no rigid robot table to show")
+        r = cal.require_robot("show a robot table")
         console.print(f"calibration by method {cal.method} of {cal.nominal_robot.name} "
                       f"(nominal {cal.nominal_robot.model.convention}); table in the robot's base frame, "
                       "tool = flange_T_target (the measured target)")
@@ -240,15 +240,6 @@ def _payload(text, cal, source) -> float | None:
         raise KincalInputError("--payload needs a CAL.json calibrated with --compliance", file=source, key="--payload",
                                hint="drop --payload")
     return kg
-
-
-def _cal_robot(cal, what: str):
-    """The calibrated robot of ``cal`` (base frame), or the input error saying why there is none."""
-    if cal.robot is None:
-        raise KincalInputError(f"this calibration ({cal.method}) {what}: the paper's fitted T0 is not a rigid base",
-                               file=cal.source, hint="calibrate with --method zrm-mdh for a table a controller "
-                                                     "can take, or use --frame tracker / predict")
-    return cal.robot
 
 
 def _controller_table(robot) -> "Table":
@@ -335,7 +326,10 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
                                    file=robot, hint="pass the calibration, or use --frame base")
         payload_kg = _payload(payload, cal, robot)
         if cal is not None:
-            model = cal.measurement_model if frame == "tracker" else _cal_robot(cal, "has no rigid base frame").model
+            if frame == "tracker":
+                model = cal.measurement_model
+            else:
+                model = cal.require_robot("give poses in the base frame (use --frame tracker)").model
             if cal.compliance is not None or payload_kg is not None:
                 model = cal.deflecting_model(payload_kg, frame)  # with the identified gravity deflection
             r = cal.robot or cal.nominal_robot
@@ -362,10 +356,10 @@ def _load_any_model(spec: str):
     A CAL.json gives its calibrated robot (``None`` without a rigid base) and the
     :class:`~kincal.io.calfile.Calibration`; a built-in name or robot file gives ``(robot, None)``.
     """
-    from ..io.calfile import is_calibration_file, load_calibration
+    from ..io.calfile import calibration_if_file
 
-    if is_calibration_file(spec):
-        cal = load_calibration(spec)
+    cal = calibration_if_file(spec)
+    if cal is not None:
         return cal.robot, cal
     return _load_robot(spec), None
 
@@ -398,7 +392,7 @@ def convert_cmd(model_file, to, output, samples):
                                    hint="use .yaml for a robot file or .json")
         # Conversion warnings (e.g. near-parallel axes in DH) reach the terminal through main.
         if cal is not None:
-            _cal_robot(cal, "has no exact equivalent in another convention")
+            cal.require_robot("be converted exactly to another convention")
             before = cal.robot.model
             out, (dp, dr) = save_converted_calibration(cal, to, dest, samples=samples)
             form = "converted CAL.json" if ext == ".json" else "robot file of the calibrated arm (base frame)"
@@ -718,33 +712,25 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
 
 
 def _parse_region(spec: str | None):
-    import numpy as np
-
+    """``--region``: a named paper region or ``cube:CX,CY,CZ,SIDE`` (mm, base frame); default the paper's cube."""
     from ..sim.simulate import Region, paper_cube, paper_regions
+    from .values import LENGTH_LIMIT_MM, number_list
 
     if spec is None:
         return paper_cube()
     if spec in paper_regions():
         return paper_regions()[spec]
-    try:
-        kind, rest = spec.split(":", 1)
-        cx, cy, cz, side = (float(v) for v in rest.split(","))
-        if kind != "cube":
-            raise ValueError
-    except ValueError:
+    kind, _, rest = spec.partition(":")
+    if kind != "cube" or not rest:
         raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of "
-                               f"{', '.join(paper_regions())}") from None
-    values = np.array([cx, cy, cz, side])
-    if not np.all(np.isfinite(values)):
-        raise KincalInputError(f"--region {spec!r}: every number must be finite", hint="give CX,CY,CZ,SIDE in mm")
-    if not 0.0 < side <= _REGION_LIMIT_MM or np.abs(values[:3]).max() > _REGION_LIMIT_MM:
-        raise KincalInputError(f"--region {spec!r}: the side must be > 0 and, like the centre coordinates, at most "
-                               f"{_REGION_LIMIT_MM:g} mm (100 m)", hint="give CX,CY,CZ,SIDE in mm, base frame")
-    return Region(centre=(cx, cy, cz), side=side)
+                               f"{', '.join(paper_regions())}")
+    cx, cy, cz, side = number_list(rest, 4, "--region", (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
+    if side <= 0.0:
+        raise KincalInputError(f"--region {spec!r}: the side must be > 0 mm",
+                               hint="give CX,CY,CZ,SIDE in mm, base frame")
+    return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))
 
 
-#: Largest --region side or centre coordinate, mm: 100 m is beyond any robot cell.
-_REGION_LIMIT_MM = 1e5
 #: Random joint configurations the pose sampler may draw for one simulate run (~300 000 a second).
 _MAX_DRAWS = 100_000_000
 
