@@ -74,19 +74,24 @@ def _branch_time(names, n_targets) -> int:
     from kincal.kinematics.ik import ik_nearest
     from kincal.sim.compensation import edge_joints
 
-    print(f"branch finder (ik_nearest from zero, {n_targets} targets over the joint ranges), best of 3")
+    import os
+    import resource
+
+    print(f"branch finder (ik_nearest from zero, {n_targets} targets over the joint ranges), best of 3; "
+          f"load average {os.getloadavg()[0]:.1f}, KINCAL_KERNEL={os.environ.get('KINCAL_KERNEL', '(unset)')}")
     print(f"{'robot':19s} {'time':>7s} {'ok':>6s} {'iterations':>10s} {'checksum sum|q|':>18s}")
     for name in names:
         robot = load_robot(name)
         q = edge_joints(robot, n_targets, np.random.default_rng(3))
         T = robot.model.fk(robot.to_model_joints(q))
-        times = []
+        times, cpu = [], []
         for _ in range(3):
-            t0 = time.perf_counter()
+            u0, t0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
             res = ik_nearest(robot.model, T, np.zeros(robot.n_joints), limits=robot.limits, joint_map=robot.controller)
             times.append(time.perf_counter() - t0)
+            cpu.append(resource.getrusage(resource.RUSAGE_SELF).ru_utime - u0)
         print(f"{name:19s} {min(times):6.2f}s {100 * res.ok.mean():5.1f}% {res.iterations.sum():10d} "
-              f"{np.abs(res.q).sum():18.9f}")
+              f"{np.abs(res.q).sum():18.9f}   user CPU {min(cpu):6.2f}s")
     return 0
 
 

@@ -101,7 +101,7 @@ def row(label: str, n: int, seconds, unit: str = "poses/s") -> float:
     wall, cpu = seconds if isinstance(seconds, tuple) else (seconds, None)
     rate = n / wall
     extra = "" if cpu is None or cpu <= 0 else f"   (CPU {n / cpu:14,.0f} {unit})"
-    print(f"  {label:<52s} {wall * 1e3:10.2f} ms   {rate:14,.0f} {unit}{extra}")
+    print(f"  {label:<64s} {wall * 1e3:10.2f} ms   {rate:14,.0f} {unit}{extra}")
     return rate
 
 

@@ -179,14 +179,24 @@ def pos_errors(p, val: Measurements) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
+#: Best user CPU time (``resource.getrusage``, s) of the last :func:`best_time` call: on a shared
+#: machine the better estimate of an idle machine's wall time.
+LAST_CPU = [0.0]
+
+
 def best_time(fn, repeats: int):
-    """(best wall time in s, all times, last result) of ``repeats`` calls after one warm-up call."""
+    """(best wall time in s, all times, last result) of ``repeats`` calls after one warm-up call;
+    the best user CPU time goes to ``LAST_CPU[0]``."""
+    import resource
+
     out = fn()
-    times = []
+    times, cpu = [], []
     for _ in range(max(repeats, 1)):
-        t0 = time.perf_counter()
+        u0, t0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(resource.getrusage(resource.RUSAGE_SELF).ru_utime - u0)
+    LAST_CPU[0] = min(cpu)
     return min(times), times, out
 
 
@@ -319,6 +329,7 @@ def main(argv=None) -> int:
             t_an, _, an = best_time(lambda: analyze(registered, meas, w, "pose"), reps)
             t_lm, times_lm, fit = best_time(
                 lambda: levenberg_marquardt(registered, meas, an.kept, w, "pose"), reps)
+            cpu_lm = LAST_CPU[0]
             mpos = position_only(meas)
             wpos = Weights.from_measurements(mpos)
             an_p = analyze(registered, mpos, wpos, "position")
@@ -335,7 +346,7 @@ def main(argv=None) -> int:
                 "analysis_position": {"kept": list(an_p.kept), "redundant": list(an_p.redundant)},
             }
             rows.append({"tool": "kincal LM pose", "n_poses": N, "data": "pose", "n_free": len(fit.free),
-                         "time_s": t_lm, "times_s": times_lm, "iterations": fit.iterations,
+                         "time_s": t_lm, "times_s": times_lm, "cpu_s": cpu_lm, "iterations": fit.iterations,
                          "converged": bool(fit.converged), "sigma0": fit.sigma0,
                          "target_s": TARGETS_S.get(N), "validation": val_errors(fit.model, val)})
             rows.append({"tool": "kincal LM position", "n_poses": N, "data": "position", "n_free": len(fit_p.free),
@@ -397,8 +408,9 @@ def main(argv=None) -> int:
                   f"nominal FK check vs kincal {r['fk_check_mm']:.1e} mm")
         if r.get("target_s"):
             ok = "meets" if r["time_s"] <= r["target_s"] else "MISSES"
-            print(f"  kincal LM pose {r['n_poses']} poses: {r['time_s'] * 1e3:.1f} ms, {ok} the "
-                  f"{r['target_s'] * 1e3:.0f} ms target ({r['iterations']} iterations, {r['n_free']} free)")
+            print(f"  kincal LM pose {r['n_poses']} poses: {r['time_s'] * 1e3:.1f} ms (user CPU "
+                  f"{r['cpu_s'] * 1e3:.1f} ms), {ok} the {r['target_s'] * 1e3:.0f} ms target ({r['iterations']} "
+                  f"iterations, {r['n_free']} free; KINCAL_KERNEL={os.environ.get('KINCAL_KERNEL', '(unset)')})")
     for p in profiles:
         print(p)
 

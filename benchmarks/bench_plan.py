@@ -94,14 +94,20 @@ def run_seed(seed: int, robot, n_candidates: int, criteria) -> dict:
     return out
 
 
-def _time_plan(robot, n_candidates, criterion, repeats=3) -> float:
-    """Best wall time of planning 50 poses from ``n_candidates`` fresh candidates (sampling included)."""
-    best = np.inf
+def _time_plan(robot, n_candidates, criterion, repeats=3, cpu: list | None = None) -> float:
+    """Best wall time of planning 50 poses from ``n_candidates`` fresh candidates (sampling included);
+    the best user CPU time (``resource.getrusage``) is appended to ``cpu`` when given."""
+    import resource
+
+    best, best_cpu = np.inf, np.inf
     for r in range(repeats):
-        t0 = time.perf_counter()
+        u0, t0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
         plan_poses(robot, 50, criterion=criterion, candidates=n_candidates, region=paper_cube(),
                    flange_T_target=TARGET, seed=r)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, resource.getrusage(resource.RUSAGE_SELF).ru_utime - u0)
+    if cpu is not None:
+        cpu.append(best_cpu)
     return best
 
 
@@ -118,10 +124,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--candidates", type=int, default=20_000)
     ap.add_argument("--criteria", default="O1,I", help="comma-separated planner criteria")
+    ap.add_argument("--time-only", action="store_true",
+                    help="only time the planning of 50 poses (wall and user CPU, best of 3), no seeds table")
     args = ap.parse_args(argv)
     criteria = args.criteria.split(",")
     robot = load_robot("staubli-tx60")
-    t_plan = {c: _time_plan(robot, args.candidates, c) for c in criteria}
+    cpu: list = []
+    t_plan = {c: _time_plan(robot, args.candidates, c, cpu=cpu) for c in criteria}
+    if args.time_only:
+        import os
+
+        print(f"plan 50 poses from {args.candidates:,} candidates (load average {os.getloadavg()[0]:.1f}, "
+              f"KINCAL_KERNEL={os.environ.get('KINCAL_KERNEL', '(unset)')}):")
+        for (c, t), u in zip(t_plan.items(), cpu):
+            print(f"  {c}: wall {t:.2f} s, user CPU {u:.2f} s")
+        return {"plan_time_s": t_plan}
     runs = [run_seed(s, robot, args.candidates, criteria) for s in range(1, args.seeds + 1)]
     floor = float(np.mean([r["noise_floor"] for r in runs]))
 
