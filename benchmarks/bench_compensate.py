@@ -71,11 +71,11 @@ def main(argv=None) -> int:
 
 def _branch_time(names, n_targets) -> int:
     """Seconds per call of the branch finder, its iterations and a checksum of its solutions."""
-    from kincal.kinematics.ik import ik_nearest
-    from kincal.sim.compensation import edge_joints
-
     import os
     import resource
+
+    from kincal.kinematics.ik import ik_nearest
+    from kincal.sim.compensation import edge_joints
 
     print(f"branch finder (ik_nearest from zero, {n_targets} targets over the joint ranges), best of 3; "
           f"load average {os.getloadavg()[0]:.1f}, KINCAL_KERNEL={os.environ.get('KINCAL_KERNEL', '(unset)')}")
