@@ -131,7 +131,7 @@ def main(argv=None) -> int:
         m.fk(q[:1])  # compile the chain outside the timing
         rates[name] = row(f"{name} ({m.convention}) fk", N, best_times(lambda: m.fk(q), args.repeats))  # noqa: B023
     print(f"  (model.fk loads the compiled kernels from {kernel.MIN_POSES:,} poses when numba is installed, and "
-          f"then uses them for any size; here: {'kernel' if kernel.use_kernel(N) else 'numpy'})")
+          f"then uses them for any size; here: {'kernel' if kernel.use_kernel(qs['puma560']) else 'numpy'})")
     if not kernel.available():
         print("  numba kernels: not available (pip install 'kincal[fast]'; KINCAL_KERNEL=numpy turns them off)")
     # Each method on both paths, forced with KINCAL_KERNEL (read at every call by kernel.use_kernel).

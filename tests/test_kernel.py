@@ -145,20 +145,28 @@ def test_jacobian_kernel_against_finite_differences(monkeypatch):
 
 def test_dispatch_rule(monkeypatch):
     """One rule for every Chain method: large batches load the kernels, and once loaded they serve
-    any batch; KINCAL_KERNEL=numpy never, =always always; nothing without numba."""
+    any batch; KINCAL_KERNEL=numpy never, =always always; nothing without numba, and joint values
+    that are not finite or beyond the kernels' exact angle reduction stay on the numpy path."""
+    def q(n, value=0.5):
+        return np.full((n, 6), value)
+
     monkeypatch.delenv(kernel.ENV_VAR, raising=False)
     monkeypatch.setattr(kernel, "_numba_installed", lambda: True)
     monkeypatch.setattr(kernel, "loaded", lambda: False)
-    assert not kernel.use_kernel(kernel.MIN_POSES - 1) and kernel.use_kernel(kernel.MIN_POSES)
+    assert not kernel.use_kernel(q(kernel.MIN_POSES - 1)) and kernel.use_kernel(q(kernel.MIN_POSES))
     monkeypatch.setattr(kernel, "loaded", lambda: True)
-    assert kernel.use_kernel(1)
+    assert kernel.use_kernel(q(1)) and kernel.use_kernel(q(0))
+    for bad in (np.nan, np.inf, -np.inf, 2 * kernel.MAX_ABS_Q, -2 * kernel.MAX_ABS_Q):
+        big = q(kernel.MIN_POSES)
+        big[-1, 3] = bad
+        assert not kernel.use_kernel(big), bad
     monkeypatch.setenv(kernel.ENV_VAR, "numpy")
-    assert not kernel.use_kernel(10**7)
+    assert not kernel.use_kernel(q(kernel.MIN_POSES))
     monkeypatch.setenv(kernel.ENV_VAR, "always")
     monkeypatch.setattr(kernel, "loaded", lambda: False)
-    assert kernel.use_kernel(1)
+    assert kernel.use_kernel(q(1))
     monkeypatch.setattr(kernel, "_numba_installed", lambda: False)
-    assert not kernel.available() and not kernel.use_kernel(10**7)
+    assert not kernel.available() and not kernel.use_kernel(q(kernel.MIN_POSES))
 
 
 @needs_numba

@@ -111,7 +111,7 @@ class Chain:
         (numba installed, ``kincal[fast]``); this numpy product is the reference.
         """
         q = self._check_q(q)
-        if _kernel.use_kernel(q.shape[0]):
+        if _kernel.use_kernel(q):
             return _kernel.fk(self.consts, self.joint_types, q)
         A, _ = self._frames(q, keep=False)
         return _to_homogeneous(A)
@@ -122,7 +122,7 @@ class Chain:
         The joint's axis is the frame's z axis and passes through its origin.
         """
         q = self._check_q(q)
-        if _kernel.use_kernel(q.shape[0]):
+        if _kernel.use_kernel(q):
             return _to_homogeneous(_kernel.frames(self.consts, self.joint_types, q))
         _, after = self._frames(q, keep=True)
         N = q.shape[0]
@@ -139,7 +139,7 @@ class Chain:
         generator matrices ``xi_all`` (n+1, 6, m): the compiled kernel's when
         :func:`kincal.kinematics.kernel.use_kernel` says so, else the numpy reference below."""
         q = self._check_q(q)
-        if _kernel.use_kernel(q.shape[0]):
+        if _kernel.use_kernel(q):
             return _kernel.jacobian_rows(self.consts, self.joint_types, xi_all, q)
         A, after = self._frames(q, keep=True)
         p_tool = A[:, :, 3]

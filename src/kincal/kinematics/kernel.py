@@ -44,7 +44,7 @@ import os
 
 import numpy as np
 
-__all__ = ["MIN_POSES", "ENV_VAR", "available", "loaded", "use_kernel", "fk", "frames",
+__all__ = ["MIN_POSES", "MAX_ABS_Q", "ENV_VAR", "available", "loaded", "use_kernel", "fk", "frames",
            "jacobian_rows", "sincos"]
 
 #: Smallest batch (poses) that loads the kernels; once loaded they serve batches of any size.
@@ -74,12 +74,21 @@ def loaded() -> bool:
     return _compiled.cache_info().currsize > 0
 
 
-def use_kernel(n_poses: int) -> bool:
-    """The dispatch rule of :class:`~kincal.kinematics.chain.Chain`: take the kernel for a batch of
-    ``n_poses``? Yes when the kernels are available and either the batch has :data:`MIN_POSES`
-    poses or more (worth importing numba for) or they are loaded already (then any size gains).
-    ``KINCAL_KERNEL=always`` takes them for every batch (``numpy``: never)."""
-    return available() and (n_poses >= MIN_POSES or loaded() or _mode() == "always")
+#: Largest joint value magnitude (rad / mm) the kernels take: their sine/cosine reduction is exact
+#: to |q| < 1.3e7 rad. Batches beyond it, or with NaN / inf, take the numpy path (as before).
+MAX_ABS_Q = 1.0e6
+
+
+def use_kernel(q: np.ndarray) -> bool:
+    """The dispatch rule of :class:`~kincal.kinematics.chain.Chain` for joint values ``q`` (N, n):
+    take the kernels? Yes when they are available, every value is finite and within
+    :data:`MAX_ABS_Q`, and either the batch has :data:`MIN_POSES` poses or more (worth importing
+    numba for) or the kernels are loaded already (then any size gains).
+    ``KINCAL_KERNEL=always`` takes them for every such batch (``numpy``: never)."""
+    if not available() or not (q.shape[0] >= MIN_POSES or loaded() or _mode() == "always"):
+        return False
+    # two reductions, no temporary; NaN fails both comparisons
+    return q.size == 0 or bool(q.max() <= MAX_ABS_Q and q.min() >= -MAX_ABS_Q)
 
 
 @functools.cache
