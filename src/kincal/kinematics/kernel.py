@@ -49,6 +49,9 @@ __all__ = ["MIN_POSES", "MAX_ABS_Q", "ENV_VAR", "available", "loaded", "use_kern
 
 #: Smallest batch (poses) that loads the kernels; once loaded they serve batches of any size.
 MIN_POSES = 20_000
+#: Largest joint value magnitude (rad / mm) the kernels take: their sine/cosine reduction is exact
+#: to |q| < 1.3e7 rad. Batches beyond it, or with NaN / inf, take the numpy path (as before).
+MAX_ABS_Q = 1.0e6
 #: ``numpy`` here keeps every call on the numpy path, ``always`` sends every batch to the kernels.
 ENV_VAR = "KINCAL_KERNEL"
 
@@ -72,11 +75,6 @@ def _numba_installed() -> bool:
 def loaded() -> bool:
     """Whether the kernels are already loaded (compiled or read from numba's cache) in this process."""
     return _compiled.cache_info().currsize > 0
-
-
-#: Largest joint value magnitude (rad / mm) the kernels take: their sine/cosine reduction is exact
-#: to |q| < 1.3e7 rad. Batches beyond it, or with NaN / inf, take the numpy path (as before).
-MAX_ABS_Q = 1.0e6
 
 
 def use_kernel(q: np.ndarray) -> bool:
@@ -109,7 +107,7 @@ def fk(consts: np.ndarray, joint_types: tuple[str, ...], q: np.ndarray) -> np.nd
 
     ``consts`` (n+1, 4, 4) are the chain's constant factors (affine, last row 0 0 0 1), ``joint_types``
     ``"R"`` (about local z) or ``"P"`` (along local z). Same result as the numpy path of
-    :meth:`Chain.fk` to rounding.
+    :meth:`Chain.fk` to rounding, for finite ``|q| ≤`` :data:`MAX_ABS_Q` (:func:`use_kernel` checks).
     """
     consts, prismatic, q = _prepare(consts, joint_types, q)
     out = np.empty((q.shape[0], 4, 4))
