@@ -43,8 +43,11 @@ _SIMULATE = """
 import sys, numpy as np
 from kincal.robots import load_robot
 from kincal.sim.simulate import simulate_sets, paper_cube
+import time
 n, path = int(sys.argv[1]), sys.argv[2]
+c = time.process_time()
 (m,), _ = simulate_sets(load_robot("staubli-tx60"), [n], seed=7, region=paper_cube(), max_tries=10 * n + 10**6)
+print(time.process_time() - c)
 np.savez(path, q=m.q, position=m.position, quaternion=m.quaternion, sigma_p=m.sigma_p, sigma_r=m.sigma_r)
 """
 
@@ -81,7 +84,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.poses:
             path = str(Path(tmp) / f"meas{n}.npz")
-            subprocess.run([sys.executable, "-c", _SIMULATE, str(n), path], check=True, env=_env())
+            sim_cpu = float(subprocess.run([sys.executable, "-c", _SIMULATE, str(n), path], check=True, env=_env(),
+                                           capture_output=True, text=True).stdout.split()[-1])
+            print(f"{n:>10} simulated (simulate_sets, fresh process, KINCAL_KERNEL="
+                  f"{os.environ.get('KINCAL_KERNEL', '(unset)')}): {sim_cpu:.1f} s CPU", flush=True)
             for mode in args.kernel:
                 env = _env()
                 env.pop("KINCAL_KERNEL", None)
