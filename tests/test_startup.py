@@ -20,7 +20,7 @@ HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
 
 def _python(code: str, env: dict | None = None, args: tuple = ()) -> subprocess.CompletedProcess:
     e = {k: v for k, v in os.environ.items()
-         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KINCAL_KERNEL")}
     e["PYTHONPATH"] = SRC + os.pathsep + e.get("PYTHONPATH", "")
     e.update(env or {})
     p = subprocess.run([sys.executable, "-c", code, *args], env=e, capture_output=True, text=True, timeout=120)
@@ -60,7 +60,8 @@ def test_calibrate_runs_without_scipy_or_matplotlib(tmp_path):
             + _MODULES)
     loaded = _loaded(_python(code, args=(str(tmp_path),)).stdout)
     assert "numpy" in loaded and (tmp_path / "cal.json").exists()
-    assert not loaded & {"scipy", "matplotlib"}, loaded & {"scipy", "matplotlib"}
+    # nor numba: a 40-pose calibration stays below kernel.MIN_POSES, so the kernels are not loaded
+    assert not loaded & {"scipy", "matplotlib", "numba"}, loaded & {"scipy", "matplotlib", "numba"}
 
 
 # A command that reports numpy's BLAS threads while it runs, registered on the real group.

@@ -1,38 +1,68 @@
-"""Optional compiled kernel for batched forward kinematics (numba: ``pip install 'kincal[fast]'``).
+"""Optional compiled kernels (numba, ``pip install 'kincal[fast]'``): batched FK, joint and parameter Jacobians.
 
-:meth:`kincal.kinematics.chain.Chain.fk` runs its pure-numpy product of factors by default; that
-path is the reference the kernel is tested against (``tests/test_kernel.py``). With numba
-installed, batches of at least :data:`MIN_POSES` poses go through :func:`fk` instead: one pass
-per pose over the chain with the 3×4 frame held in registers, instead of numpy's one pass over all
-poses per factor with the (N, 3, 4) intermediates in memory. The sines and cosines of the joint
-angles (one libm call each) are most of its time; numpy's vectorised ones were slower here.
+:class:`kincal.kinematics.chain.Chain` computes its forward kinematics and pose Jacobians with a
+pure-numpy product of factors; that path is the reference every kernel here is tested against
+(``tests/test_kernel.py``, to ~1e-13 relative). With numba installed, :func:`use_kernel` is the
+one dispatch point that decides whether a call goes here instead (large batches, or any batch
+once the kernels are loaded in the process), so every user of ``Chain`` — identification, the
+simulator, pose planning, IK — takes the kernel without a line of its own.
 
-Below :data:`MIN_POSES`, and in every ``kincal`` command that stays below it, numba is not even
-imported (that alone takes a few tenths of a second). The compiled code is cached on disk
-(``cache=True``), so only the first large batch on a machine pays for compiling it.
-``KINCAL_KERNEL=numpy`` turns the kernel off.
+How the kernels are written, and why:
+
+* **Structure of arrays over poses, poses in the innermost loop.** The chain is walked for a
+  block of ``kernel_numba.BLOCK`` (128) poses at a time; the 3×4 frame of every pose of the block
+  lives in a (12, BLOCK) scratch array that stays in the L1 cache, and every joint's step is one loop over
+  the block's poses with the joint's constants (the 12 numbers of ``C_i``) hoisted out of it. That
+  loop has no branches and no per-pose 4×4 temporaries, so LLVM turns it into SIMD code.
+* **Sines and cosines in the kernel.** libm's ``sin``/``cos`` are opaque calls that stop the
+  loop from vectorising (and were most of the old kernel's time); ``kernel_numba.sincos_one`` is a
+  branch-free Cody–Waite reduction to [−π/4, π/4] (π/2 in three parts, so the reduction is exact
+  for any angle a robot reaches) and Taylor polynomials through x¹⁷ / x¹⁶, whose truncation
+  error (< 1e-19) is far below rounding. Accuracy is tested against numpy's ``sin``/``cos``.
+* **fastmath without reassociation.** ``contract`` (fused multiply-add), ``nsz`` and ``arcp`` are
+  allowed; ``reassoc`` is not, because it would let the compiler fold the three-part reduction
+  back into one rounded constant. No loop here is a reduction over poses, so vectorisation does
+  not need it.
+* **Jacobians from the frames that carry generators.** A twist (v, ω) at frame i moves the tool
+  point by ``R_i v + (p_i − p_tool) × R_i ω`` and turns it by ``R_i ω``; the kernel keeps the
+  frames that carry generators while it walks a block, then adds these terms for only the
+  (frame, column) pairs whose generators are non-zero, pose by pose into the contiguous rows of
+  the output. The joint Jacobian is the same kernel with the joint generators.
+
+The machine code is cached on disk (``cache=True``), so only the first use on a machine compiles
+it; numba itself is imported only on the first call that takes a kernel (never by ``kincal``'s
+start-up, nor by a command whose batches stay below :data:`MIN_POSES`). ``KINCAL_KERNEL=numpy``
+turns the kernels off, ``KINCAL_KERNEL=always`` uses them for every batch (the test suite runs
+both ways).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.util
-import math
 import os
 
 import numpy as np
 
-__all__ = ["MIN_POSES", "ENV_VAR", "available", "fk"]
+__all__ = ["MIN_POSES", "MAX_ABS_Q", "ENV_VAR", "available", "loaded", "use_kernel", "fk", "frames",
+           "jacobian_rows", "sincos"]
 
-#: Smallest batch (poses) that :meth:`Chain.fk` hands to the compiled kernel.
+#: Smallest batch (poses) that loads the kernels; once loaded they serve batches of any size.
 MIN_POSES = 20_000
-#: ``numpy`` here keeps every call on the numpy path.
+#: Largest joint value magnitude (rad / mm) the kernels take: their sine/cosine reduction is exact
+#: to |q| < 1.3e7 rad. Batches beyond it, or with NaN / inf, take the numpy path (as before).
+MAX_ABS_Q = 1.0e6
+#: ``numpy`` here keeps every call on the numpy path, ``always`` sends every batch to the kernels.
 ENV_VAR = "KINCAL_KERNEL"
 
 
+def _mode() -> str:
+    return os.environ.get(ENV_VAR, "").strip().lower()
+
+
 def available() -> bool:
-    """Whether the compiled kernel can be used: numba importable and not turned off by ``KINCAL_KERNEL``."""
-    if os.environ.get(ENV_VAR, "").strip().lower() == "numpy":
+    """Whether the compiled kernels can be used: numba importable and not turned off by ``KINCAL_KERNEL``."""
+    if _mode() == "numpy":
         return False
     return _numba_installed()
 
@@ -42,55 +72,34 @@ def _numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+def loaded() -> bool:
+    """Whether the kernels are already loaded (compiled or read from numba's cache) in this process."""
+    return _compiled.cache_info().currsize > 0
+
+
+def use_kernel(q: np.ndarray) -> bool:
+    """The dispatch rule of :class:`~kincal.kinematics.chain.Chain` for joint values ``q`` (N, n):
+    take the kernels? Yes when they are available, every value is finite and within
+    :data:`MAX_ABS_Q`, and either the batch has :data:`MIN_POSES` poses or more (worth importing
+    numba for) or the kernels are loaded already (then any size gains).
+    ``KINCAL_KERNEL=always`` takes them for every such batch (``numpy``: never)."""
+    if not available() or not (q.shape[0] >= MIN_POSES or loaded() or _mode() == "always"):
+        return False
+    # two reductions, no temporary; NaN fails both comparisons
+    return q.size == 0 or bool(q.max() <= MAX_ABS_Q and q.min() >= -MAX_ABS_Q)
+
+
 @functools.cache
 def _compiled():
-    import numba
+    from . import kernel_numba as k  # imports numba: a few tenths of a second, once per process
 
-    @numba.njit(cache=True, nogil=True)
-    def fk_kernel(consts, prismatic, q, out):  # pragma: no cover - compiled (tested through fk)
-        N, n = q.shape
-        C0 = consts[0]
-        for p in range(N):
-            r00, r01, r02, t0 = C0[0, 0], C0[0, 1], C0[0, 2], C0[0, 3]
-            r10, r11, r12, t1 = C0[1, 0], C0[1, 1], C0[1, 2], C0[1, 3]
-            r20, r21, r22, t2 = C0[2, 0], C0[2, 1], C0[2, 2], C0[2, 3]
-            for j in range(n):
-                x = q[p, j]
-                if prismatic[j]:
-                    t0 += x * r02
-                    t1 += x * r12
-                    t2 += x * r22
-                else:  # rotation about the local z axis: columns 0 and 1 turn
-                    cj, sj = math.cos(x), math.sin(x)
-                    a, b = r00, r01
-                    r00, r01 = cj * a + sj * b, cj * b - sj * a
-                    a, b = r10, r11
-                    r10, r11 = cj * a + sj * b, cj * b - sj * a
-                    a, b = r20, r21
-                    r20, r21 = cj * a + sj * b, cj * b - sj * a
-                M = consts[j + 1]
-                u0 = r00 * M[0, 0] + r01 * M[1, 0] + r02 * M[2, 0]
-                u1 = r00 * M[0, 1] + r01 * M[1, 1] + r02 * M[2, 1]
-                u2 = r00 * M[0, 2] + r01 * M[1, 2] + r02 * M[2, 2]
-                t0 += r00 * M[0, 3] + r01 * M[1, 3] + r02 * M[2, 3]
-                r00, r01, r02 = u0, u1, u2
-                u0 = r10 * M[0, 0] + r11 * M[1, 0] + r12 * M[2, 0]
-                u1 = r10 * M[0, 1] + r11 * M[1, 1] + r12 * M[2, 1]
-                u2 = r10 * M[0, 2] + r11 * M[1, 2] + r12 * M[2, 2]
-                t1 += r10 * M[0, 3] + r11 * M[1, 3] + r12 * M[2, 3]
-                r10, r11, r12 = u0, u1, u2
-                u0 = r20 * M[0, 0] + r21 * M[1, 0] + r22 * M[2, 0]
-                u1 = r20 * M[0, 1] + r21 * M[1, 1] + r22 * M[2, 1]
-                u2 = r20 * M[0, 2] + r21 * M[1, 2] + r22 * M[2, 2]
-                t2 += r20 * M[0, 3] + r21 * M[1, 3] + r22 * M[2, 3]
-                r20, r21, r22 = u0, u1, u2
-            T = out[p]
-            T[0, 0], T[0, 1], T[0, 2], T[0, 3] = r00, r01, r02, t0
-            T[1, 0], T[1, 1], T[1, 2], T[1, 3] = r10, r11, r12, t1
-            T[2, 0], T[2, 1], T[2, 2], T[2, 3] = r20, r21, r22, t2
-            T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+    return k.fk_kernel, k.frames_kernel, k.jacobian_kernel, k.sincos_array
 
-    return fk_kernel
+
+def _prepare(consts, joint_types, q):
+    q = np.ascontiguousarray(q, dtype=float)
+    prismatic = np.array([jt == "P" for jt in joint_types], dtype=np.bool_)
+    return np.ascontiguousarray(consts, dtype=float), prismatic, q
 
 
 def fk(consts: np.ndarray, joint_types: tuple[str, ...], q: np.ndarray) -> np.ndarray:
@@ -98,10 +107,51 @@ def fk(consts: np.ndarray, joint_types: tuple[str, ...], q: np.ndarray) -> np.nd
 
     ``consts`` (n+1, 4, 4) are the chain's constant factors (affine, last row 0 0 0 1), ``joint_types``
     ``"R"`` (about local z) or ``"P"`` (along local z). Same result as the numpy path of
-    :meth:`Chain.fk` to rounding.
+    :meth:`Chain.fk` to rounding, for finite ``|q| ≤`` :data:`MAX_ABS_Q` (:func:`use_kernel` checks).
     """
-    q = np.ascontiguousarray(q, dtype=float)
-    prismatic = np.array([jt == "P" for jt in joint_types], dtype=np.bool_)
+    consts, prismatic, q = _prepare(consts, joint_types, q)
     out = np.empty((q.shape[0], 4, 4))
-    _compiled()(np.ascontiguousarray(consts, dtype=float), prismatic, q, out)
+    _compiled()[0](consts, prismatic, q, out)
     return out
+
+
+def frames(consts: np.ndarray, joint_types: tuple[str, ...], q: np.ndarray) -> np.ndarray:
+    """Top three rows (N, n, 3, 4) of each joint's world frame just before its motion (as
+    :meth:`Chain.joint_frames`), for joint values ``q`` (N, n; rad / mm)."""
+    consts, prismatic, q = _prepare(consts, joint_types, q)
+    out = np.empty((q.shape[0], len(joint_types), 3, 4))
+    _compiled()[1](consts, prismatic, q, out)
+    return out
+
+
+def jacobian_rows(consts: np.ndarray, joint_types: tuple[str, ...], xi: np.ndarray,
+                  q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position and rotation rows (N, 3, m) each of the pose Jacobian ``Σ_i Ad(T_i(q)) Ξ_i``.
+
+    ``xi`` (n+1, 6, m) are the generator matrices of the chain's frames (frame 0 the world, frame
+    i ≥ 1 right after joint i), twists (v, ω) in mm / rad. Rows: δp of the tool point (mm) and the
+    rotation vector of ``δR Rᵀ`` (rad), world frame — as :meth:`Chain.jacobian_rows`.
+    """
+    consts, prismatic, q = _prepare(consts, joint_types, q)
+    xi = np.asarray(xi, dtype=float)
+    nz = xi != 0.0
+    used = [i for i in range(xi.shape[0]) if nz[i].any()]
+    slot = np.full(xi.shape[0], -1, dtype=np.int64)
+    slot[used] = np.arange(len(used))
+    cols = [np.flatnonzero(nz[i].any(axis=0)) for i in used]
+    ptr = np.concatenate([[0], np.cumsum([len(c) for c in cols])]).astype(np.int64)
+    cols = np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, dtype=np.int64)
+    V = np.ascontiguousarray(xi[used, :3]) if used else np.zeros((0, 3, xi.shape[-1]))
+    W = np.ascontiguousarray(xi[used, 3:]) if used else np.zeros((0, 3, xi.shape[-1]))
+    N, m = q.shape[0], xi.shape[-1]
+    Jp, Jr = np.empty((N, 3, m)), np.empty((N, 3, m))
+    _compiled()[2](consts, prismatic, q, slot, ptr, cols, V, W, Jp, Jr)
+    return Jp, Jr
+
+
+def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' own sine and cosine of ``x`` (rad), elementwise (for testing their accuracy)."""
+    x = np.ascontiguousarray(x, dtype=float).ravel()
+    s, c = np.empty_like(x), np.empty_like(x)
+    _compiled()[3](x, s, c)
+    return s, c

@@ -12,17 +12,16 @@ file and the key (``joints[3].alpha``) and saying what to do.
 
 from __future__ import annotations
 
-import difflib
 import json
 import re
 import reprlib
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from ..builtin_robots import builtin_names, builtin_path
 from ..errors import KincalInputError
 from ..kinematics.models import (
     CONVENTIONS,
@@ -168,12 +167,6 @@ class Robot:
         return replace(meas, q=self.to_model_joints(meas.q))
 
 
-def builtin_names() -> list[str]:
-    """Names of the built-in robots."""
-    data = resources.files("kincal.robots") / "data"
-    return sorted(p.name[:-5] for p in data.iterdir() if p.name.endswith(".yaml"))
-
-
 def load_robot(name_or_path: str | Path) -> Robot:
     """A built-in robot by name, a robot file (YAML or JSON) or a CAL.json by path.
 
@@ -193,7 +186,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
     p = Path(s)
     lines: dict[str, int] = {}
     if s in builtin_names():
-        src = resources.files("kincal.robots") / "data" / f"{s}.yaml"
+        src = builtin_path(s)
         label = f"built-in:{s}"
         data = parse_yaml(src.read_text(encoding="utf-8"), label, lines)
     elif not p.suffix and not p.exists():
@@ -218,6 +211,8 @@ def load_robot(name_or_path: str | Path) -> Robot:
 
 
 def _suggest(key: str, allowed) -> str:
+    import difflib  # only for an error message
+
     close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
     return f"did you mean '{close[0]}'?" if close else f"allowed keys: {', '.join(allowed)}"
 
