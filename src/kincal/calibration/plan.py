@@ -42,7 +42,7 @@ from .calibrate import minimum_poses
 from .identify import Identifiability, Weights, analyze, column_scale, identification_jacobian
 
 __all__ = ["CRITERIA", "TARGET_ACCEPTANCE_DEG", "SHORTLIST", "Tracker", "candidate_poses", "select_poses",
-           "Plan", "plan_poses", "design_measurements"]
+           "Plan", "plan_poses", "design_measurements", "i_optimal_bound"]
 
 #: Criteria the planner maximises (names as in :func:`~kincal.calibration.identify.observability_indices`).
 CRITERIA = ("O1", "D", "O3", "O4", "I")
@@ -53,6 +53,8 @@ TARGET_ACCEPTANCE_DEG = {"t-mac": 30.0, "smr": 60.0}
 SHORTLIST = 64
 #: Candidates the identifiable parameter set is decided on (a random part of the pool).
 ANALYSIS_POSES = 2000
+#: Configurations the predicted position variance is averaged over in an ``accuracy_region``.
+ACCURACY_POSES = 2000
 
 
 @dataclass(frozen=True)
@@ -396,11 +398,17 @@ class Plan:
     info : dict
         Selection details (:func:`select_poses`).
     predicted_sigma_mm : float
-        Predicted RMS position error of the calibrated model over the candidates (mm) if the plan
+        Predicted RMS position error of the calibrated model over the candidates, or over the
+        ``accuracy_region`` (mm), if the plan
         is measured with the assumed σ (parameter uncertainty only, σ0 = 1): √mean trace(J_p M⁻¹ J_pᵀ).
         The index of ``I``.
     random_predicted_sigma_mm : (R,) ndarray
         The same for the random plans.
+    bound_sigma_mm : float
+        No plan of the same size from these candidates can predict a lower RMS position error
+        (mm, same σ and region): √(lower / N) of :func:`i_optimal_bound`, certified to within 2 %.
+    accuracy_region : kincal.sim.simulate.Region or None
+        Where the predicted errors are averaged (None: over the candidates).
     """
 
     q: np.ndarray
@@ -414,12 +422,15 @@ class Plan:
     info: dict
     predicted_sigma_mm: float = float("nan")
     random_predicted_sigma_mm: np.ndarray = None
+    bound_sigma_mm: float = float("nan")
+    accuracy_region: object = None
 
 
 def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only: bool = False,
                candidates: int | np.ndarray = 20_000, region=None, tracker: Tracker | None = None,
                flange_T_target: np.ndarray | None = None, convention: str = "zrm", sigma_p_mm: float = 0.02,
-               sigma_r_rad: float = 1.7e-4, seed=0, n_random: int = 20, limit_margin: float = np.deg2rad(5.0)) -> Plan:
+               sigma_r_rad: float = 1.7e-4, seed=0, n_random: int = 20, limit_margin: float = np.deg2rad(5.0),
+               accuracy_region=None) -> Plan:
     """Plan ``n_poses`` measurement configurations for calibrating ``robot``.
 
     Parameters
@@ -450,6 +461,13 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
         Seeds the candidate pool and the random reference plans.
     n_random : int
         Random plans the index is compared with.
+    limit_margin : float
+        Distance the candidates keep from each joint limit, rad / mm (default 5°).
+    accuracy_region : kincal.sim.simulate.Region, optional
+        Where the calibrated arm must be accurate (base frame, mm): criterion ``I``, the predicted
+        errors and the bound average the position variance over :data:`ACCURACY_POSES` reachable
+        configurations with the target there, instead of over the candidates. The rule it serves:
+        measure wherever the tracker sees the target (``region``), be accurate where the robot works.
 
     Raises
     ------
@@ -492,16 +510,24 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
     J = identification_jacobian(model, pool, w, error_model)[:, :, cols]
     norms, _ = column_scale(J.reshape(-1, len(cols)))
     blocks = J / (norms / np.sqrt(len(q_pool)))
-    # Mean position-row information over the candidates, in mm: J_p σ_p undoes the weighting.
-    Jp = J[:, :3] * w.sigma_p[:, None, None]
-    W_mm = np.einsum("ckm,ckn->mn", Jp, Jp) / len(q_pool)
+    # Mean position-row information where accuracy matters, in mm: J_p σ_p undoes the weighting.
+    if accuracy_region is None:
+        Jp = J[:, :3] * w.sigma_p[:, None, None]
+    else:
+        q_acc = candidate_poses(robot, min(len(q_pool), ACCURACY_POSES), rng, region=accuracy_region,
+                                flange_T_target=flange_T_target, limit_margin=0.0)
+        acc = design_measurements(model, robot.to_model_joints(q_acc), True)
+        Jp = identification_jacobian(model, acc, Weights(np.ones(len(q_acc)), np.ones(len(q_acc))),
+                                     "position")[:, :, cols]
+    W_mm = np.einsum("ckm,ckn->mn", Jp, Jp) / len(Jp)
 
     def predicted(sel):
         Mi = np.linalg.pinv(np.einsum("ckm,ckn->mn", J[sel], J[sel]))
         return float(np.sqrt(max(np.trace(W_mm @ Mi), 0.0)))
 
     scale = norms / np.sqrt(len(q_pool))  # blocks = J / scale, so trace(W M_J⁻¹) = trace((W / s sᵀ) M_blocks⁻¹)
-    idx, info = select_poses(blocks, n_poses, criterion, weight=W_mm / np.outer(scale, scale))
+    W_blocks = W_mm / np.outer(scale, scale)
+    idx, info = select_poses(blocks, n_poses, criterion, weight=W_blocks)
     plan_an = analyze(model, pool.subset(idx), error_model=error_model, free=set(kept))
 
     def index_of(an):
@@ -518,7 +544,93 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
                     index_of(analyze(model, pool.subset(ridx), error_model=error_model, free=set(kept))))
     sigma = predicted(idx)
     index = -sigma if criterion == "I" else index_of(plan_an)
+    lower, _, _ = i_optimal_bound(blocks, W_blocks, tol=0.02, start=idx, rng=rng)
     return Plan(q=q_pool[idx], criterion=criterion, index=index,
                 random_index=np.array(rand), analysis=plan_an, identifiable=kept, n_candidates=len(q_pool),
                 error_model=error_model, info=info, predicted_sigma_mm=sigma,
-                random_predicted_sigma_mm=np.array(rand_sigma))
+                random_predicted_sigma_mm=np.array(rand_sigma),
+                bound_sigma_mm=float(np.sqrt(max(lower, 0.0) / n_poses)), accuracy_region=accuracy_region)
+
+
+
+def i_optimal_bound(blocks: np.ndarray, weight: np.ndarray, tol: float = 0.01, max_iter: int = 1000,
+                    start: np.ndarray | None = None, working: int = 2000, rng=None) -> tuple[float, float, np.ndarray]:
+    """The least ``trace(W M⁻¹)`` per pose any design drawn from these candidates can have.
+
+    The continuous relaxation of I-optimal selection: pose weights ``w ≥ 0``, ``Σw = 1``,
+    ``M(w) = Σ w_i A_iᵀA_i``, minimise ``φ(w) = trace(W M(w)⁻¹)``, a convex problem. Convexity gives
+    for *any* ``w`` the certificate ``φ* ≥ 2φ(w) − max_i d_i(w)``, ``d_i = trace(A_i M⁻¹ W M⁻¹ A_iᵀ)``
+    over all candidates (the tangent plane at ``w`` evaluated at the optimum), so the result is a
+    bracket whatever the iteration does. The iteration is the multiplicative algorithm
+    ``w_i ← w_i d_i / φ`` on a working set — ``working`` random candidates and ``start`` — that
+    grows by the candidates the certificate finds most violating (``d_i > φ``), as in column
+    generation, so each step costs ``working`` candidates, not all of them.
+
+    Any plan of N poses, repeats included, is the design with weight 1/N on each of its poses, so
+    its ``trace(W M_N⁻¹) = φ / N ≥ φ* / N``: no choice of N of these candidates predicts a lower
+    mean position variance than ``lower / N``.
+
+    Parameters
+    ----------
+    blocks : (M, k, m) array
+        Per-candidate blocks of the weighted identification Jacobian (any column scaling).
+    weight : (m, m) array
+        ``W`` in the same column scaling, as for :func:`select_poses` criterion ``I``.
+    tol : float
+        Stop when ``(upper − lower) / upper < tol``.
+    max_iter : int
+        Multiplicative steps at most.
+    start : array of int, optional
+        Candidates to include in the working set (e.g. a plan).
+    working : int
+        Random candidates in the initial working set.
+    rng : numpy.random.Generator, int or None
+        Draws the working set.
+
+    Returns
+    -------
+    lower, upper : float
+        ``lower ≤ φ* ≤ upper`` (per unit total weight).
+    w : (M,) ndarray
+        The approximate design reached (``upper = φ(w)``).
+    """
+    A = np.asarray(blocks, float)
+    M_c, k, m = A.shape
+    A2 = A.reshape(-1, m)
+    rng = np.random.default_rng(rng)
+    active = rng.choice(M_c, min(M_c, working), replace=False)
+    if start is not None:
+        active = np.union1d(active, np.asarray(start, int))
+    w = np.zeros(M_c)
+    w[active] = 1.0 / len(active)
+    lower, upper = -np.inf, np.inf
+
+    def step(idx):
+        X = (A[idx] * np.sqrt(w[idx])[:, None, None]).reshape(-1, m)
+        Minv = np.linalg.inv(X.T @ X)
+        return Minv @ weight @ Minv, float(np.trace(weight @ Minv))
+
+    def leverage(X, B):
+        return np.einsum("rm,rm->r", X @ B, X).reshape(-1, k).sum(axis=1)
+
+    for it in range(max_iter):
+        B, phi = step(active)
+        if it % 25 == 0 or it == max_iter - 1:
+            d = leverage(A2, B)
+            lower, upper = max(lower, 2 * phi - float(d.max())), phi
+            if upper - lower < tol * upper:
+                break
+            out = np.setdiff1d(np.flatnonzero(d > phi), active)
+            new = out[np.argsort(d[out])[::-1][:100]]
+            if len(new):
+                w[new] = 0.1 / len(active)
+                w /= w.sum()
+                active = np.union1d(active, new)
+                B, phi = step(active)
+        d = leverage(A[active].reshape(-1, m), B)
+        w[active] *= np.maximum(d, 0.0) / phi
+        w /= w.sum()
+        drop = w[active] < 1e-3 / len(active)
+        w[active[drop]] = 0.0
+        active = active[~drop]
+    return lower, upper, w
