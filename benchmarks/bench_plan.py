@@ -54,10 +54,17 @@ from kincal.kinematics.convert import convert  # noqa: E402
 from kincal.kinematics.transforms import make_T, matrix_to_quat  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
 from kincal.sim.experiment import true_model_at_commanded  # noqa: E402
-from kincal.sim.simulate import measure, paper_cube, simulate_sets  # noqa: E402
+from kincal.sim.simulate import Region, measure, paper_cube, simulate_sets  # noqa: E402
 
-SIZES = (15, 20, 30, 50)
+SIZES = (15, 20, 25, 30, 50)
 TARGET = make_T(None, np.array([0.0, 0.0, 100.0]))
+#: The wider planning region: everything of the TX60's reach above its floor (base frame at its foot), mm.
+ABOVE_FLOOR = Region((0.0, 0.0, 1000.0), (2400.0, 2400.0, 1900.0), "above-floor")
+#: Planner variants: (criterion, candidate region, accuracy region or None, σ_r rad).
+#: "I-wide" measures anywhere above the floor and is accurate in the cube; "I-noise" weights the
+#: orientation rows with the twin's probe noise (T-MAC ±0.01° as 2σ: 87 µrad) instead of the default 170 µrad.
+VARIANTS = {"O1": ("O1", "cube", None, 1.7e-4), "I": ("I", "cube", None, 1.7e-4),
+            "I-wide": ("I", "wide", "cube", 1.7e-4), "I-noise": ("I", "cube", None, 8.7e-5)}
 
 
 def _truth_meas(truth, meas):
@@ -71,7 +78,7 @@ def _error(robot, meas, test):
     return error_statistics(res.model, test, frame=res.tracker_T_base)["pos_mean"], res
 
 
-def run_seed(seed: int, robot, n_candidates: int, criteria) -> dict:
+def run_seed(seed: int, robot, n_candidates: int, variants) -> dict:
     cube = paper_cube()
     (cal, test_meas), truth = simulate_sets(robot, (max(SIZES), 40), seed, region=cube)
     test = _truth_meas(truth, test_meas)
@@ -80,27 +87,36 @@ def run_seed(seed: int, robot, n_candidates: int, criteria) -> dict:
     true_zrm = convert(true_model_at_commanded(truth), "zrm")
     fit = levenberg_marquardt(true_zrm, cal, res50.analysis.kept)
     out["noise_floor"] = error_statistics(fit.model, test, frame=res50.tracker_T_base)["pos_mean"]
-    pool = candidate_poses(robot, n_candidates, np.random.default_rng([seed, 1]), region=cube, flange_T_target=TARGET)
+    pools = {"cube": candidate_poses(robot, n_candidates, np.random.default_rng([seed, 1]), region=cube,
+                                     flange_T_target=TARGET)}
+    if any(VARIANTS[v][1] == "wide" for v in variants):
+        pools["wide"] = candidate_poses(robot, n_candidates, np.random.default_rng([seed, 3]), region=ABOVE_FLOOR,
+                                        flange_T_target=TARGET)
     for n in SIZES:
         out["random"][n] = err50 if n == max(SIZES) else _error(robot, cal.subset(np.arange(n)), test)[0]
-    for crit in criteria:
-        out[crit] = {"error": {}, "predicted_sigma": {}, "random_predicted_sigma": {}}
+    for v in variants:
+        crit, where, acc, sigma_r = VARIANTS[v]
+        out[v] = {"error": {}, "predicted_sigma": {}, "random_predicted_sigma": {}, "bound_sigma": {}}
         for n in SIZES:
-            plan = plan_poses(robot, n, criterion=crit, candidates=pool, flange_T_target=TARGET, seed=seed)
+            plan = plan_poses(robot, n, criterion=crit, candidates=pools[where], flange_T_target=TARGET, seed=seed,
+                              accuracy_region=cube if acc else None, sigma_r_rad=sigma_r)
             meas = measure(truth, plan.q, np.random.default_rng([seed, 2, n]))
-            out[crit]["error"][n] = _error(robot, meas, test)[0]
-            out[crit]["predicted_sigma"][n] = plan.predicted_sigma_mm
-            out[crit]["random_predicted_sigma"][n] = float(plan.random_predicted_sigma_mm.mean())
+            out[v]["error"][n] = _error(robot, meas, test)[0]
+            out[v]["predicted_sigma"][n] = plan.predicted_sigma_mm
+            out[v]["random_predicted_sigma"][n] = float(plan.random_predicted_sigma_mm.mean())
+            out[v]["bound_sigma"][n] = plan.bound_sigma_mm
     return out
 
 
-def _time_plan(robot, n_candidates, criterion, repeats=3) -> float:
+def _time_plan(robot, n_candidates, variant, repeats=3) -> float:
     """Best wall time of planning 50 poses from ``n_candidates`` fresh candidates (sampling included)."""
+    crit, where, acc, sigma_r = VARIANTS[variant]
     best = np.inf
     for r in range(repeats):
         t0 = time.perf_counter()
-        plan_poses(robot, 50, criterion=criterion, candidates=n_candidates, region=paper_cube(),
-                   flange_T_target=TARGET, seed=r)
+        plan_poses(robot, 50, criterion=crit, candidates=n_candidates, flange_T_target=TARGET, seed=r,
+                   region=paper_cube() if where == "cube" else ABOVE_FLOOR,
+                   accuracy_region=paper_cube() if acc else None, sigma_r_rad=sigma_r)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -117,44 +133,62 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--candidates", type=int, default=20_000)
-    ap.add_argument("--criteria", default="O1,I", help="comma-separated planner criteria")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated, of {', '.join(VARIANTS)}")
+    ap.add_argument("--timing", default="O1,I,I-wide", help="variants to time ('' for none)")
     args = ap.parse_args(argv)
-    criteria = args.criteria.split(",")
+    variants = args.variants.split(",")
     robot = load_robot("staubli-tx60")
-    t_plan = {c: _time_plan(robot, args.candidates, c) for c in criteria}
-    runs = [run_seed(s, robot, args.candidates, criteria) for s in range(1, args.seeds + 1)]
+    t_plan = {v: _time_plan(robot, args.candidates, v) for v in args.timing.split(",") if v}
+    runs = [run_seed(s, robot, args.candidates, variants) for s in range(1, args.seeds + 1)]
     floor = float(np.mean([r["noise_floor"] for r in runs]))
 
     def mean_std(get):
         return {n: (float(np.mean([get(r, n) for r in runs])), float(np.std([get(r, n) for r in runs])))
                 for n in SIZES}
 
+    def mean(v, key):
+        return {n: float(np.mean([r[v][key][n] for r in runs])) for n in SIZES}
+
     table = {"random": mean_std(lambda r, n: r["random"][n])}
-    for c in criteria:
-        table[c] = mean_std(lambda r, n, c=c: r[c]["error"][n])
-    pred = {c: {n: float(np.mean([r[c]["predicted_sigma"][n] for r in runs])) for n in SIZES} for c in criteria}
-    pred_random = {n: float(np.mean([r[criteria[0]]["random_predicted_sigma"][n] for r in runs])) for n in SIZES}
-    reach = {k: smallest_n({n: v[n][0] for n in SIZES}, floor) for k, v in table.items()}
+    for v in variants:
+        table[v] = mean_std(lambda r, n, v=v: r[v]["error"][n])
+    pred = {v: mean(v, "predicted_sigma") for v in variants}
+    bound = {v: mean(v, "bound_sigma") for v in variants}
+    pred_random = mean(variants[0], "random_predicted_sigma")
+    reach = {k: smallest_n({n: t[n][0] for n in SIZES}, floor) for k, t in table.items()}
     r50 = table["random"][max(SIZES)][0]
-    match = {c: next((n for n in SIZES if table[c][n][0] <= r50), None) for c in criteria}
+    match = {v: next((n for n in SIZES if table[v][n][0] <= r50), None) for v in variants}
+    # The bound scales as 1/√N on a given pool, so the fewest poses any plan needs to predict random-50's
+    # error is N·(bound_N / predicted random-50)², the same from every N (taken at 25).
+    need = {v: float(np.mean([25 * (r[v]["bound_sigma"][25] / r[v]["random_predicted_sigma"][max(SIZES)]) ** 2
+                              for r in runs])) for v in variants}
     print(f"TX60 twin, {args.seeds} seeds, {args.candidates} candidates; noise floor {floor:.4f} mm; mean validation "
-          "position error (mm, ± std over seeds), predicted RMS σ_pos of the plan in brackets")
-    print("| poses N | random | " + " | ".join(f"planned {c}" for c in criteria) + " |")
-    print("|---|---|" + "---|" * len(criteria))
+          "position error against the truth, mm, ± std over seeds")
+    print("| poses N | random | " + " | ".join(f"planned {v}" for v in variants) + " |")
+    print("|---|---|" + "---|" * len(variants))
     for n in SIZES:
-        cells = [f"{table['random'][n][0]:.4f} ± {table['random'][n][1]:.4f} ({pred_random[n]:.4f})"]
-        cells += [f"{table[c][n][0]:.4f} ± {table[c][n][1]:.4f} ({pred[c][n]:.4f})" for c in criteria]
+        cells = [f"{table[k][n][0]:.4f} ± {table[k][n][1]:.4f}" for k in ["random", *variants]]
+        print(f"| {n} | " + " | ".join(cells) + " |")
+    print("\npredicted RMS position error, mm (σ_p 0.02 mm; plan, and in brackets the bound no plan of N from the "
+          "same candidates can beat)")
+    print("| poses N | random | " + " | ".join(f"planned {v}" for v in variants) + " |")
+    print("|---|---|" + "---|" * len(variants))
+    for n in SIZES:
+        cells = [f"{pred_random[n]:.4f}"] + [f"{pred[v][n]:.4f} (≥ {bound[v][n]:.4f})" for v in variants]
         print(f"| {n} | " + " | ".join(cells) + " |")
     fmt = {k: (str(v) if v else f"> {max(SIZES)}") for k, v in reach.items()}
     print(f"smallest N within 10 % of the noise floor ({1.1 * floor:.4f} mm): "
           + ", ".join(f"{k} {v}" for k, v in fmt.items()))
-    print("planned poses reach random-50's error from N = "
-          + ", ".join(f"{c}: {match[c] if match[c] else '> 50'}" for c in criteria))
+    print(f"planned poses reach random-50's error ({r50:.4f} mm) from N = "
+          + ", ".join(f"{v}: {match[v] if match[v] else '> 50'}" for v in variants))
+    print("fewest poses any plan from these candidates needs to predict random-50's error (bound): "
+          + ", ".join(f"{v}: {need[v]:.1f}" for v in variants))
     print("planning 50 poses from " f"{args.candidates} candidates (best of 3): "
-          + ", ".join(f"{c} {t:.2f} s" for c, t in t_plan.items()))
-    result = {"seeds": args.seeds, "candidates": args.candidates, "criteria": criteria, "noise_floor": floor,
-              "mean_std_error_mm": table, "predicted_sigma_mm": pred, "random_predicted_sigma_mm": pred_random,
-              "within_10pct_of_floor": reach, "planned_matches_random50_at": match, "plan_time_s": t_plan,
+          + ", ".join(f"{v} {t:.2f} s" for v, t in t_plan.items()))
+    result = {"seeds": args.seeds, "candidates": args.candidates, "variants": {v: VARIANTS[v] for v in variants},
+              "noise_floor": floor, "mean_std_error_mm": table, "predicted_sigma_mm": pred,
+              "bound_sigma_mm": bound, "random_predicted_sigma_mm": pred_random, "within_10pct_of_floor": reach,
+              "planned_matches_random50_at": match, "bound_poses_for_random50": need, "plan_time_s": t_plan,
               "runs": runs}
     out = Path(__file__).resolve().parent / "results" / "plan.json"
     out.parent.mkdir(exist_ok=True)
