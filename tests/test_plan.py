@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from kincal.calibration.plan import Tracker, candidate_poses, plan_poses, select_poses
+from kincal.calibration.plan import Tracker, candidate_poses, i_optimal_bound, plan_poses, select_poses
 from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.kinematics.transforms import make_T
@@ -80,6 +80,64 @@ def test_i_optimal_exchange_is_a_local_optimum(blocks):
     for r, c in itertools.product(idx, range(len(blocks))):
         if c not in idx:
             assert trace([c if i == r else i for i in idx]) >= best - 1e-9
+
+
+def test_i_optimal_bound_brackets_the_relaxed_optimum(blocks):
+    from scipy.optimize import minimize
+
+    W = np.einsum("ckm,ckn->mn", blocks[:, :2], blocks[:, :2]) / len(blocks)
+    lower, upper, w = i_optimal_bound(blocks, W, tol=1e-4, working=40, rng=1)
+    assert lower <= upper < lower * (1 + 1e-4) and w.sum() == pytest.approx(1.0) and w.min() >= 0
+
+    def phi(p):  # an independent solver: SLSQP on the simplex, gradient −trace(A_i M⁻¹ W M⁻¹ A_iᵀ)
+        Minv = np.linalg.inv(np.einsum("c,ckm,ckn->mn", p, blocks, blocks))
+        return np.trace(W @ Minv), -np.einsum("ckm,mn,ckn->c", blocks, Minv @ W @ Minv, blocks)
+
+    n_c = len(blocks)
+    ref = minimize(phi, np.full(n_c, 1.0 / n_c), jac=True, method="SLSQP", bounds=[(0.0, 1.0)] * n_c,
+                   constraints=[{"type": "eq", "fun": lambda p: p.sum() - 1.0, "jac": lambda p: np.ones(n_c)}],
+                   options={"ftol": 1e-12, "maxiter": 500})
+    assert ref.success
+    assert lower <= ref.fun * (1 + 1e-9) and ref.fun <= upper * (1 + 1e-3)
+    # Every exact design of n poses — the exchange's and random ones — lies above lower / n.
+    for n in (6, 10, 20):
+        idx, info = select_poses(blocks, n, "I", weight=W)
+        assert -info["final"] >= lower / n
+        rng = np.random.default_rng(n)
+        for _ in range(50):
+            sel = blocks[rng.choice(len(blocks), n, replace=False)].reshape(-1, blocks.shape[2])
+            assert np.trace(W @ np.linalg.inv(sel.T @ sel)) >= lower / n
+
+
+def test_accuracy_region_is_where_the_predicted_error_is_averaged():
+    from kincal.calibration.identify import Weights, identification_jacobian
+    from kincal.calibration.plan import design_measurements
+    from kincal.kinematics.convert import convert
+
+    corner = Region((450.0, 250.0, 300.0), 300.0)
+    pool = candidate_poses(TX60, 1500, 4, flange_T_target=TARGET)  # anywhere in reach
+    kw = dict(criterion="I", candidates=pool, flange_T_target=TARGET, seed=5, n_random=3)
+    everywhere, there = plan_poses(TX60, 20, **kw), plan_poses(TX60, 20, accuracy_region=corner, **kw)
+    assert there.accuracy_region == corner and everywhere.accuracy_region is None
+    # Independently: the mean position variance over fresh configurations with the target in the corner.
+    model = convert(TX60.model, "zrm")
+    model = model.with_frames(tool=model.tool @ TARGET)
+    cols = [model.error_names.index(nm) for nm in there.identifiable]
+
+    def jac(q, position_only):
+        m = design_measurements(model, TX60.to_model_joints(q), position_only)
+        return identification_jacobian(model, m, Weights.from_measurements(m), "position" if position_only
+                                       else "pose")[:, :, cols]
+
+    Jt = jac(candidate_poses(TX60, 3000, 99, region=corner, flange_T_target=TARGET, limit_margin=0.0), True) * 0.02
+
+    def sigma(plan):
+        J = jac(plan.q, False).reshape(-1, len(cols))
+        return np.sqrt(np.einsum("ckm,mn,ckn->", Jt, np.linalg.inv(J.T @ J), Jt) / len(Jt))
+
+    assert there.predicted_sigma_mm == pytest.approx(sigma(there), rel=0.05)
+    assert sigma(there) < sigma(everywhere)
+    assert there.bound_sigma_mm <= there.predicted_sigma_mm
 
 
 def test_tracker_keeps_the_arm_clear_of_its_head():
@@ -167,7 +225,7 @@ def test_cli_plan_writes_plain_joint_csv(tmp_path, capsys):
             "--region", "cube:550,0,550,1000", "--target", "0,0,100"]
     assert main(args) == 0
     text = capsys.readouterr().out
-    assert "O1 of the plan" in text and "random plans" in text
+    assert "O1 of the plan" in text and "random plans" in text and "no plan of 15 of these candidates" in text
     first = out.read_text().splitlines()[0]
     assert first == "q1,q2,q3,q4,q5,q6"
     df = pd.read_csv(out)
@@ -182,6 +240,8 @@ def test_cli_plan_writes_plain_joint_csv(tmp_path, capsys):
     (["--poses", "20", "--tracker", "0,0,200"], "inside robot"),
     (["--poses", "20", "--tracker", "2500,0"], "--tracker"),
     (["--poses", "20", "--target", "a,b,c"], "--target"),
+    (["--poses", "20", "--accuracy-region", "cube:1,2,3"], "--accuracy-region"),
+    (["--poses", "20", "--accuracy-region", "cube:5000,0,0,100"], "--accuracy-region"),
 ])
 def test_cli_plan_bad_input_writes_nothing(tmp_path, capsys, extra, fragment):
     out = tmp_path / "plan.csv"
@@ -191,6 +251,18 @@ def test_cli_plan_bad_input_writes_nothing(tmp_path, capsys, extra, fragment):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("kincal: error:") and fragment in lines[0]
     assert not out.exists()
+
+
+def test_cli_plan_accuracy_region(tmp_path, capsys):
+    out = tmp_path / "plan.csv"
+    args = ["plan", "staubli-tx60", "--poses", "15", "-o", str(out), "--candidates", "800", "--seed", "4",
+            "--criterion", "I", "--accuracy-region", "cube:550,0,550,1000", "--target", "0,0,100"]
+    assert main(args) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "after calibration in the box centred at (550, 0, 550) mm" in text
+    ref = plan_poses(TX60, 15, criterion="I", candidates=800, flange_T_target=TARGET, seed=4, accuracy_region=CUBE)
+    np.testing.assert_allclose(pd.read_csv(out).to_numpy(), np.rad2deg(ref.q), rtol=0, atol=1e-9)
+    assert f"plan {ref.predicted_sigma_mm:.4f} mm" in text and f"below {ref.bound_sigma_mm:.4f} mm" in text
 
 
 def test_simulator_measures_given_configurations():

@@ -141,14 +141,15 @@ def _check_tracker_outside(robot: Robot, model, tracker: Tracker) -> None:
 
 
 def candidate_poses(robot: Robot, n: int, rng=None, region=None, flange_T_target: np.ndarray | None = None,
-                    tracker: Tracker | None = None, limit_margin: float = np.deg2rad(5.0), **sampling) -> np.ndarray:
+                    tracker: Tracker | None = None, limit_margin: float = np.deg2rad(5.0), option: str = "--region",
+                    **sampling) -> np.ndarray:
     """Candidate configurations for a plan: controller joint values, rad / mm, shape (n, n_joints).
 
     Uniform in the joint limits shrunk by ``limit_margin`` (rad; default 5°), the target
     (``robot.model``'s tool point, then ``flange_T_target``) inside ``region`` and away from
     singularities — the simulator's :func:`~kincal.sim.simulate.sample_poses` with its thresholds
     (``**sampling``) — and, with a ``tracker``, facing it within its acceptance angle and range with
-    the links clear of it.
+    the links clear of it. ``option`` names the region in the error message.
 
     Raises
     ------
@@ -174,7 +175,7 @@ def candidate_poses(robot: Robot, n: int, rng=None, region=None, flange_T_target
         where = region.describe() if region is not None else "anywhere in the workspace"
         seen = (f", facing the tracker at ({', '.join(f'{v:g}' for v in tracker.position)}) mm within "
                 f"±{tracker.acceptance_deg:g}°" if tracker is not None else "")
-        raise KincalInputError(f"--region: fewer than {n} reachable configurations of {robot.name} with the target "
+        raise KincalInputError(f"{option}: fewer than {n} reachable configurations of {robot.name} with the target "
                                f"in the {where}{seen} after {sampling['max_tries']} random draws",
                                hint="move the region closer to the robot or enlarge it"
                                     + (", or move the tracker / raise --acceptance-deg" if tracker else "")) from None
@@ -515,7 +516,7 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
         Jp = J[:, :3] * w.sigma_p[:, None, None]
     else:
         q_acc = candidate_poses(robot, min(len(q_pool), ACCURACY_POSES), rng, region=accuracy_region,
-                                flange_T_target=flange_T_target, limit_margin=0.0)
+                                flange_T_target=flange_T_target, limit_margin=0.0, option="--accuracy-region")
         acc = design_measurements(model, robot.to_model_joints(q_acc), True)
         Jp = identification_jacobian(model, acc, Weights(np.ones(len(q_acc)), np.ones(len(q_acc))),
                                      "position")[:, :, cols]

@@ -712,7 +712,7 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
                   "(origin p1, x → p2) in the tracker frame", highlight=False)
 
 
-def _parse_region(spec: str | None):
+def _parse_region(spec: str | None, option: str = "--region"):
     import numpy as np
 
     from ..sim.simulate import Region, paper_cube, paper_regions
@@ -727,13 +727,13 @@ def _parse_region(spec: str | None):
         if kind != "cube":
             raise ValueError
     except ValueError:
-        raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of "
+        raise KincalInputError(f"{option} {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of "
                                f"{', '.join(paper_regions())}") from None
     values = np.array([cx, cy, cz, side])
     if not np.all(np.isfinite(values)):
-        raise KincalInputError(f"--region {spec!r}: every number must be finite", hint="give CX,CY,CZ,SIDE in mm")
+        raise KincalInputError(f"{option} {spec!r}: every number must be finite", hint="give CX,CY,CZ,SIDE in mm")
     if not 0.0 < side <= _REGION_LIMIT_MM or np.abs(values[:3]).max() > _REGION_LIMIT_MM:
-        raise KincalInputError(f"--region {spec!r}: the side must be > 0 and, like the centre coordinates, at most "
+        raise KincalInputError(f"{option} {spec!r}: the side must be > 0 and, like the centre coordinates, at most "
                                f"{_REGION_LIMIT_MM:g} mm (100 m)", hint="give CX,CY,CZ,SIDE in mm, base frame")
     return Region(centre=(cx, cy, cz), side=side)
 

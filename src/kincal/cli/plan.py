@@ -39,9 +39,12 @@ def _parse_xyz(spec: str, option: str) -> np.ndarray:
               help="target acceptance half-angle (T-MAC ±30°, SMR in a nest ±60°)")
 @click.option("--target", default="0,0,0", show_default=True,
               help="target position X,Y,Z in the flange frame, mm (it faces along the flange z axis)")
+@click.option("--accuracy-region", default=None,
+              help="where the calibrated arm must be accurate (cube:CX,CY,CZ,SIDE in mm or a named region): I and "
+                   "the predicted errors average over it; default: over the candidates (--region)")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0))
 def plan_cmd(robot, poses, output, region, criterion, position_only, candidates, tracker, acceptance_deg, target,
-             seed):
+             accuracy_region, seed):
     """Plan POSES measurement configurations of ROBOT that identify its geometry best."""
     from ..calibration.plan import Tracker, plan_poses
     from ..io.measurements import write_joints
@@ -52,10 +55,11 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
         dest = out.file(output, "-o")
         r = _load_robot(robot)
         reg = _parse_region(region) if region else None
+        acc = _parse_region(accuracy_region, "--accuracy-region") if accuracy_region else None
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
         flange_T_target = make_T(None, _parse_xyz(target, "--target"))
         p = plan_poses(r, poses, criterion=criterion, position_only=position_only, candidates=candidates,
-                       region=reg, tracker=trk, flange_T_target=flange_T_target, seed=seed)
+                       region=reg, tracker=trk, flange_T_target=flange_T_target, seed=seed, accuracy_region=acc)
         write_joints(dest, p.q, joint_types=r.model.joint_types)
     where = reg.describe() if reg else "anywhere in reach"
     seen = f", visible from the tracker at {tracker} mm within ±{acceptance_deg:g}°" if trk else ""
@@ -68,9 +72,13 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
                       f"best {rnd.max():.4g} of {len(rnd)} (higher is better)")
     rs = p.random_predicted_sigma_mm
     noise = "σ_p 0.02 mm" + ("" if position_only else ", σ_r 0.17 mrad")
-    console.print(f"predicted RMS position error after calibration over the candidates ({noise} per measurement): "
+    over = f"in the {acc.describe()}" if acc else "over the candidates"
+    console.print(f"predicted RMS position error after calibration {over} ({noise} per measurement): "
                   f"plan {p.predicted_sigma_mm:.4f} mm, random plans {rs.mean():.4f} mm (best "
                   f"{rs.min():.4f}); {p.info['exchanges']} exchange steps, {time.perf_counter() - t0:.1f} s")
+    above = 100 * (p.predicted_sigma_mm / p.bound_sigma_mm - 1)
+    console.print(f"no plan of {poses} of these candidates predicts below {p.bound_sigma_mm:.4f} mm (this one is "
+                  f"{above:.0f} % above it); a lower error needs more poses (the bound falls as 1/√N)")
     jt = r.model.joint_types
     complete = 4 * jt.count("R") + 2 * jt.count("P") + (3 if position_only else 6)
     if len(p.identifiable) < complete:
