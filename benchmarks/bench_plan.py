@@ -3,13 +3,15 @@
 For every seed a twin is drawn as in the seed experiment (:func:`kincal.sim.simulate.simulate_sets`:
 a perturbed Stäubli TX60, a random tracker placement, AT960 + T-MAC noise, compliance off), with
 50 random calibration poses and 40 random test poses in the paper's 1000 mm cube. Then, for each
-N in {15, 20, 30, 50}:
+N in {15, 20, 25, 30, 50}:
 
 * random: the first N of the 50 random calibration poses (a random plan of N);
-* planned: :func:`kincal.calibration.plan.plan_poses` picks N of 20,000 candidates in the same cube
-  (criteria O1 and I, nominal model, target assumed 100 mm along the flange z axis — the rig's real
-  target differs by its random scatter, as it would in a cell), measured on the same twin with
-  :func:`kincal.sim.simulate.measure` (same noise model).
+* planned: :func:`kincal.calibration.plan.plan_poses` picks N of 20,000 candidates (nominal model,
+  target assumed 100 mm along the flange z axis — the rig's real target differs by its random
+  scatter, as it would in a cell), measured on the same twin with
+  :func:`kincal.sim.simulate.measure` (same noise model). Variants (:data:`VARIANTS`): O1 and I
+  with candidates in the same cube; I-wide with candidates anywhere above the floor and the
+  accuracy region the cube; I-noise with the orientation rows weighted by the twin's probe σ.
 
 Both are calibrated with ``calibrate`` (method ``zrm-mdh``, the CLI default) and scored on the 40 test
 poses against the noise-free truth (mean position error, mm). The noise floor is the seed
@@ -17,13 +19,17 @@ experiment's: the complete model fitted from the true parameters on the 50 rando
 planned sets ignore the tracker's line of sight here because the random sets do too (a like-for-like
 comparison); ``kincal plan --tracker`` adds it.
 
-Timing: planning 50 poses from 20,000 candidates (candidate generation, pool analysis, selection and
-the 20 random reference plans), best of 3, on the first seed.
+Each plan also reports the certified bound (:func:`kincal.calibration.plan.i_optimal_bound`): no N of
+its candidates predict a lower RMS position error, so the fewest poses that could predict random-50's
+error follows from it.
+
+Timing: planning 50 poses from 20,000 candidates (candidate generation, pool analysis, selection,
+the 20 random reference plans and the bound), best of 3.
 
 Run from the repository root::
 
-    python benchmarks/bench_plan.py              # 10 seeds, a few minutes on 2 cores
-    python benchmarks/bench_plan.py --seeds 3    # quicker
+    python benchmarks/bench_plan.py              # 10 seeds, ~30 min on 2 busy cores
+    python benchmarks/bench_plan.py --seeds 3 --variants O1,I --timing ""   # quicker
 
 The BLAS is pinned to one thread (``KINCAL_BENCH_BLAS_THREADS`` overrides). Results are printed
 (a Markdown table) and written to ``benchmarks/results/plan.json``.
