@@ -76,9 +76,10 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     console.print(f"predicted RMS position error after calibration {over} ({noise} per measurement): "
                   f"plan {p.predicted_sigma_mm:.4f} mm, random plans {rs.mean():.4f} mm (best "
                   f"{rs.min():.4f}); {p.info['exchanges']} exchange steps, {time.perf_counter() - t0:.1f} s")
-    above = 100 * (p.predicted_sigma_mm / p.bound_sigma_mm - 1)
-    console.print(f"no plan of {poses} of these candidates predicts below {p.bound_sigma_mm:.4f} mm (this one is "
-                  f"{above:.0f} % above it); a lower error needs more poses (the bound falls as 1/√N)")
+    if p.bound_sigma_mm > 0:  # a certificate that did not converge can be 0: nothing to say then
+        above = 100 * (p.predicted_sigma_mm / p.bound_sigma_mm - 1)
+        console.print(f"no plan of {poses} of these candidates predicts below {p.bound_sigma_mm:.4f} mm (this one is "
+                      f"{above:.0f} % above it); a lower error needs more poses (the bound falls as 1/√N)")
     jt = r.model.joint_types
     complete = 4 * jt.count("R") + 2 * jt.count("P") + (3 if position_only else 6)
     if len(p.identifiable) < complete:
