@@ -25,11 +25,16 @@ O1 and D rank designs identically at fixed N (O1 is the m-th root of √det over
 that engine. O3 (σ_min) and O4 (σ_min²/σ_max) have no rank-k shortcut: after the D-optimal design,
 their exchange evaluates the exact eigenvalues of ``M ± A_iᵀA_i`` for a shortlist of the
 candidates with the largest determinant gain (:data:`SHORTLIST`) and for every design pose.
+
+:func:`i_optimal_bound` certifies how good any plan of N of the candidates can be: the optimum of
+the convex relaxation (pose weights instead of a choice) bounds every N-pose plan's predicted
+variance from below, so a plan's distance from it shows what a better search could still gain.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -40,6 +45,9 @@ from ..kinematics.transforms import matrix_to_quat
 from ..robots import Robot
 from .calibrate import minimum_poses
 from .identify import Identifiability, Weights, analyze, column_scale, identification_jacobian
+
+if TYPE_CHECKING:
+    from ..sim.simulate import Region
 
 __all__ = ["CRITERIA", "TARGET_ACCEPTANCE_DEG", "SHORTLIST", "Tracker", "candidate_poses", "select_poses",
            "Plan", "plan_poses", "design_measurements", "i_optimal_bound"]
@@ -424,14 +432,14 @@ class Plan:
     predicted_sigma_mm: float = float("nan")
     random_predicted_sigma_mm: np.ndarray = None
     bound_sigma_mm: float = float("nan")
-    accuracy_region: object = None
+    accuracy_region: Region | None = None
 
 
 def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only: bool = False,
                candidates: int | np.ndarray = 20_000, region=None, tracker: Tracker | None = None,
                flange_T_target: np.ndarray | None = None, convention: str = "zrm", sigma_p_mm: float = 0.02,
                sigma_r_rad: float = 1.7e-4, seed=0, n_random: int = 20, limit_margin: float = np.deg2rad(5.0),
-               accuracy_region=None) -> Plan:
+               accuracy_region: Region | None = None) -> Plan:
     """Plan ``n_poses`` measurement configurations for calibrating ``robot``.
 
     Parameters
