@@ -408,9 +408,8 @@ class Plan:
         Selection details (:func:`select_poses`).
     predicted_sigma_mm : float
         Predicted RMS position error of the calibrated model over the candidates, or over the
-        ``accuracy_region`` (mm), if the plan
-        is measured with the assumed σ (parameter uncertainty only, σ0 = 1): √mean trace(J_p M⁻¹ J_pᵀ).
-        The index of ``I``.
+        ``accuracy_region`` (mm), if the plan is measured with the assumed σ (parameter
+        uncertainty only, σ0 = 1): √mean trace(J_p M⁻¹ J_pᵀ). The index of ``I``.
     random_predicted_sigma_mm : (R,) ndarray
         The same for the random plans.
     bound_sigma_mm : float
@@ -481,8 +480,8 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
     Raises
     ------
     KincalInputError
-        Unknown criterion, too few poses for the identifiable parameters, an unreachable region,
-        a tracker inside the robot or seeing nothing.
+        Unknown criterion, too few poses for the identifiable parameters, an unreachable region or
+        accuracy region, a tracker inside the robot or seeing nothing.
     """
     if criterion not in CRITERIA:
         raise KincalInputError(f"--criterion: unknown criterion {criterion!r}",
