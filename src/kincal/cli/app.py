@@ -740,9 +740,9 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
                   "(origin p1, x → p2) in the tracker frame", highlight=False)
 
 
-def _parse_region(spec: str | None, boxes=None):
-    """``--region``: ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named boxes and the
-    default are the paper's, or those of ``boxes``, an arm's
+def _parse_region(spec: str | None, boxes=None, option: str = "--region"):
+    """``--region`` (or ``option``): ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named
+    boxes and the default are the paper's, or those of ``boxes``, an arm's
     :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
     from ..sim.simulate import Region, paper_cube, paper_regions
     from .values import LENGTH_LIMIT_MM, number_list
@@ -756,10 +756,10 @@ def _parse_region(spec: str | None, boxes=None):
     kind, _, rest = spec.partition(":")
     if kind != "cube" or not rest:
         names = boxes.regions if boxes is not None else paper_regions()
-        raise KincalInputError(f"--region {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of {', '.join(names)}")
-    cx, cy, cz, side = number_list(rest, 4, "--region", (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
+        raise KincalInputError(f"{option} {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of {', '.join(names)}")
+    cx, cy, cz, side = number_list(rest, 4, option, (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
     if side <= 0.0:
-        raise KincalInputError(f"--region {spec!r}: the side must be > 0 mm",
+        raise KincalInputError(f"{option} {spec!r}: the side must be > 0 mm",
                                hint="give CX,CY,CZ,SIDE in mm, base frame")
     return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))
 
