@@ -129,3 +129,34 @@ def test_parse_threads():
     assert parse_threads(None) == parse_threads(" ") == DEFAULT_THREADS
     assert parse_threads("auto") is None and parse_threads(" AUTO ") is None
     assert parse_threads("3") == 3 and parse_threads(2) == 2
+
+
+def test_seeded_uniform_matches_numpys_generator():
+    # The stored stream stands in for numpy.random on the conversion check's default sample: it
+    # must be numpy's own, so that results are the same with and without the file.
+    import numpy as np
+
+    from kincal.kinematics.convert import SEED0_COUNT, SEED0_UNIFORMS, seeded_uniform
+
+    stored = np.fromfile(SEED0_UNIFORMS, dtype="<f8")
+    assert stored.size == SEED0_COUNT
+    assert np.array_equal(stored, np.random.default_rng(0).random(SEED0_COUNT))
+    low, high = np.array([-np.pi, -2.0, -500.0]), np.array([np.pi, 2.5, 500.0])
+    for n, seed in ((2000, 0), (SEED0_COUNT // 3, 0), (SEED0_COUNT // 3 + 1, 0), (50, 7)):
+        expected = np.random.default_rng(seed).uniform(low, high, size=(n, 3))
+        assert np.array_equal(seeded_uniform(low, high, n, seed), expected)
+
+
+def test_calibrate_does_not_import_numpy_random_or_polynomial(tmp_path):
+    # numpy.random (with secrets and OpenSSL's hashes) and numpy.polynomial cost a 50-pose
+    # calibrate ~15 ms; the conversion check reads its seeded sample from a file instead.
+    code = ("import sys\nfrom kincal.cli import main\nd = sys.argv[1]\n"
+            "assert main(['calibrate', d + '/m.csv', '--robot', 'staubli-tx60', '-o', d + '/cal.json']) == 0\n"
+            "print(__import__('json').dumps(sorted(m for m in sys.modules if m.startswith('numpy.'))))")
+    gen = _python("import sys\nfrom kincal.cli import main\n"
+                  "assert main(['simulate', '--robot', 'staubli-tx60', '--poses', '50', '-o', sys.argv[1] + '/m.csv']) == 0",
+                  args=(str(tmp_path),))
+    assert gen.returncode == 0
+    loaded = set(json.loads(_python(code, args=(str(tmp_path),)).stdout.strip().splitlines()[-1]))
+    assert "numpy.linalg" in loaded and (tmp_path / "cal.json").exists()
+    assert not loaded & {"numpy.random", "numpy.polynomial"}, loaded & {"numpy.random", "numpy.polynomial"}

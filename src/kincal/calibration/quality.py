@@ -47,7 +47,7 @@ import numpy as np
 
 from ..errors import KincalInputError, StrictQualityError
 from ..io.measurements import Measurements
-from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, to_hayati_mdh
+from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, seeded_uniform, to_hayati_mdh
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from .identify import Weights, fit_rig
@@ -131,7 +131,7 @@ def arm_reach(model: KinematicModel, limits: np.ndarray | None = None, n: int = 
     """Largest distance from joint 1's axis point to the flange over ``n`` seeded configurations, mm."""
     lim = (np.array([[-np.pi, np.pi] if t == "R" else [0.0, 0.0] for t in model.joint_types])
            if limits is None else np.asarray(limits, float))
-    q = np.random.default_rng(0).uniform(lim[:, 0], lim[:, 1], size=(n, model.n_joints))
+    q = seeded_uniform(lim[:, 0], lim[:, 1], n)
     flange = model.with_frames(tool=np.eye(4)).fk(q)[:, :3, 3]
     p1 = model.joint_axes()[0][0]
     return float(np.linalg.norm(flange - p1, axis=1).max())

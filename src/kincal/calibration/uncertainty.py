@@ -23,6 +23,7 @@ a one-dimensional integral over its eigenvalues (:func:`expected_norm`); the RMS
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -119,9 +120,12 @@ def predicted_sigma(cov: ParameterCovariance, q: np.ndarray, frame: np.ndarray |
             "sigma_rot_mrad": 1e3 * np.sqrt(np.maximum(np.trace(C[:, 3:, 3:], axis1=1, axis2=2), 0.0))}
 
 
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(64)
-_THETA = 0.25 * np.pi * (_GL_NODES + 1.0)  # nodes on (0, π/2)
-_THETA_W = 0.25 * np.pi * _GL_WEIGHTS
+@cache
+def _quadrature() -> tuple[np.ndarray, np.ndarray]:
+    """64-point Gauss–Legendre nodes on (0, π/2) and their weights; made on first use, as
+    importing ``numpy.polynomial`` would add to every command that loads this module."""
+    nodes, weights = np.polynomial.legendre.leggauss(64)
+    return 0.25 * np.pi * (nodes + 1.0), 0.25 * np.pi * weights
 
 
 def expected_norm(C: np.ndarray) -> np.ndarray:
@@ -135,13 +139,14 @@ def expected_norm(C: np.ndarray) -> np.ndarray:
     C = np.asarray(C, float)
     lam = np.maximum(np.linalg.eigvalsh(C.reshape(-1, *C.shape[-2:])), 0.0)  # (P, d)
     scale = np.sqrt(np.maximum(lam.mean(axis=1), 1e-300))  # (P,)
-    t = np.tan(_THETA)  # (K,)
+    theta, theta_w = _quadrature()
+    t = np.tan(theta)  # (K,)
     s = t[None, :] / scale[:, None]  # (P, K)
     mgf = np.prod((1.0 + 2.0 * s[:, :, None] ** 2 * lam[:, None, :]) ** -0.5, axis=2)
     # (1 − mgf) / s² · ds with ds = sec²θ dθ / scale; 1 − mgf computed as -expm1(log mgf) for small s.
     one_minus = -np.expm1(np.log(np.maximum(mgf, 1e-300)))
-    integrand = one_minus / s**2 / (np.cos(_THETA) ** 2)[None, :] / scale[:, None]
-    out = integrand @ _THETA_W / np.sqrt(np.pi)
+    integrand = one_minus / s**2 / (np.cos(theta) ** 2)[None, :] / scale[:, None]
+    out = integrand @ theta_w / np.sqrt(np.pi)
     out[lam.sum(axis=1) <= 0] = 0.0
     return out.reshape(C.shape[:-2])
 

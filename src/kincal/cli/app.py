@@ -89,6 +89,13 @@ def _note(msg: str) -> None:
     err_console.print(f"note: {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
 
 
+def _say(text: str) -> None:
+    """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
+    numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first
+    use, cost a short command several milliseconds."""
+    console.print(text, highlight=False)
+
+
 def _load_robot(spec: str):
     from ..robots import load_robot
 
@@ -569,17 +576,17 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
                 if comp.get(kind):
                     joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
     a = res.analysis
-    console.print(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
-    console.print(a.summary())
-    console.print(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
+    _say(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
+    _say(a.summary())
+    _say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
                   f"σ0 = {res.fit.sigma0:.3f}")
     if comp and comp.get("compliance"):
         mc = res.options["model_choice"]
-        console.print(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
+        _say(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
         if res.elimination is not None and res.elimination.dropped:
             el = res.elimination
-            console.print(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
+            _say(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
                           f"{el.t_critical:.2f}, Bonferroni {el.alpha:.0%}): {', '.join(el.dropped_names)}")
     if comp and comp.get("transmission"):
         _print_transmission(res)
@@ -592,7 +599,7 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     if strict and res.warnings:  # raised inside the Outputs block: nothing is published
         raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
     if res.conversion_discrepancy:
-        console.print(f"conversion to {res.model.convention}: largest FK discrepancy "
+        _say(f"conversion to {res.model.convention}: largest FK discrepancy "
                       f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")
     _print_stats("calibration poses", res.fit_stats)
     if res.validation:
@@ -600,21 +607,21 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     if cvr is not None:
         _print_cv(cvr)
     if res.analysis.error_model == "position":
-        console.print("position-only data: the target's orientation in the flange is not determined "
+        _say("position-only data: the target's orientation in the flange is not determined "
                       f"(marked so in {output})")
     save_calibration(res, dest)
-    console.print(f"wrote {output}")
+    _say(f"wrote {output}")
     if res_dest is not None:
         from ..calibration.calibrate import residual_table
         from ..io.residuals import write_residuals
 
         write_residuals(res_dest, residual_table(res, m, v))
-        console.print(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}")
+        _say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}")
     if report_stage is not None:
         from ..report import build_calibration_report
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
-        console.print(f"wrote report {report}/index.html")
+        _say(f"wrote report {report}/index.html")
 
 
 def _print_transmission(res) -> None:

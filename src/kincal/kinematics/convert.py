@@ -15,6 +15,7 @@ no parameter grows without bound as the axes approach parallel.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -269,6 +270,29 @@ def convert(model: KinematicModel, to: str, reference: KinematicModel | None = N
     return to_craig_mdh(model, reference=reference)
 
 
+#: The first 16,384 doubles of ``np.random.default_rng(0).random()`` (PCG64), little-endian
+#: float64: :func:`seeded_uniform`'s default stream read from a file, as importing numpy.random
+#: (with ``secrets`` and OpenSSL's hashes) would cost a short command ~10 ms.
+#: ``tests/test_startup.py`` checks the file against numpy's own generator.
+SEED0_UNIFORMS = Path(__file__).with_name("data") / "uniform_seed0.f8"
+SEED0_COUNT = 16384
+
+
+def seeded_uniform(low: np.ndarray, high: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """``np.random.default_rng(seed).uniform(low, high, size=(n, len(low)))``, bit for bit.
+
+    ``low`` / ``high`` are per column (e.g. joint limits, rad / mm). For ``seed`` 0 and up to
+    :data:`SEED0_COUNT` values the standard uniforms come from :data:`SEED0_UNIFORMS`
+    (``uniform`` is ``low + (high − low) · u`` on them), otherwise from numpy's generator.
+    """
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    k = n * low.size
+    if seed != 0 or k > SEED0_COUNT or not np.isfinite(high - low).all():
+        return np.random.default_rng(seed).uniform(low, high, size=(n, low.size))
+    u = np.fromfile(SEED0_UNIFORMS, dtype="<f8", count=k).reshape(n, low.size)
+    return low + (high - low) * u
+
+
 def fk_discrepancy(a: KinematicModel, b: KinematicModel, q: np.ndarray | None = None, n: int = 2000,
                    seed: int = 0, limits: np.ndarray | None = None) -> tuple[float, float]:
     """Largest tool position (mm) and rotation (rad) difference between two models.
@@ -279,8 +303,7 @@ def fk_discrepancy(a: KinematicModel, b: KinematicModel, q: np.ndarray | None = 
     if q is None:
         if limits is None:
             limits = np.array([[-np.pi, np.pi] if t == "R" else [-500.0, 500.0] for t in a.joint_types])
-        rng = np.random.default_rng(seed)
-        q = rng.uniform(limits[:, 0], limits[:, 1], size=(n, a.n_joints))
+        q = seeded_uniform(limits[:, 0], limits[:, 1], n, seed)
     Ta, Tb = a.fk(q), b.fk(q)
     dp = np.linalg.norm(Ta[:, :3, 3] - Tb[:, :3, 3], axis=1).max()
     dr = np.linalg.norm(rotation_error(Ta[:, :3, :3], Tb[:, :3, :3]), axis=1).max()
