@@ -153,13 +153,15 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
     frames = {"base": (nominal.base, model.base), "tool": (nominal.tool, model.tool)}
     if model.convention == "poe":
         frames["M"] = (nominal.M, model.M)
+    twists = {}  # one log per frame, not per coordinate
     out = []
     for name in model.error_names:
         head, _, tail = name.partition(".")
         if head in frames:
-            F0, F1 = frames[head]
-            xi = log_se3(inv_T(F0) @ F1) if is_rigid(F0) and is_rigid(F1) else np.full(6, np.nan)
-            out.append(("twist", 0.0, float(xi[_FRAME_ERR.index(tail)])))
+            if head not in twists:
+                F0, F1 = frames[head]
+                twists[head] = log_se3(inv_T(F0) @ F1) if is_rigid(F0) and is_rigid(F1) else np.full(6, np.nan)
+            out.append(("twist", 0.0, float(twists[head][_FRAME_ERR.index(tail)])))
         elif name in p1:
             out.append(("parameter", float(p0[name]), float(p1[name])))
         else:  # unit axis of a ZRM (u3.w1) or POE (S3.r1, S3.t1) joint

@@ -46,7 +46,10 @@ class _LazyConsole:
         if self._console is None:
             from rich.console import Console
 
-            self._console = Console(stderr=self._stderr, width=_width(sys.stderr if self._stderr else sys.stdout))
+            # emoji=False: kincal writes no emoji codes, and a file or robot name with ":…:" in it
+            # must print as it is (it also spares every command the import of rich's emoji table).
+            self._console = Console(stderr=self._stderr, width=_width(sys.stderr if self._stderr else sys.stdout),
+                                    emoji=False)
         return self._console
 
     @property
