@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,7 +42,9 @@ from .identify import (
 )
 from .joint_errors import JointErrorModel
 from .quality import QualityWarning, check_fit
-from .selection import Elimination, backward_elimination
+
+if TYPE_CHECKING:  # the lumped compliance's elimination only: imported where it runs
+    from .selection import Elimination
 
 __all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
            "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
@@ -391,6 +394,8 @@ def _eliminate_lumped(model, meas: Measurements, fit: FitResult, weights: Weight
     or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
     validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
     """
+    from .selection import backward_elimination
+
     return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
                                 max_iter=max_iter, loss=loss)
 

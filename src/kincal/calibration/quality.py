@@ -309,12 +309,12 @@ def _noise_text(meas: Measurements, weights, error_model: str) -> str:
 
 def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
     """An identified transmission harmonic larger than any gear's: the term is absorbing something else."""
-    from .transmission import amplitude_phase
-
     model = res.identified_model
     t = model.term("transmission") if hasattr(model, "term") else None
     if t is None:
         return []
+    from .transmission import amplitude_phase
+
     A, _ = amplitude_phase(t[1])
     big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
     if not big:
