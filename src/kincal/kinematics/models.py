@@ -60,6 +60,7 @@ __all__ = [
 ]
 
 _E = np.eye(6)
+_ZERO3 = np.zeros(3)
 _TW = {"Tx": _E[0], "Ty": _E[1], "Tz": _E[2], "Rx": _E[3], "Ry": _E[4], "Rz": _E[5]}
 _FRAME_ERR = ("tx", "ty", "tz", "rx", "ry", "rz")
 _FRAME_PAR = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -479,10 +480,11 @@ class ZRMModel(KinematicModel):
         names += [f"b{i + 1}.{c}" for i in range(n + 1) for c in "xyz"]
         fs = [const(make_T(None, self.b[0]), [(bidx[0] + k, 1.0, _E[k]) for k in range(3)])]
         for i in range(n):
-            Q = make_T(rotation_aligning_z(self.u[i]))
+            # rotation_aligning_z(u) without computing the basis twice (this runs on every compile)
             w1, w2 = perpendicular_basis(self.u[i])
+            Q = make_T(np.stack([w1, w2, self.u[i] / np.linalg.norm(self.u[i])], axis=1))
             # Turning the axis by G about the joint point is the conjugation G·Rot(u, q)·Gᵀ.
-            tw = [np.r_[0, 0, 0, w] for w in (w1, w2)]
+            tw = [np.concatenate((_ZERO3, w)) for w in (w1, w2)]
             k0 = e0 + 2 * i
             fs += [marker([(k0, 1.0, tw[0]), (k0 + 1, 1.0, tw[1])]), const(Q), joint(self.joint_types[i]),
                    const(Q.T), marker([(k0, -1.0, tw[0]), (k0 + 1, -1.0, tw[1])]),
