@@ -75,3 +75,28 @@ def test_robot_files_parse_as_with_pure_python_yaml(name):
     data = safe_load.parse_yaml(text, name, lines)
     assert data == yaml.load(text, Loader=yaml.SafeLoader)
     assert lines == safe_load._key_lines(yaml.compose(text, Loader=yaml.SafeLoader)) and len(lines) > 20
+
+
+def test_is_rigid_agrees_with_allclose_reference():
+    # is_rigid writes np.allclose's test out for speed; it must decide exactly as allclose does,
+    # near the tolerance, with flipped rotations and with non-finite entries.
+    from kincal.kinematics.transforms import exp_so3, is_rigid
+
+    def reference(T, atol=1e-9):
+        R = T[:3, :3]
+        return bool(np.allclose(R.T @ R, np.eye(3), atol=atol) and np.linalg.det(R) > 0
+                    and np.allclose(T[3], [0, 0, 0, 1]))
+
+    rng = np.random.default_rng(5)
+    decided = []
+    for _ in range(600):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = exp_so3(rng.normal(size=3)), 100 * rng.normal(size=3)
+        T += rng.choice([0.0, 1e-12, 1e-10, 1e-9, 1e-8, 1e-6]) * rng.normal(size=(4, 4))
+        if rng.random() < 0.1:
+            T[rng.integers(4), rng.integers(4)] = rng.choice([np.nan, np.inf, -np.inf])
+        if rng.random() < 0.1:
+            T[:3, :3] *= -1
+        assert is_rigid(T) == reference(T) and is_rigid(T, atol=1e-6) == reference(T, atol=1e-6)
+        decided.append(is_rigid(T))
+    assert 0.2 < np.mean(decided) < 0.8  # both answers are exercised

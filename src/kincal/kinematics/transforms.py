@@ -321,8 +321,14 @@ def is_rigid(T: np.ndarray, atol: float = 1e-9) -> bool:
     """Whether the 4×4 ``T`` is a proper rigid transform (orthonormal, det +1, last row 0 0 0 1)."""
     T = np.asarray(T, dtype=float)
     R = T[:3, :3]
-    return bool(np.allclose(R.T @ R, np.eye(3), atol=atol) and np.linalg.det(R) > 0
-                and np.allclose(T[3], [0, 0, 0, 1]))
+    # np.allclose's test (rtol 1e-5; atol 1e-8 on the last row), written out: allclose costs ~25 µs
+    # a call, and CAL.json writing alone checks a few dozen frames.
+    return bool((np.abs(R.T @ R - _EYE3) <= atol + 1e-5 * _EYE3).all() and np.linalg.det(R) > 0
+                and (np.abs(T[3] - _LAST_ROW) <= 1e-8 + 1e-5 * _LAST_ROW).all())
+
+
+_EYE3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def rotation_error(R_measured: np.ndarray, R_model: np.ndarray) -> np.ndarray:
