@@ -160,3 +160,33 @@ def test_calibrate_does_not_import_numpy_random_or_polynomial(tmp_path):
     loaded = set(json.loads(_python(code, args=(str(tmp_path),)).stdout.strip().splitlines()[-1]))
     assert "numpy.linalg" in loaded and (tmp_path / "cal.json").exists()
     assert not loaded & {"numpy.random", "numpy.polynomial"}, loaded & {"numpy.random", "numpy.polynomial"}
+
+
+def test_new_file_and_folder_are_exclusive_and_private(tmp_path):
+    # The staging places of Outputs and atomic writes (tempfile's mkstemp / mkdtemp, without tempfile).
+    import stat
+
+    from kincal.io.fileio import new_file, new_folder
+
+    made = set()
+    for _ in range(20):
+        fd, path = new_file(tmp_path, ".a.", ".kincal-tmp.json")
+        os.write(fd, b"x")
+        os.close(fd)
+        made.add(path)
+        assert os.path.isabs(path) and Path(path).parent == tmp_path
+        assert Path(path).name.startswith(".a.") and path.endswith(".kincal-tmp.json")
+        assert stat.S_IMODE(os.stat(path).st_mode) == 0o600 and Path(path).read_bytes() == b"x"
+    folder = new_folder(tmp_path, ".r.", ".kincal-tmp")
+    assert os.path.isdir(folder) and stat.S_IMODE(os.stat(folder).st_mode) == 0o700
+    assert len(made | {folder}) == 21
+    # never an existing name: a taken name is skipped (force collisions with a one-name generator)
+    import uuid
+    from unittest import mock
+
+    taken = Path(new_file(tmp_path, "c.", "")[1])
+    fixed = [uuid.UUID(taken.name[2:] + "0" * 20), uuid.UUID(int=7)]
+    with mock.patch("kincal.io.fileio.uuid.uuid4", side_effect=fixed):
+        fd, path = new_file(tmp_path, "c.", "")
+    os.close(fd)
+    assert path != str(taken) and taken.exists()

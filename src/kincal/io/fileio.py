@@ -8,11 +8,12 @@ then renamed over the destination in one atomic step.
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
-import tempfile
+import uuid
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "file_sha256"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "file_sha256", "new_file", "new_folder"]
 
 
 def _current_umask() -> int:
@@ -24,6 +25,38 @@ def _current_umask() -> int:
 # Read once at import: os.umask can only be queried by setting it, which is
 # not safe to do while other threads create files.
 _UMASK = _current_umask()
+
+
+# tempfile.mkstemp / mkdtemp without importing tempfile, which loads shutil, bz2, lzma and random
+# (~3 ms of every writing command's start).
+_CREATE_FLAGS = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+
+
+def _exclusive(directory, prefix: str, suffix: str, make) -> str:
+    """``make(path)`` on an unused name ``directory/prefix<random>suffix``; the absolute path.
+    ``make`` fails with ``FileExistsError`` when the name is taken, and another name is tried."""
+    for _ in range(100):
+        path = os.path.abspath(os.path.join(directory, f"{prefix}{uuid.uuid4().hex[:12]}{suffix}"))
+        try:
+            make(path)
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(errno.EEXIST, "no unused name found", os.fspath(directory))
+
+
+def new_file(directory: str | os.PathLike, prefix: str = "", suffix: str = "") -> tuple[int, str]:
+    """Create a new file ``directory/prefix<random>suffix`` (mode 0o600, opened read-write,
+    never an existing file or a symbolic link), as :func:`tempfile.mkstemp`: ``(fd, absolute path)``."""
+    fd = []
+    path = _exclusive(directory, prefix, suffix, lambda p: fd.append(os.open(p, _CREATE_FLAGS, 0o600)))
+    return fd[0], path
+
+
+def new_folder(directory: str | os.PathLike, prefix: str = "", suffix: str = "") -> str:
+    """Create a new folder ``directory/prefix<random>suffix`` (mode 0o700), as
+    :func:`tempfile.mkdtemp`; its absolute path."""
+    return _exclusive(directory, prefix, suffix, lambda p: os.mkdir(p, 0o700))
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -53,7 +86,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         mode = stat.S_IMODE(os.stat(path).st_mode)
     except FileNotFoundError:
         mode = 0o666 & ~_UMASK
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    fd, tmp = new_file(directory, f".{os.path.basename(path)}.", ".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import os
 import stat
-import tempfile
 import uuid
 from pathlib import Path
 
 from ..errors import KincalInputError
-from .fileio import _UMASK, _fsync_directory
+from .fileio import _UMASK, _fsync_directory, new_file, new_folder
 
 __all__ = ["MARKER", "Outputs", "check_not_special"]
 
@@ -131,7 +130,7 @@ class Outputs:
                                            file=str(path), hint="choose another folder for the output")
         parent = self._check_parent(final, option)
         try:
-            stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{final.name[:40]}.", suffix=_STAGE_SUFFIX))
+            stage = Path(new_folder(parent, f".{final.name[:40]}.", _STAGE_SUFFIX))
         except OSError as exc:
             raise self._unwritable(parent, option, exc) from None
         # Files declared earlier that belong inside this folder move into its staging copy.
@@ -196,7 +195,7 @@ class Outputs:
             # The staging name keeps the destination's extension: writers choose their format by it.
             # Only the start of a long name goes into the staging name: a destination name that the
             # file system takes must not be refused because its staging name is longer.
-            return tempfile.mkstemp(dir=parent, prefix=f".{name[:40]}.", suffix=_STAGE_SUFFIX + Path(name).suffix[:16])
+            return new_file(parent, f".{name[:40]}.", _STAGE_SUFFIX + Path(name).suffix[:16])
         except OSError as exc:
             raise self._unwritable(parent, option, exc) from None
 
