@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,7 +42,9 @@ from .identify import (
 )
 from .joint_errors import JointErrorModel
 from .quality import QualityWarning, check_fit
-from .selection import Elimination, backward_elimination
+
+if TYPE_CHECKING:  # the lumped compliance's elimination only: imported where it runs
+    from .selection import Elimination
 
 __all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
            "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
@@ -153,13 +156,15 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
     frames = {"base": (nominal.base, model.base), "tool": (nominal.tool, model.tool)}
     if model.convention == "poe":
         frames["M"] = (nominal.M, model.M)
+    twists = {}  # one log per frame, not per coordinate
     out = []
     for name in model.error_names:
         head, _, tail = name.partition(".")
         if head in frames:
-            F0, F1 = frames[head]
-            xi = log_se3(inv_T(F0) @ F1) if is_rigid(F0) and is_rigid(F1) else np.full(6, np.nan)
-            out.append(("twist", 0.0, float(xi[_FRAME_ERR.index(tail)])))
+            if head not in twists:
+                F0, F1 = frames[head]
+                twists[head] = log_se3(inv_T(F0) @ F1) if is_rigid(F0) and is_rigid(F1) else np.full(6, np.nan)
+            out.append(("twist", 0.0, float(twists[head][_FRAME_ERR.index(tail)])))
         elif name in p1:
             out.append(("parameter", float(p0[name]), float(p1[name])))
         else:  # unit axis of a ZRM (u3.w1) or POE (S3.r1, S3.t1) joint
@@ -389,6 +394,8 @@ def _eliminate_lumped(model, meas: Measurements, fit: FitResult, weights: Weight
     or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
     validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
     """
+    from .selection import backward_elimination
+
     return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
                                 max_iter=max_iter, loss=loss)
 
