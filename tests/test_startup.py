@@ -131,20 +131,30 @@ def test_parse_threads():
     assert parse_threads("3") == 3 and parse_threads(2) == 2
 
 
-def test_seeded_uniform_matches_numpys_generator():
-    # The stored stream stands in for numpy.random on the conversion check's default sample: it
-    # must be numpy's own, so that results are the same with and without the file.
+def test_spread_samples_are_the_halton_sequence():
+    # Radical inverses written out digit by digit (strings), independent of the vectorised code:
+    # the conversion check samples without numpy.random, and its points must fill the box.
     import numpy as np
 
-    from kincal.kinematics.convert import SEED0_COUNT, SEED0_UNIFORMS, seeded_uniform
+    from kincal.kinematics.convert import spread_samples
 
-    stored = np.fromfile(SEED0_UNIFORMS, dtype="<f8")
-    assert stored.size == SEED0_COUNT
-    assert np.array_equal(stored, np.random.default_rng(0).random(SEED0_COUNT))
-    low, high = np.array([-np.pi, -2.0, -500.0]), np.array([np.pi, 2.5, 500.0])
-    for n, seed in ((2000, 0), (SEED0_COUNT // 3, 0), (SEED0_COUNT // 3 + 1, 0), (50, 7)):
-        expected = np.random.default_rng(seed).uniform(low, high, size=(n, 3))
-        assert np.array_equal(seeded_uniform(low, high, n, seed), expected)
+    def radical_inverse(i, base):
+        digits = np.base_repr(i, base)[::-1]
+        return sum(int(c, base) / base ** (k + 1) for k, c in enumerate(digits))
+
+    low, high = np.array([-np.pi, -2.0, -500.0, 0.0]), np.array([np.pi, 2.5, 500.0, 1.0])
+    for seed in (0, 3):
+        pts = spread_samples(low, high, 257, seed)
+        assert pts.shape == (257, 4) and np.all(pts >= low) and np.all(pts <= high)
+        u = (pts - low) / (high - low)
+        start = 20 + seed * 257
+        for k, base in enumerate((2, 3, 5, 7)):
+            expected = [radical_inverse(start + m, base) for m in range(257)]
+            np.testing.assert_allclose(u[:, k], expected, rtol=0, atol=1e-15)
+    # Evenly spread: 1024 consecutive points put exactly 128 in every eighth of the base-2 column.
+    u0 = spread_samples(np.zeros(1), np.ones(1), 1024, 1)[:, 0]
+    assert np.all(np.bincount((u0 * 8).astype(int), minlength=8) == 128)
+    assert not np.array_equal(spread_samples(low, high, 50, 0), spread_samples(low, high, 50, 1))
 
 
 def test_calibrate_does_not_import_numpy_random_or_polynomial(tmp_path):

@@ -47,7 +47,7 @@ import numpy as np
 
 from ..errors import KincalInputError, StrictQualityError
 from ..io.measurements import Measurements
-from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, seeded_uniform, to_hayati_mdh
+from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_hayati_mdh
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from .identify import Weights, fit_rig
@@ -128,10 +128,10 @@ def complete_count(joint_types, error_model: str) -> int:
 
 
 def arm_reach(model: KinematicModel, limits: np.ndarray | None = None, n: int = 1000) -> float:
-    """Largest distance from joint 1's axis point to the flange over ``n`` seeded configurations, mm."""
+    """Largest distance from joint 1's axis point to the flange over ``n`` evenly spread configurations, mm."""
     lim = (np.array([[-np.pi, np.pi] if t == "R" else [0.0, 0.0] for t in model.joint_types])
            if limits is None else np.asarray(limits, float))
-    q = seeded_uniform(lim[:, 0], lim[:, 1], n)
+    q = spread_samples(lim[:, 0], lim[:, 1], n)
     flange = model.with_frames(tool=np.eye(4)).fk(q)[:, :3, 3]
     p1 = model.joint_axes()[0][0]
     return float(np.linalg.norm(flange - p1, axis=1).max())

@@ -15,7 +15,6 @@ no parameter grows without bound as the axes approach parallel.
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -270,26 +269,31 @@ def convert(model: KinematicModel, to: str, reference: KinematicModel | None = N
     return to_craig_mdh(model, reference=reference)
 
 
-#: The first 16,384 doubles of ``np.random.default_rng(0).random()`` (PCG64), little-endian
-#: float64: :func:`seeded_uniform`'s default stream read from a file, as importing numpy.random
-#: (with ``secrets`` and OpenSSL's hashes) would cost a short command ~10 ms.
-#: ``tests/test_startup.py`` checks the file against numpy's own generator.
-SEED0_UNIFORMS = Path(__file__).with_name("data") / "uniform_seed0.f8"
-SEED0_COUNT = 16384
+_PRIMES = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 59, 61, 67, 71, 73, 79, 83, 89, 97)
 
 
-def seeded_uniform(low: np.ndarray, high: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
-    """``np.random.default_rng(seed).uniform(low, high, size=(n, len(low)))``, bit for bit.
+def spread_samples(low: np.ndarray, high: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` deterministic, evenly spread points in the box ``[low, high]`` (per column, e.g. joint
+    limits, rad / mm), shape ``(n, len(low))``.
 
-    ``low`` / ``high`` are per column (e.g. joint limits, rad / mm). For ``seed`` 0 and up to
-    :data:`SEED0_COUNT` values the standard uniforms come from :data:`SEED0_UNIFORMS`
-    (``uniform`` is ``low + (high − low) · u`` on them), otherwise from numpy's generator.
+    A Halton sequence (radical inverses in the first primes, one per column), so a check over the
+    points covers the box more evenly than as many random draws, with no random generator (the
+    conversion check runs in every calibrate). ``seed`` picks a disjoint stretch of the sequence;
+    its first 20 points are skipped (the large bases' leading points line up).
     """
     low, high = np.asarray(low, float), np.asarray(high, float)
-    k = n * low.size
-    if seed != 0 or k > SEED0_COUNT or not np.isfinite(high - low).all():
-        return np.random.default_rng(seed).uniform(low, high, size=(n, low.size))
-    u = np.fromfile(SEED0_UNIFORMS, dtype="<f8", count=k).reshape(n, low.size)
+    d = low.size
+    if d > len(_PRIMES):
+        raise ValueError(f"spread_samples: at most {len(_PRIMES)} columns, got {d}")
+    index = np.arange(20 + seed * n, 20 + (seed + 1) * n, dtype=np.int64)
+    u = np.empty((n, d))
+    for k, base in enumerate(_PRIMES[:d]):
+        i, f, v = index.copy(), 1.0, np.zeros(n)
+        while i.any():
+            f /= base
+            i, digit = np.divmod(i, base)
+            v += f * digit
+        u[:, k] = v
     return low + (high - low) * u
 
 
@@ -297,13 +301,13 @@ def fk_discrepancy(a: KinematicModel, b: KinematicModel, q: np.ndarray | None = 
                    seed: int = 0, limits: np.ndarray | None = None) -> tuple[float, float]:
     """Largest tool position (mm) and rotation (rad) difference between two models.
 
-    Evaluated on ``q`` if given, else on ``n`` seeded random configurations inside ``limits``
+    Evaluated on ``q`` if given, else on ``n`` evenly spread configurations (:func:`spread_samples`) inside ``limits``
     ((n_joints, 2), rad / mm; default ±π for revolute joints, ±500 mm for prismatic ones).
     """
     if q is None:
         if limits is None:
             limits = np.array([[-np.pi, np.pi] if t == "R" else [-500.0, 500.0] for t in a.joint_types])
-        q = seeded_uniform(limits[:, 0], limits[:, 1], n, seed)
+        q = spread_samples(limits[:, 0], limits[:, 1], n, seed)
     Ta, Tb = a.fk(q), b.fk(q)
     dp = np.linalg.norm(Ta[:, :3, 3] - Tb[:, :3, 3], axis=1).max()
     dr = np.linalg.norm(rotation_error(Ta[:, :3, :3], Tb[:, :3, :3]), axis=1).max()
