@@ -1,6 +1,7 @@
 """Joint compliance identified with the geometry (kincal.calibration.compliance)."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pandas as pd
@@ -248,10 +249,36 @@ def test_cli_lumped_with_residuals(meas_files, capsys):
     assert len(df) == 60 and df["dp_after_mm"].mean() < df["dp_before_mm"].mean()
 
 
+def test_cli_compliance_alpha_sets_the_elimination(meas_files, capsys):
+    """--compliance-alpha off keeps every coefficient the QR keeps; a level is written to CAL.json."""
+    kept = {}
+    for alpha in ("off", "0.2", "0.01"):
+        cal = meas_files / f"alpha-{alpha}.json"
+        assert main(["calibrate", str(meas_files / "meas.csv"), "--robot", "staubli-tx60", "--compliance",
+                     "--compliance-alpha", alpha, "-o", str(cal)]) == 0
+        capsys.readouterr()
+        d = json.loads(cal.read_text())
+        statuses = [r["status"] for r in d["parameters"]]
+        kept[alpha] = len(d["compliance"]["model_choice"]["compliance_kept"])
+        if alpha == "off":
+            assert d["compliance"]["elimination"] is None and "insignificant" not in statuses
+        else:
+            assert d["compliance"]["elimination"]["alpha"] == float(alpha)
+            assert statuses.count("insignificant") == len(d["compliance"]["elimination"]["dropped"])
+    # A stricter level keeps no more coefficients; none dropped keeps the most.
+    assert kept["off"] >= kept["0.2"] >= kept["0.01"]
+    assert kept["off"] > kept["0.01"]
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--compliance", "--compliance-form", "dynamics"], "dynamics.links"),
     (["--compliance", "--payload", "3"], "needs its unit"),
     (["--payload", "3kg"], "--compliance"),
+    (["--compliance-alpha", "0.05"], "--compliance"),
+    (["--compliance", "--compliance-alpha", "0"], "between 0 and 1"),
+    (["--compliance", "--compliance-alpha", "1.5"], "between 0 and 1"),
+    (["--compliance", "--compliance-alpha", "five"], "--compliance-alpha"),
+    (["--compliance", "--compliance-alpha", "nan"], "finite"),
     ([], "-o"),
 ])
 def test_cli_bad_input(meas_files, capsys, args, needle):

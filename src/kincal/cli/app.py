@@ -515,12 +515,15 @@ def _print_cv(cvr: dict) -> None:
               show_default=True, help="dynamics: masses from the robot file's dynamics section; lumped: unknown "
                                       "mass·lever products; auto: dynamics when the robot file has link masses")
 @click.option("--payload", default=None, help="payload during the measurements, with its unit (e.g. 1.2kg, 800g)")
+@click.option("--compliance-alpha", default=None, metavar="ALPHA|off",
+              help="lumped form: family-wise significance level below which mass·lever products are dropped "
+                   "(Bonferroni backward elimination; default 0.05); off keeps every one the QR keeps")
 @click.option("--transmission", is_flag=True, help="identify each revolute joint's transmission error (first "
                                                    "harmonic: gear eccentricity) with the geometry")
 @_ERROR_MODEL
 @_ANGLE_UNIT
 def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
-                  compliance_form, payload, transmission, error_model, angle_unit):
+                  compliance_form, payload, compliance_alpha, transmission, error_model, angle_unit):
     """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
 
     ROBOT may be an earlier CAL.json: the calibration then starts from that result (the rig frames
@@ -545,6 +548,11 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         if not compliance:
             raise KincalInputError("--payload is for --compliance", key="--payload", hint="add --compliance")
         comp = {"compliance": compliance_form, "payload_kg": None if payload is None else parse_mass(payload)}
+    if compliance_alpha is not None:
+        if not compliance:
+            raise KincalInputError("--compliance-alpha is for --compliance", key="--compliance-alpha",
+                                   hint="add --compliance (lumped form)")
+        comp["compliance_alpha"] = _significance(compliance_alpha)
     if transmission:
         comp = (comp or {}) | {"transmission": True}
     if output is None:
@@ -555,6 +563,19 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         res_dest = out.file(residuals, "--residuals") if residuals else None
         _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit,
                    dest, report_stage, residuals, res_dest, cv, comp)
+
+
+def _significance(text: str) -> float | None:
+    """``--compliance-alpha``: a level in (0, 1), or ``off`` (None: keep every coefficient)."""
+    if text.strip().lower() == "off":
+        return None
+    from .values import number_list
+
+    (alpha,) = number_list(text, 1, "--compliance-alpha", (1e9, ""), example="0.05")
+    if not 0.0 < alpha < 1.0:
+        raise KincalInputError(f"--compliance-alpha {text}: a significance level lies strictly between 0 and 1",
+                               hint="e.g. --compliance-alpha 0.05, or off to keep every coefficient")
+    return float(alpha)
 
 
 def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit, dest,
@@ -574,7 +595,7 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
         if comp:  # the model-choice guard: the same folds without each joint-error term
             from ..calibration.calibrate import joint_error_cv_check
 
-            for kind, off in (("compliance", {"compliance": None, "payload_kg": None}),
+            for kind, off in (("compliance", {"compliance": None, "payload_kg": None, "compliance_alpha": None}),
                               ("transmission", {"transmission": False})):
                 if comp.get(kind):
                     joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
