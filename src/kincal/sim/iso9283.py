@@ -25,7 +25,7 @@ from ..iso9283.metrics import repeatability_factor
 from ..kinematics.transforms import exp_so3, matrix_to_quat
 from .simulate import Truth, _seed_sequence, simulate_sets
 
-__all__ = ["IsoSimulation", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",
+__all__ = ["IsoSimulation", "measure_iso9283", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",
            "TRACKER_SHORT_TERM_SIGMA_MM"]
 
 #: RP used when the robot states none (``metadata.repeatability_mm``): a mid-size arm's catalogue
@@ -87,10 +87,20 @@ def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = No
     rig, errors, compliance, transmission
         As for :func:`kincal.sim.simulate.simulate_sets` (default: its random rig and errors, rigid arm).
     """
-    q = np.atleast_2d(np.asarray(q, float))
     kw = {} if errors is None else {"errors": errors}
     _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=orientation, compliance=compliance,
                              transmission=transmission, **kw)
+    return measure_iso9283(truth, robot, q, repeatability_mm=repeatability_mm, tracker_sigma_mm=tracker_sigma_mm,
+                           drift_mm=drift_mm, orientation=orientation, run=run)
+
+
+def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
+                    tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
+                    orientation: bool = True, run: int = 0) -> IsoSimulation:
+    """Measure the commanded steps ``q`` on an already built twin ``truth`` of ``robot`` (a
+    :class:`~kincal.sim.simulate.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
+    share it: each ``run`` draws its own scatter and noise from the twin's seed."""
+    q = np.atleast_2d(np.asarray(q, float))
     rep = repeatability_mm if repeatability_mm is not None else robot.metadata.get("repeatability_mm")
     rep = DEFAULT_REPEATABILITY_MM if rep is None else float(rep)
     if not (np.isfinite(rep) and rep >= 0 and np.isfinite(tracker_sigma_mm) and tracker_sigma_mm >= 0):
@@ -142,8 +152,9 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     comp = compensate_joints(cal, plan.q, position_only=robot.n_joints < 6)
     if not comp.ok.all():
         raise ValueError(f"compensation failed for {int((~comp.ok).sum())} of the plan's commands")
-    runs = [simulate_iso9283(robot, q, seed, compliance=compliance, transmission=transmission, rig=rig, run=k)
-            for k, q in enumerate((plan.q, comp.q))]
+    _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=True, compliance=compliance,
+                             transmission=transmission)
+    runs = [measure_iso9283(truth, robot, q, run=k) for k, q in enumerate((plan.q, comp.q))]
     res = [evaluate_with_calibration(IsoRun(meas=s.meas, pose_id=plan.pose_id, cycle=plan.cycle,
                                             approach_from=plan.approach_from), cal, robot, min_cycles=cycles)
            for s in runs]
