@@ -976,17 +976,26 @@ MAX_BYTES = 10_000_000
 GEOMETRY_LIMIT = 1e9
 
 
-class _Duplicate(Exception):
-    pass
+def _loads(text: str):
+    """``json.loads`` that also returns the first key found twice in one object (None if none):
+    the second would silently win, an edit that is ignored."""
+    twice = []
+
+    def pairs_hook(pairs):
+        out = {}
+        for k, v in pairs:
+            if k in out and not twice:
+                twice.append(k)
+            out[k] = v
+        return out
+
+    d = json.loads(text, object_pairs_hook=pairs_hook)
+    return d, (twice[0] if twice else None)
 
 
-def _no_duplicates(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:  # the second would silently win: an edit that is ignored
-            raise _Duplicate(k)
-        out[k] = v
-    return out
+def _duplicate_key(label: str, key: str) -> KincalInputError:
+    return KincalInputError("appears twice in the same object (the second would silently win)", file=label,
+                            key=key, hint="keep one")
 
 
 def _parse(p: Path, label: str):
@@ -1006,16 +1015,16 @@ def _parse(p: Path, label: str):
     except UnicodeDecodeError as exc:
         raise KincalInputError(f"not UTF-8 text (byte {exc.start})", file=label) from None
     try:
-        return json.loads(text, object_pairs_hook=_no_duplicates)
-    except _Duplicate as exc:
-        raise KincalInputError("appears twice in the same object (the second would silently win)", file=label,
-                               key=str(exc), hint="keep one") from None
+        d, twice = _loads(text)
     except RecursionError:
         raise KincalInputError("nested far too deeply to be a CAL.json", file=label) from None
     except json.JSONDecodeError as exc:
         raise KincalInputError(f"not valid JSON: {exc.msg}", file=label, row=exc.lineno,
                                hint="the file is truncated or was edited; restore it or re-run kincal "
                                     "calibrate") from None
+    if twice is not None:
+        raise _duplicate_key(label, twice)
+    return d
 
 
 def load_calibration(path: str | Path) -> Calibration:
@@ -1046,22 +1055,12 @@ def calibration_if_file(path: str | Path) -> Calibration | None:
     KincalInputError
         It is a CAL.json but fails a check (a duplicate key included).
     """
-    p = Path(path)
-    try:
-        if p.suffix.lower() != ".json" or not p.is_file() or p.stat().st_size > MAX_BYTES:
-            return None
-        text = p.read_bytes().decode("utf-8")
-        try:
-            d = json.loads(text, object_pairs_hook=_no_duplicates)
-        except _Duplicate as exc:
-            if json.loads(text).get("format") != FORMAT:
-                return None
-            raise KincalInputError("appears twice in the same object (the second would silently win)",
-                                   file=str(path), key=str(exc), hint="keep one") from None
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError, AttributeError):
+    found = _sniff(path)
+    if found is None:
         return None
-    if not (isinstance(d, dict) and d.get("format") == FORMAT):
-        return None
+    d, twice = found
+    if twice is not None:
+        raise _duplicate_key(str(path), twice)
     return calibration_from_dict(d, str(path))
 
 
@@ -1070,14 +1069,20 @@ def is_calibration_file(path: str | Path) -> bool:
 
     Never raises: anything unreadable is "not a calibration" (the robot-file reader then says why).
     """
+    return _sniff(path) is not None
+
+
+def _sniff(path: str | Path):
+    """``(mapping, first duplicate key or None)`` of ``path`` when it is an existing ``.json`` with
+    the CAL.json ``format`` key, else None; never raises (one read, one parse)."""
     p = Path(path)
     try:
         if p.suffix.lower() != ".json" or not p.is_file() or p.stat().st_size > MAX_BYTES:
-            return False
-        d = json.loads(p.read_bytes().decode("utf-8"))
+            return None
+        d, twice = _loads(p.read_bytes().decode("utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return False
-    return isinstance(d, dict) and d.get("format") == FORMAT
+        return None
+    return (d, twice) if isinstance(d, dict) and d.get("format") == FORMAT else None
 
 
 def _prototype(cls, jt: tuple[str, ...], hayati: tuple[bool, ...] = ()):
