@@ -30,7 +30,8 @@ from ..kinematics.ik import IKResult, ik_nearest, joint_scale, pose_error, redun
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T, is_rigid, make_T
 
-__all__ = ["Compensation", "compensate", "compensate_joints", "flange_alignment", "tcp_models", "parse_tool"]
+__all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "tcp_models",
+           "parse_tool"]
 
 _ALIGNMENT_SAMPLES = 256
 _MAX_CORRECTION_RAD = np.deg2rad(5.0)  # a joint correction beyond this is a singular swing, not a calibration's
@@ -70,7 +71,9 @@ class Compensation:
         return self.status == "ok"
 
 
-def _robots(calibration):
+def compensation_robots(calibration):
+    """``(calibrated, nominal)`` robots of a calibration, or the input error saying why it cannot
+    be compensated (no rigid base, no embedded nominal robot, joint counts differ)."""
     calibration.require_robot("be compensated")
     if calibration.nominal_robot is None:
         raise KincalInputError("the calibration file does not contain its nominal robot", file=calibration.source,
@@ -130,7 +133,7 @@ def tcp_models(calibration, flange_T_tool: np.ndarray | None = None,
         ``base_T_tool(q)`` of the calibrated arm (with its identified joint errors: gravity
         deflection, transmission harmonics) and of the nominal model (its file's tool replaced).
     """
-    robot, nominal = _robots(calibration)
+    robot, nominal = compensation_robots(calibration)
     cal_model, nom_model = robot.model, nominal.model
     C = flange_alignment(cal_model, nom_model, robot.limits, robot.controller)
     if flange_T_tool is None:
@@ -177,7 +180,7 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
     from ..kinematics.models import frame_from_xyz_rpy
 
     text = spec.strip()
-    _, nominal = _robots(calibration)
+    _, nominal = compensation_robots(calibration)
     if text == "target":
         return tcp_models(calibration)[1].tool
     try:
@@ -251,7 +254,7 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
         Rows the calibrated model cannot reach to 1e-6 mm / 1e-6 rad keep their best joints and a
         status other than ``ok``.
     """
-    robot, nominal = _robots(calibration)
+    robot, nominal = compensation_robots(calibration)
     n = robot.n_joints
     T_d = _check_poses(base_T_tool_desired)
     cal_model, nom_model = tcp_models(calibration, flange_T_tool, payload_kg)
@@ -363,7 +366,7 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
     Compensation
         ``dq`` is the change from ``q_program``.
     """
-    robot, _ = _robots(calibration)
+    robot, _ = compensation_robots(calibration)
     qp = _joints(q_program, robot.n_joints, "program joints")
     _, nom_model = tcp_models(calibration, flange_T_tool)
     return compensate(calibration, nom_model.fk(robot.to_model_joints(qp)), qp, flange_T_tool=flange_T_tool,

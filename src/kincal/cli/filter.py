@@ -6,7 +6,6 @@ from typing import TYPE_CHECKING
 
 import click
 
-from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import _replaced, cli, console
 
@@ -51,6 +50,7 @@ def filter_cmd(cal, program, output, dialect, tool_spec):
     """
     import numpy as np
 
+    from ..calibration.compensate import compensation_robots
     from ..io.calfile import load_calibration
     from ..io.programs import (
         CalibrationCompensator,
@@ -66,9 +66,7 @@ def filter_cmd(cal, program, output, dialect, tool_spec):
     with Outputs(inputs=[cal, program, comp_path]) as out:
         dest = out.file(output, option="-o")
         calibration = load_calibration(cal)
-        if calibration.nominal_robot is None:
-            raise KincalInputError("the calibration file does not contain its nominal robot", file=cal,
-                                   key="nominal_robot_file", hint="recalibrate with a current kincal")
+        compensation_robots(calibration)
         text, encoding = read_program(program)
         companion = (read_program(comp_path)[0], str(comp_path)) if comp_path is not None else None
         parsed = parse_program(text, d, calibration.nominal_robot, program, companion=companion,
