@@ -28,7 +28,7 @@ from ..errors import KincalInputError
 from ..kinematics.models import CONVENTIONS, HayatiMDHModel, KinematicModel, frame_to_xyz_rpy, model_class
 from ..kinematics.transforms import inv_T, is_rigid, rotation_error
 from ..robots import Robot, robot_from_dict, robot_to_dict
-from .fileio import atomic_write_text, read_input
+from .fileio import atomic_write_text, json_loads, read_input
 
 __all__ = [
     "FORMAT", "Calibration", "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",
@@ -976,23 +976,6 @@ MAX_BYTES = 10_000_000
 GEOMETRY_LIMIT = 1e9
 
 
-def _loads(text: str):
-    """``json.loads`` that also returns the first key found twice in one object (None if none):
-    the second would silently win, an edit that is ignored."""
-    twice = []
-
-    def pairs_hook(pairs):
-        out = {}
-        for k, v in pairs:
-            if k in out and not twice:
-                twice.append(k)
-            out[k] = v
-        return out
-
-    d = json.loads(text, object_pairs_hook=pairs_hook)
-    return d, (twice[0] if twice else None)
-
-
 def _duplicate_key(label: str, key: str) -> KincalInputError:
     return KincalInputError("appears twice in the same object (the second would silently win)", file=label,
                             key=key, hint="keep one")
@@ -1015,7 +998,7 @@ def _parse(p: Path, label: str):
     except UnicodeDecodeError as exc:
         raise KincalInputError(f"not UTF-8 text (byte {exc.start})", file=label) from None
     try:
-        d, twice = _loads(text)
+        d, twice = json_loads(text)
     except RecursionError:
         raise KincalInputError("nested far too deeply to be a CAL.json", file=label) from None
     except json.JSONDecodeError as exc:
@@ -1079,7 +1062,7 @@ def _sniff(path: str | Path):
     try:
         if p.suffix.lower() != ".json" or not p.is_file() or p.stat().st_size > MAX_BYTES:
             return None
-        d, twice = _loads(p.read_bytes().decode("utf-8"))
+        d, twice = json_loads(p.read_bytes().decode("utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
     return (d, twice) if isinstance(d, dict) and d.get("format") == FORMAT else None

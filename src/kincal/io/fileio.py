@@ -13,7 +13,7 @@ import os
 import stat
 import uuid
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "file_sha256", "new_file", "new_folder"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "file_sha256", "json_loads", "new_file", "new_folder"]
 
 
 def _current_umask() -> int:
@@ -219,3 +219,27 @@ def _fsync_directory(directory: str) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def json_loads(text: str, **kwargs):
+    """``json.loads(text, **kwargs)`` that also returns the first key found twice in one object
+    (None if none): the second would silently win, an edit the reader would ignore.
+
+    Returns
+    -------
+    (object, str or None)
+    """
+    import json
+
+    twice = []
+
+    def pairs_hook(pairs):
+        out = {}
+        for k, v in pairs:
+            if k in out and not twice:
+                twice.append(k)
+            out[k] = v
+        return out
+
+    data = json.loads(text, object_pairs_hook=pairs_hook, **kwargs)
+    return data, (twice[0] if twice else None)

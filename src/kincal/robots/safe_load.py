@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from ..errors import KincalInputError
-from ..io.fileio import read_input
+from ..io.fileio import json_loads, read_input
 
 __all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "line_of", "load_document", "parse_json", "parse_yaml"]
 
@@ -191,15 +191,6 @@ def line_of(key: str, lines: dict[str, int]) -> int | None:
     return None
 
 
-def _no_duplicates(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise _RefusedInput(f"key {k!r} appears twice in the same object", None)
-        out[k] = v
-    return out
-
-
 def _no_constant(name):
     raise _RefusedInput(f"{name} is not a JSON number", None)
 
@@ -221,7 +212,9 @@ def parse_json(text: str, file: str = "<robot>"):
     """Parse a JSON document under the limits of this module (see :func:`parse_yaml`)."""
     _check_size(len(text.encode("utf-8", "surrogatepass")), file)
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
+        data, twice = json_loads(text, parse_constant=_no_constant)
+        if twice is not None:
+            raise _RefusedInput(f"key {twice!r} appears twice in the same object", None)
     except _RefusedInput as exc:
         raise KincalInputError(exc.message, file=file, hint="fix the file") from None
     except json.JSONDecodeError as exc:
