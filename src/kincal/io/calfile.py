@@ -481,8 +481,9 @@ def _check_unit_axes(c: _Check, convention, names, vals, pkey):
 
 
 def _sample_q(robot: Robot, n: int = 16) -> np.ndarray:
-    rng = np.random.default_rng(0)
-    return rng.uniform(robot.limits[:, 0], robot.limits[:, 1], size=(n, robot.n_joints))
+    from ..kinematics.convert import spread_samples
+
+    return spread_samples(robot.limits[:, 0], robot.limits[:, 1], n)
 
 
 def _fk_gap(a: KinematicModel, b: KinematicModel, q: np.ndarray) -> tuple[float, float]:

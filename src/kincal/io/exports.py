@@ -584,11 +584,12 @@ def read_back_discrepancy(robot: Robot, fmt: str, path: str | Path, n: int = REA
     """Largest tool position (mm) and rotation (rad) difference between ``robot`` and the file it was written to.
 
     The file is read back by its format's own rules (a table's rounded numbers, a robot file's
-    loader, a URDF's joint origins, the UR description's chain) and compared over ``n`` seeded
-    random configurations inside the (controller's) joint limits.
+    loader, a URDF's joint origins, the UR description's chain) and compared over ``n`` evenly spread
+    configurations inside the (controller's) joint limits (:func:`kincal.kinematics.convert.spread_samples`).
     """
-    rng = np.random.default_rng(seed)
-    q = robot.to_model_joints(rng.uniform(robot.limits[:, 0], robot.limits[:, 1], size=(n, robot.n_joints)))
+    from ..kinematics.convert import spread_samples
+
+    q = robot.to_model_joints(spread_samples(robot.limits[:, 0], robot.limits[:, 1], n, seed))
     Ta = robot.model.fk(q)
     dp = dr = 0.0
     for fk in _read_fk(fmt, path, robot):
