@@ -55,7 +55,7 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     with Outputs(inputs=[robot]) as out:
         dest = out.file(output, "-o")
         r = _load_robot(robot)
-        boxes = experiment_regions(r)
+        boxes = experiment_regions(r) if region or accuracy_region else None  # named boxes: only for the options
         reg = _parse_region(region, boxes) if region else None
         acc = _parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
