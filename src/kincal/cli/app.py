@@ -10,64 +10,23 @@ import json
 import sys
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import click
 
 from ..errors import KincalError, KincalInputError, StrictQualityError
 from ..io.outputs import Outputs
-
-if TYPE_CHECKING:
-    from rich.table import Table
+from .term import Console, Table, escape
 
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
-# tests/test_startup.py and benchmarks/bench_startup.py).
+# tests/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
+# without rich altogether (kincal.cli.term).
+
+console = Console()
+err_console = Console(stderr=True)
 
 
-def _width(stream) -> int | None:
-    """Terminal width, or 120 columns when writing to a file or pipe (rich would use 80)."""
-    import os
-
-    if os.environ.get("COLUMNS"):
-        return None
-    return None if stream.isatty() else 120
-
-
-class _LazyConsole:
-    """A rich ``Console`` on stdout or stderr, made on first use (importing rich costs a
-    noticeable part of a short command). Attribute access is forwarded to the console."""
-
-    def __init__(self, stderr: bool = False):
-        self._stderr = stderr
-        self._console = None
-
-    def _get(self):
-        if self._console is None:
-            from rich.console import Console
-
-            # emoji=False: kincal writes no emoji codes, and a file or robot name with ":…:" in it
-            # must print as it is (it also spares every command the import of rich's emoji table).
-            self._console = Console(stderr=self._stderr, width=_width(sys.stderr if self._stderr else sys.stdout),
-                                    emoji=False)
-        return self._console
-
-    @property
-    def real(self):
-        """The rich ``Console`` itself, for rich APIs that take one (``Progress(console=...)``)."""
-        return self._get()
-
-    def __getattr__(self, name):
-        return getattr(self._get(), name)
-
-
-console = _LazyConsole()
-err_console = _LazyConsole(stderr=True)
-
-
-def _table(*columns, **kwargs) -> "Table":
-    from rich.table import Table
-
+def _table(*columns, **kwargs) -> Table:
     return Table(*columns, **kwargs)
 
 
@@ -81,14 +40,10 @@ def _one_line(text: str) -> str:
 
 def _warn(msg: str) -> None:
     """One ``warning:`` line on stderr, never wrapped (rich would break long lines at the width)."""
-    from rich.markup import escape
-
     err_console.print(f"[yellow]warning:[/yellow] {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
 
 
 def _note(msg: str) -> None:
-    from rich.markup import escape
-
     err_console.print(f"note: {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
 
 
@@ -155,7 +110,7 @@ def _fmt_value(value: float, unit: str) -> tuple[str, str]:
     return (text[1:] if text.startswith("-") and float(text) == 0.0 else text), unit
 
 
-def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> "Table":
+def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> Table:
     t = _table(title=title)
     for col in ("parameter", "value", "unit"):
         t.add_column(col, justify="right" if col == "value" else "left")
@@ -167,7 +122,7 @@ def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> "Tabl
     return t
 
 
-def _parameter_table(rows: list[dict], title: str) -> "Table":
+def _parameter_table(rows: list[dict], title: str) -> Table:
     """The identification's rows: one per error coordinate (the names ``calibrate --fix`` takes)."""
     import numpy as np
 
@@ -252,7 +207,7 @@ def _payload(text, cal, source) -> float | None:
     return kg
 
 
-def _controller_table(robot) -> "Table":
+def _controller_table(robot) -> Table:
     """q_model = coupling · (sign · q_controller) + offset, one row per model joint."""
     import numpy as np
 
@@ -945,7 +900,7 @@ def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, schedu
 
 
 def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=False) -> dict:
-    from rich.console import Console
+    from rich.console import Console as RichConsole
     from rich.progress import Progress
 
     from ..sim.experiment import run_experiment, summary_table
@@ -971,7 +926,7 @@ def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=Fals
 
         st = transmission_study(seed, robot)
         exp["transmission"] = {k: v for k, v in st.items() if k != "results"}
-    wide = Console(width=max(console.width, 132))
+    wide = RichConsole(width=max(console.width, 132))
     wide.print(summary_table(exp, "position"))
     wide.print(summary_table(exp, "orientation"))
     for s in (exp.get("skipped") or {}).values():

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from ..errors import KincalInputError
-from .app import _ANGLE_UNIT, _load_robot, _replaced, cli, console
+from .app import _ANGLE_UNIT, _load_robot, _replaced, _table, cli, console
 from .values import LENGTH_LIMIT_MM, number_list
 
 
@@ -209,10 +209,8 @@ def _warn_implausible(result, with_cal: bool) -> None:
 
 
 def _print_summary(result) -> None:
-    from rich.table import Table
-
     keys = ["before"] + (["after"] if result.get("after") else [])
-    t = Table(title=f"ISO 9283, {result['cycles']} cycles, robot base frame (mm"
+    t = _table(title=f"ISO 9283, {result['cycles']} cycles, robot base frame (mm"
                     + (", deg)" if result["orientation"] else ")"))
     for c in ["pose", *[f"AP_p {k}" for k in keys], "RP_l"] + (["RP_a", "RP_b", "RP_c"] if result["orientation"]
                                                                else []):
