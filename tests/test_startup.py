@@ -53,7 +53,7 @@ def test_help_lists_every_command_without_loading_numerics():
     assert not _loaded(out[-1]) & set(HEAVY)
 
 
-def test_calibrate_runs_without_scipy_or_matplotlib(tmp_path):
+def test_calibrate_runs_without_scipy_matplotlib_or_rich(tmp_path):
     code = ("import sys\nfrom kincal.cli import main\nd = sys.argv[1]\n"
             "assert main(['simulate', '--robot', 'staubli-tx60', '--poses', '40', '-o', d + '/m.csv']) == 0\n"
             "assert main(['calibrate', d + '/m.csv', '--robot', 'staubli-tx60', '-o', d + '/cal.json']) == 0\n"
@@ -61,7 +61,8 @@ def test_calibrate_runs_without_scipy_or_matplotlib(tmp_path):
     loaded = _loaded(_python(code, args=(str(tmp_path),)).stdout)
     assert "numpy" in loaded and (tmp_path / "cal.json").exists()
     # nor numba: a 40-pose calibration stays below kernel.MIN_POSES, so the kernels are not loaded
-    assert not loaded & {"scipy", "matplotlib", "numba"}, loaded & {"scipy", "matplotlib", "numba"}
+    # nor rich: off a terminal kincal.cli.term writes the text and tables itself
+    assert not loaded & {"scipy", "matplotlib", "numba", "rich"}, loaded & {"scipy", "matplotlib", "numba", "rich"}
 
 
 # A command that reports numpy's BLAS threads while it runs, registered on the real group.

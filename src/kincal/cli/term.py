@@ -144,21 +144,21 @@ def _shorten(line: str, width: int, overflow: str) -> str:
     return line[:max(width - 1, 0)] + "…" if overflow == "ellipsis" else line[:width]
 
 
-def wrap(text: str, width: int, justify: str = "default", overflow: str = "fold") -> list[str]:
+def wrap(text: str, width: int, justify: str = "default", overflow: str = "fold", no_wrap: bool = False) -> list[str]:
     """The lines rich's ``Text.wrap`` makes of ``text`` (one-cell characters) at ``width`` columns.
 
     Lines break at the ``\\n`` and between words; a line keeps the spaces after its last word up
     to the width. ``justify`` "left" pads each line to the width, "right" and "center" strip its
     trailing spaces and pad on the left (and right); ``overflow`` "fold" cuts over-long words,
-    "ellipsis" shortens them to end in "…".
+    "ellipsis" shortens them to end in "…"; ``no_wrap`` breaks only at the ``\n`` (and shortens).
     """
     lines: list[str] = []
     for line in text.split("\n"):
-        offsets = _break_offsets(line, width, fold=overflow == "fold")
+        offsets = [] if no_wrap else _break_offsets(line, width, fold=overflow == "fold")
         bounds = [0, *offsets, len(line)]
         for a, b in zip(bounds, bounds[1:]):
             piece = line[a:b]
-            if len(piece) > width:  # spaces beyond the width go; the words stay
+            if len(piece) > width and not no_wrap:  # spaces beyond the width go; the words stay
                 m = _TRAILING_SPACE.search(piece)
                 if m is not None:
                     piece = piece[:len(piece) - min(len(m.group(0)), len(piece) - width)]
@@ -200,6 +200,9 @@ class Table:
         while len(cells) > len(self.columns):
             self.add_column("")
         self.rows.append(cells + [""] * (len(self.columns) - len(cells)))
+
+    def __repr__(self) -> str:
+        return f"Table(title={self.title!r}, caption={self.caption!r}, columns={self.columns!r}, rows={self.rows!r})"
 
     def rich_table(self):
         """The same table as a ``rich.table.Table`` (imports rich)."""
@@ -243,7 +246,8 @@ class Table:
         lines = notes[0]
         lines.append(_rule(_BOX_TOP, widths))
         for i, row in enumerate(cells):
-            rendered = [wrap(t, w - 2, c["justify"], "ellipsis") for t, w, c in zip(row, widths, self.columns)]
+            rendered = [wrap(t, w - 2, c["justify"], "ellipsis", c["no_wrap"])
+                        for t, w, c in zip(row, widths, self.columns)]
             height = max(len(r) for r in rendered)
             edges = _BOX_HEAD if i == 0 else _BOX_BODY
             for r, w in zip(rendered, widths):
@@ -282,24 +286,26 @@ def _reduce(total: int, ratios: list[int], maximums: list[int], values: list[int
 def _column_widths(cells: list[list[str]], no_wrap: list[bool], avail: int) -> list[int] | None:
     """Column widths (padding included) as rich lays a table out in ``avail`` columns: each as wide
     as its widest line + 2, at most ``avail``; when they do not fit, the widest wrappable columns
-    are narrowed to the next widest in turn, then all evenly. None when a column would get no room."""
-    widths = [min(max(len(line) for row in cells for line in row[j].split("\n")) + 2, avail)
-              for j in range(len(cells[0]))]
-    if sum(widths) > avail:
-        wrappable = [not nw for nw in no_wrap]
-        excess = sum(widths) - avail
-        if any(wrappable):
-            while excess > 0:
-                widest = max(w for w, ok in zip(widths, wrappable) if ok)
-                second = max((w if ok and w != widest else 0) for w, ok in zip(widths, wrappable))
-                if widest == second:
-                    break
-                ratios = [1 if ok and w == widest else 0 for w, ok in zip(widths, wrappable)]
-                widths = _reduce(excess, ratios, [min(excess, widest - second)] * len(widths), widths)
-                excess = sum(widths) - avail
-        if excess > 0:
-            widths = _reduce(excess, [1] * len(widths), widths, widths)
-    return widths if min(widths) >= 3 else None
+    are narrowed to the next widest in turn, then all evenly. None when a column with text would
+    have less than one column of room for it (rich's layout is not reproduced there)."""
+    natural = [max(len(line) for row in cells for line in row[j].split("\n")) + 2 for j in range(len(cells[0]))]
+    widths = [min(w, avail) for w in natural]
+    if sum(widths) <= avail:
+        return widths
+    wrappable = [not nw for nw in no_wrap]
+    excess = sum(widths) - avail
+    if any(wrappable):
+        while excess > 0:
+            widest = max(w for w, ok in zip(widths, wrappable) if ok)
+            second = max((w if ok and w != widest else 0) for w, ok in zip(widths, wrappable))
+            if widest == second:
+                break
+            ratios = [1 if ok and w == widest else 0 for w, ok in zip(widths, wrappable)]
+            widths = _reduce(excess, ratios, [min(excess, widest - second)] * len(widths), widths)
+            excess = sum(widths) - avail
+    if excess > 0:
+        widths = _reduce(excess, [1] * len(widths), widths, widths)
+    return widths if all(w >= 3 or w == n == 2 for w, n in zip(widths, natural)) else None
 
 
 def _is_plain(text: str) -> bool:
