@@ -302,3 +302,15 @@ def test_commands_off_a_terminal_never_import_rich_and_print_rich_s_text(measure
     if args[0] == "calibrate":
         assert modules_r and "rich.table" in modules_r  # the comparison ran through rich indeed
         assert "┏" in out and "wrote cal [1].json" in out
+
+
+def test_a_column_added_after_rows_is_left_to_rich():
+    from rich.table import Table as RichTable
+
+    t, r = term.Table("a"), RichTable("a")
+    for table in (t, r):
+        table.add_row("1")
+        table.add_column("b")  # rich then keeps no row (the new column has no cells)
+        table.add_row("2", "3")
+    assert _plain(t, 80) is None
+    assert _rich(t, 80) == _rich(r, 80)

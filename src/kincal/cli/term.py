@@ -150,7 +150,7 @@ def wrap(text: str, width: int, justify: str = "default", overflow: str = "fold"
     Lines break at the ``\\n`` and between words; a line keeps the spaces after its last word up
     to the width. ``justify`` "left" pads each line to the width, "right" and "center" strip its
     trailing spaces and pad on the left (and right); ``overflow`` "fold" cuts over-long words,
-    "ellipsis" shortens them to end in "…"; ``no_wrap`` breaks only at the ``\n`` (and shortens).
+    "ellipsis" shortens them to end in "…"; ``no_wrap`` breaks only at the ``\\n`` (and shortens).
     """
     lines: list[str] = []
     for line in text.split("\n"):
@@ -184,21 +184,24 @@ class Table:
         self.caption = caption
         self.columns: list[dict] = []
         self.rows: list[list] = []
+        self._calls: list[tuple[str, tuple, dict]] = []  # replayed on a rich Table by rich_table()
         for h in headers:
             self.add_column(h)
 
     def add_column(self, header: str = "", *, justify: str = "left", no_wrap: bool = False) -> None:
         """A column; ``justify`` "left", "right" or "center"; ``no_wrap``: never wrap its cells."""
-        self.columns.append({"header": header, "justify": justify, "no_wrap": no_wrap})
-        for row in self.rows:
-            row.append("")
+        self._calls.append(("add_column", (header,), {"justify": justify, "no_wrap": no_wrap}))
+        self.columns.append({"header": header, "justify": justify, "no_wrap": no_wrap, "late": bool(self.rows)})
 
     def add_row(self, *cells) -> None:
-        """One row of strings (``None`` is an empty cell; a row longer than the header adds
-        columns with an empty header, and a short one is filled with empty cells, as in rich)."""
+        """One row (strings; ``None`` is an empty cell). As in rich, a short row is filled with
+        empty cells and a long one adds columns with an empty header."""
+        self._calls.append(("add_row", cells, {}))
         cells = ["" if c is None else c for c in cells]
-        while len(cells) > len(self.columns):
-            self.add_column("")
+        for _ in range(len(cells) - len(self.columns)):
+            self.columns.append({"header": "", "justify": "left", "no_wrap": False, "late": False})
+            for row in self.rows:
+                row.append("")
         self.rows.append(cells + [""] * (len(self.columns) - len(cells)))
 
     def __repr__(self) -> str:
@@ -209,10 +212,8 @@ class Table:
         from rich.table import Table as RichTable
 
         t = RichTable(title=self.title, caption=self.caption)
-        for c in self.columns:
-            t.add_column(c["header"], justify=c["justify"], no_wrap=c["no_wrap"])
-        for row in self.rows:
-            t.add_row(*row)
+        for name, args, kwargs in self._calls:
+            getattr(t, name)(*args, **kwargs)
         return t
 
     def __rich__(self):
@@ -224,8 +225,9 @@ class Table:
         console too narrow for the columns)."""
         n = len(self.columns)
         avail = width - (n + 1)  # the room for the columns between the n + 1 vertical lines
-        if not n or avail < 3 or any(c["justify"] not in ("left", "right", "center") for c in self.columns):
-            return None
+        if not n or avail < 3 or any(c["late"] or c["justify"] not in ("left", "right", "center")
+                                     for c in self.columns):
+            return None  # (rich keeps only as many rows as a column added after them has cells)
         grid = [[c["header"] for c in self.columns], *self.rows]
         cells = []
         for row in grid:
