@@ -314,3 +314,19 @@ def test_a_column_added_after_rows_is_left_to_rich():
         table.add_row("2", "3")
     assert _plain(t, 80) is None
     assert _rich(t, 80) == _rich(r, 80)
+
+
+def test_show_prints_a_robot_file_s_free_text_as_written(tmp_path, capsys):
+    """A description or source with markup-like brackets is printed, not parsed (rich raised a
+    MarkupError for the "[/]" and dropped the "[x]")."""
+    import dataclasses
+
+    from kincal.cli import main
+    from kincal.robots import load_robot, save_robot
+
+    text = "arm [/] with [x] and [bold]brackets[/bold]"
+    save_robot(dataclasses.replace(load_robot("ur5e"), name="myarm", description=text, source=text + "\nmore"),
+               tmp_path / "myarm.yaml")
+    assert main(["show", str(tmp_path / "myarm.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert f"myarm — {text}\n" in out and f"source: {text} …\n" in out

@@ -163,7 +163,7 @@ def show_cmd(robot):
             undetermined = _TOOL_ORIENTATION
             console.print("[yellow]position-only calibration:[/yellow] the target's orientation in the flange "
                           "(tool roll/pitch/yaw) is not determined by the data")
-    console.print(f"[bold]{r.name}[/bold] — {r.description}")
+    console.print(f"[bold]{r.name}[/bold] — {escape(r.description)}")  # (free text of the robot file)
     console.print(f"convention: {r.model.convention}; joints: {', '.join(r.joint_names)}")
     lim = _table("joint", "type", "lower", "upper", "unit", title="joint limits")
     for i, nm in enumerate(r.joint_names):
@@ -191,7 +191,7 @@ def show_cmd(robot):
         console.print(f"calibrate --fix names (the zrm identification of methods zrm-mdh and zrm; other methods: "
                       f"see CAL.json 'parameters'): {', '.join(names)}")
     if r.source:
-        console.print(f"[dim]source: {r.source.strip().splitlines()[0]} …[/dim]")
+        console.print(f"[dim]source: {escape(r.source.strip().splitlines()[0])} …[/dim]")
 
 
 def _payload(text, cal, source) -> float | None:
