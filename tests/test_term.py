@@ -238,6 +238,13 @@ def test_settings_that_change_rich_s_output_make_the_console_use_rich(monkeypatc
     assert c._plain(("text",), " ", "\n", {}) is None
 
 
+def test_kincal_rich_0_keeps_the_plain_writer(monkeypatch, capsys):
+    for var in term._RICH_ENVIRONMENT + ("TERM",):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("KINCAL_RICH", "0")
+    assert term.Console()._plain(("text",), " ", "\n", {}) == "text\n"
+
+
 def test_a_terminal_gets_rich(monkeypatch):
     class Tty(io.StringIO):
         def isatty(self):

@@ -14,8 +14,8 @@ renderable, a style, a markup tag it does not know, a character that is not exac
 cell wide (East Asian wide, combining, control, emoji), a console that is a terminal or that an
 environment setting changes (``FORCE_COLOR``, ``TTY_COMPATIBLE``, ``COLUMNS``, ``NO_COLOR``,
 ``TERM=dumb``, Jupyter, ...), a stream that is not UTF-8, Windows — goes to rich unchanged.
-``KINCAL_RICH=1`` sends everything to rich. ``tests/test_term.py`` renders generated texts and
-tables through both writers and checks they are identical.
+``KINCAL_RICH=1`` sends everything to rich (``0`` or empty: the default). ``tests/test_term.py``
+renders generated texts and tables through both writers and checks they are identical.
 """
 
 from __future__ import annotations
@@ -326,7 +326,7 @@ def _plain_possible() -> bool:
     """Whether nothing in the process or its environment makes rich's output differ from the
     plain writer's (checked once, when a console is first used, as rich reads them then)."""
     env = os.environ
-    if env.get("KINCAL_RICH") or any(k in env for k in _RICH_ENVIRONMENT):
+    if env.get("KINCAL_RICH", "0") not in ("", "0") or any(k in env for k in _RICH_ENVIRONMENT):
         return False
     if env.get("TERM", "").lower() in ("dumb", "unknown") or sys.platform == "win32":
         return False
