@@ -378,6 +378,8 @@ class Console:
         return width if width is not None else self.real.width
 
     def __getattr__(self, name):
+        if name.startswith("_"):  # (not forwarded: copy / pickle probe them before __init__ ran)
+            raise AttributeError(name)
         return getattr(self.real, name)
 
     def print(self, *objects, sep: str = " ", end: str = "\n", **options) -> None:
