@@ -33,9 +33,56 @@ def test_robots_command_loads_no_numpy_and_lists_every_robot():
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     text, loaded = json.loads(p.stdout.strip().splitlines()[-1])
-    assert not {"numpy", "scipy", "threadpoolctl"} & set(loaded)
+    assert not {"numpy", "scipy", "threadpoolctl", "yaml"} & set(loaded)
     for r in builtin_robots.summaries():
         line = next(ln for ln in text.splitlines() if f" {r.name} " in ln)
         cells = [c.strip() for c in line.strip("│ \n").split("│")]
         assert cells[:3] == [r.name, r.convention, str(r.n_joints)]
         assert r.description.startswith(cells[3])
+
+
+def test_committed_index_matches_every_built_in_file():
+    """index.json is what PyYAML itself reads from each file (rewrite it with
+    ``python -m kincal.builtin_robots`` after editing a built-in robot file)."""
+    import yaml
+
+    index = json.loads(builtin_robots.INDEX.read_text(encoding="utf-8"))
+    assert set(index["robots"]) == set(builtin_robots.builtin_names())
+    for name in builtin_robots.builtin_names():
+        raw = builtin_robots.builtin_path(name).read_bytes()
+        entry = index["robots"][name]
+        assert entry["bytes"] == len(raw), f"{name}: index.json is stale; run python -m kincal.builtin_robots"
+        assert entry["document"] == yaml.safe_load(raw.decode("utf-8")), name
+        assert builtin_robots.builtin_document(name) == entry["document"]
+
+
+def _index_with(tmp_path, name, edit, keep_checksum=True):
+    index = json.loads(builtin_robots.INDEX.read_text(encoding="utf-8"))
+    entry = index["robots"][name]
+    edit(entry["document"])
+    if not keep_checksum:
+        entry["crc32"] ^= 1
+    path = tmp_path / "index.json"
+    path.write_text(json.dumps(index), encoding="utf-8")
+    return path
+
+
+def test_load_uses_the_index_only_while_the_file_is_unchanged(tmp_path, monkeypatch):
+    def rename(doc):
+        doc["description"] = "from the index"
+
+    monkeypatch.setattr(builtin_robots, "INDEX", _index_with(tmp_path, "ur5e", rename))
+    assert load_robot("ur5e").description == "from the index"  # the index is what is read
+    assert [r.description for r in builtin_robots.summaries() if r.name == "ur5e"] == ["from the index"]
+    monkeypatch.setattr(builtin_robots, "INDEX", _index_with(tmp_path, "ur5e", rename, keep_checksum=False))
+    assert builtin_robots.builtin_document("ur5e") is None
+    truth = load_robot("ur5e")  # checksum differs: the YAML file itself
+    assert truth.description != "from the index"
+    monkeypatch.setattr(builtin_robots, "INDEX", tmp_path / "missing.json")
+    assert load_robot("ur5e").description == truth.description
+    assert [r.name for r in builtin_robots.summaries()] == builtin_robots.builtin_names()
+
+
+def test_written_index_reads_back_with_json(tmp_path):
+    path = builtin_robots.write_index(tmp_path / "index.json")
+    assert json.loads(path.read_text(encoding="utf-8")) == json.loads(builtin_robots.INDEX.read_text(encoding="utf-8"))

@@ -61,7 +61,8 @@ def test_calibrate_runs_without_scipy_or_matplotlib(tmp_path):
     loaded = _loaded(_python(code, args=(str(tmp_path),)).stdout)
     assert "numpy" in loaded and (tmp_path / "cal.json").exists()
     # nor numba: a 40-pose calibration stays below kernel.MIN_POSES, so the kernels are not loaded
-    assert not loaded & {"scipy", "matplotlib", "numba"}, loaded & {"scipy", "matplotlib", "numba"}
+    # nor PyYAML: built-in robots load from their JSON index
+    assert not loaded & {"scipy", "matplotlib", "numba", "yaml"}, loaded & {"scipy", "matplotlib", "numba", "yaml"}
 
 
 # A command that reports numpy's BLAS threads while it runs, registered on the real group.

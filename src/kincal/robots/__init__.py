@@ -19,9 +19,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from ..builtin_robots import builtin_names, builtin_path
+from ..builtin_robots import builtin_document, builtin_names, builtin_path
 from ..errors import KincalInputError
 from ..kinematics.models import (
     CONVENTIONS,
@@ -186,9 +185,11 @@ def load_robot(name_or_path: str | Path) -> Robot:
     p = Path(s)
     lines: dict[str, int] = {}
     if s in builtin_names():
-        src = builtin_path(s)
+        raw = builtin_path(s).read_bytes()
         label = f"built-in:{s}"
-        data = parse_yaml(src.read_text(encoding="utf-8"), label, lines)
+        data = builtin_document(s, raw)
+        if data is None:  # the file differs from its index entry (edited since): parse it
+            data = parse_yaml(raw.decode("utf-8"), label, lines)
     elif not p.suffix and not p.exists():
         raise KincalInputError(f"unknown robot {s!r}",
                                hint=f"use one of {', '.join(builtin_names())} or a robot file path")
@@ -669,13 +670,6 @@ def robot_to_dict(robot: Robot) -> dict:
     return out
 
 
-class _PlainDumper(yaml.SafeDumper):
-    """Writes shared values out in full (no anchors / aliases): robot files are for people."""
-
-    def ignore_aliases(self, data):
-        return True
-
-
 def save_robot(robot: Robot, path: str | Path) -> None:
     """Write ``robot`` as YAML (``.yaml``/``.yml``) or JSON (``.json``), atomically."""
     from ..io.fileio import atomic_write_text
@@ -685,5 +679,13 @@ def save_robot(robot: Robot, path: str | Path) -> None:
     if p.suffix.lower() == ".json":
         text = json.dumps(d, indent=2) + "\n"
     else:
+        import yaml
+
+        class _PlainDumper(yaml.SafeDumper):
+            """Writes shared values out in full (no anchors / aliases): robot files are for people."""
+
+            def ignore_aliases(self, data):
+                return True
+
         text = yaml.dump(d, Dumper=_PlainDumper, sort_keys=False, allow_unicode=True, width=100)
     atomic_write_text(p, text)

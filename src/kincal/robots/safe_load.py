@@ -19,9 +19,8 @@ YAML), so the command line prints one line and exits with status 2.
 from __future__ import annotations
 
 import json
+from functools import cache
 from pathlib import Path
-
-import yaml
 
 from ..errors import KincalInputError
 from ..io.fileio import json_loads, read_input
@@ -45,7 +44,7 @@ class _RefusedInput(Exception):
         self.message, self.line = message, line
 
 
-def _loader_base():
+def _loader_base(yaml):
     """``yaml.SafeLoader``, or the same with libyaml's C scanner and parser as its event source
     when PyYAML has them (about 10× faster on the built-in files' long ``source`` texts). Either
     way the composing stays PyYAML's Python ``Composer``, which :class:`_BoundedSafeLoader`
@@ -65,59 +64,67 @@ def _loader_base():
     return _Base
 
 
-class _BoundedSafeLoader(_loader_base()):
-    """``yaml.SafeLoader`` with bounded alias expansion and nesting, refusing duplicate keys.
+@cache
+def _bounded_loader():
+    """The loader class of :func:`parse_yaml`, made on first use: PyYAML is imported only when a
+    YAML file is parsed (the built-in robots load from their JSON index, see
+    :mod:`kincal.builtin_robots`)."""
+    import yaml
 
-    Aliases are allowed (PyYAML's own ``dump`` writes them for shared lists), but the document's
-    size *with every alias expanded* is counted while it is composed, and the document is refused
-    as soon as it passes :data:`MAX_NODES`: a "billion laughs" file stops after a few thousand
-    nodes instead of expanding to gigabytes in whatever later walks it.
-    """
+    class _BoundedSafeLoader(_loader_base(yaml)):
+        """``yaml.SafeLoader`` with bounded alias expansion and nesting, refusing duplicate keys.
 
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
-        self._expanded = {}  # id(node) -> node count with aliases expanded
+        Aliases are allowed (PyYAML's own ``dump`` writes them for shared lists), but the document's
+        size *with every alias expanded* is counted while it is composed, and the document is refused
+        as soon as it passes :data:`MAX_NODES`: a "billion laughs" file stops after a few thousand
+        nodes instead of expanding to gigabytes in whatever later walks it.
+        """
 
-    def compose_node(self, parent, index):
-        event = self.peek_event()
-        line = event.start_mark.line + 1 if event.start_mark is not None else None
-        self._depth += 1
-        if self._depth > MAX_DEPTH:
-            raise _RefusedInput(f"nested more than {MAX_DEPTH} levels deep", line)
-        try:
-            node = super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-        size = self._expanded.get(id(node))
-        if size is None:
-            if isinstance(node, yaml.SequenceNode):
-                size = 1 + sum(self._expanded[id(c)] for c in node.value)
-            elif isinstance(node, yaml.MappingNode):
-                size = 1 + sum(self._expanded[id(k)] + self._expanded[id(v)] for k, v in node.value)
-            else:
-                size = 1
-            self._expanded[id(node)] = size
-        if size > MAX_NODES:
-            raise _RefusedInput(f"the document expands to more than {MAX_NODES} values (YAML aliases "
-                                f"referring to aliases: a 'billion laughs' file?)", line)
-        return node
+        def __init__(self, stream):
+            super().__init__(stream)
+            self._depth = 0
+            self._expanded = {}  # id(node) -> node count with aliases expanded
 
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
+        def compose_node(self, parent, index):
+            event = self.peek_event()
+            line = event.start_mark.line + 1 if event.start_mark is not None else None
+            self._depth += 1
+            if self._depth > MAX_DEPTH:
+                raise _RefusedInput(f"nested more than {MAX_DEPTH} levels deep", line)
             try:
-                duplicate = key in seen
-            except TypeError:  # an unhashable key; the base class reports it
-                break
-            if duplicate:
-                raise _RefusedInput(f"key {key!r} appears twice in the same mapping", key_node.start_mark.line + 1)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+                node = super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+            size = self._expanded.get(id(node))
+            if size is None:
+                if isinstance(node, yaml.SequenceNode):
+                    size = 1 + sum(self._expanded[id(c)] for c in node.value)
+                elif isinstance(node, yaml.MappingNode):
+                    size = 1 + sum(self._expanded[id(k)] + self._expanded[id(v)] for k, v in node.value)
+                else:
+                    size = 1
+                self._expanded[id(node)] = size
+            if size > MAX_NODES:
+                raise _RefusedInput(f"the document expands to more than {MAX_NODES} values (YAML aliases "
+                                    f"referring to aliases: a 'billion laughs' file?)", line)
+            return node
+
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # an unhashable key; the base class reports it
+                    break
+                if duplicate:
+                    raise _RefusedInput(f"key {key!r} appears twice in the same mapping", key_node.start_mark.line + 1)
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
 
 
-_BoundedSafeLoader.add_constructor("tag:yaml.org,2002:map", _BoundedSafeLoader.construct_mapping)
+    _BoundedSafeLoader.add_constructor("tag:yaml.org,2002:map", _BoundedSafeLoader.construct_mapping)
+    return _BoundedSafeLoader
 
 
 def parse_yaml(text: str, file: str = "<robot>", lines: dict | None = None):
@@ -135,9 +142,11 @@ def parse_yaml(text: str, file: str = "<robot>", lines: dict | None = None):
         Syntax errors, alias expansion beyond :data:`MAX_NODES`, nesting deeper than
         :data:`MAX_DEPTH`, duplicate keys (the message names ``file`` and the line).
     """
+    import yaml
+
     _check_size(len(text.encode("utf-8", "surrogatepass")), file)
     try:
-        loader = _BoundedSafeLoader(text)
+        loader = _bounded_loader()(text)
         try:
             node = loader.get_single_node()
             if node is None:
@@ -163,6 +172,8 @@ def parse_yaml(text: str, file: str = "<robot>", lines: dict | None = None):
 def _key_lines(root) -> dict[str, int]:
     """Key path → 1-based line for every mapping key and list item (iterative; the size is bounded
     by :data:`MAX_NODES` because aliases were counted while composing)."""
+    import yaml
+
     out: dict[str, int] = {}
     stack = [(root, "")]
     while stack:
