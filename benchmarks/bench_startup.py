@@ -1,7 +1,7 @@
 """Whole-process wall time of kincal commands, as a user at a shell sees it.
 
-Each command runs in a fresh ``python -m kincal`` subprocess, ``--repeats`` times after one
-warm-up run (which also fills the OS file cache and Python's bytecode cache); the median and the
+Each command runs in a fresh process (the installed ``kincal`` script, as a user types it, or
+``python -m kincal`` with ``--launcher module``), ``--repeats`` times after one warm-up run (which also fills the OS file cache and Python's bytecode cache); the median and the
 minimum wall time are printed, and the median CPU time (user + system) of the process. The
 median wall time is what a user on this (possibly busy) machine sees; the minimum and the CPU time
 estimate an idle machine (with one BLAS thread, CPU time ≈ wall time when nothing else runs).
@@ -46,12 +46,27 @@ def _env(pycache: str, src: Path) -> dict:
     return env
 
 
+def _launcher(how: str) -> list[str]:
+    """The command that starts kincal: the ``kincal`` script pip installs beside this Python (what
+    a user types; it imports ``kincal.cli`` directly), or ``python -m kincal`` (which also pays for
+    runpy, ~4 ms). ``how``: ``script``, ``module`` or ``auto`` (the script where it exists)."""
+    script = Path(sys.executable).parent / ("kincal.exe" if os.name == "nt" else "kincal")
+    if how == "script" or (how == "auto" and script.is_file()):
+        if not script.is_file():
+            raise SystemExit(f"no kincal script at {script}: pip install -e . first, or use --launcher module")
+        return [sys.executable, str(script)]
+    return [sys.executable, "-m", "kincal"]
+
+
+LAUNCHER = [sys.executable, "-m", "kincal"]
+
+
 def _kincal(args: list[str], env: dict) -> tuple[float, float]:
     """Wall time and CPU time (user + system, s) of one ``python -m kincal ARGS`` process; fails
     loudly on a non-zero exit. On a busy machine the CPU time is the better estimate of the wall
     time an idle one would show (a one-thread process waits for a core, but its CPU time does not grow)."""
     t = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "kincal", *args], env=env, stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen([*LAUNCHER, *args], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     err = proc.stderr.read()
     _, status, usage = os.wait4(proc.pid, 0)
@@ -89,7 +104,7 @@ def _time_group(cases: list[tuple[str, list[str]]], env: dict, repeats: int) -> 
 
 
 def _importtime(env: dict, top: int) -> list[tuple[int, str]]:
-    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "kincal", "--help"], env=env,
+    p = subprocess.run([LAUNCHER[0], "-X", "importtime", *LAUNCHER[1:], "--help"], env=env,
                        capture_output=True, text=True)
     rows = []
     for line in p.stderr.splitlines():
@@ -111,12 +126,17 @@ def main(argv=None) -> int:
     ap.add_argument("--importtime", action="store_true", help="print the slowest imports of `kincal --help`")
     ap.add_argument("--src", type=Path, default=ROOT / "src",
                     help="kincal source tree to time (default ./src; an extracted older commit: before/after)")
+    ap.add_argument("--launcher", choices=["auto", "script", "module"], default="auto",
+                    help="start kincal as the installed `kincal` script (auto: where it exists) or `python -m kincal`")
     a = ap.parse_args(argv)
+    global LAUNCHER
+    LAUNCHER = _launcher(a.launcher)
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}; median / min of {a.repeats} runs after 1 warm-up "
           "(byte code cached, as installed)")
-    print(f"kincal from {a.src}; BLAS: " + _blas())
+    print(f"kincal from {a.src}, started as `{' '.join(Path(x).name if i == 0 else x for i, x in enumerate(LAUNCHER))}`; "
+          "BLAS: " + _blas())
     with tempfile.TemporaryDirectory() as tmp:
         env = _env(str(Path(tmp) / "pycache"), a.src)
         meas = {}
