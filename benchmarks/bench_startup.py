@@ -1,10 +1,11 @@
 """Whole-process wall time of kincal commands, as a user at a shell sees it.
 
 Each command runs in a fresh process (the installed ``kincal`` script, as a user types it, or
-``python -m kincal`` with ``--launcher module``), ``--repeats`` times after one warm-up run (which also fills the OS file cache and Python's bytecode cache); the median and the
-minimum wall time are printed, and the median CPU time (user + system) of the process. The
-median wall time is what a user on this (possibly busy) machine sees; the minimum and the CPU time
-estimate an idle machine (with one BLAS thread, CPU time ≈ wall time when nothing else runs).
+``python -m kincal`` with ``--launcher module``), ``--repeats`` times after one warm-up run
+(which also fills the OS file cache and Python's bytecode cache); the median and the minimum
+wall time are printed, and the median CPU time (user + system) of the process. The median wall
+time is what a user on this (possibly busy) machine sees; the minimum and the CPU time estimate
+an idle machine (with one BLAS thread, CPU time ≈ wall time when nothing else runs).
 
 The measurement files are simulated once up front (``kincal simulate``, seeded) and are not timed.
 
@@ -135,8 +136,8 @@ def main(argv=None) -> int:
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}; median / min of {a.repeats} runs after 1 warm-up "
           "(byte code cached, as installed)")
-    print(f"kincal from {a.src}, started as `{' '.join(Path(x).name if i == 0 else x for i, x in enumerate(LAUNCHER))}`; "
-          "BLAS: " + _blas())
+    started = " ".join([Path(LAUNCHER[0]).name, *LAUNCHER[1:]])
+    print(f"kincal from {a.src}, started as `{started}`; BLAS: " + _blas())
     with tempfile.TemporaryDirectory() as tmp:
         env = _env(str(Path(tmp) / "pycache"), a.src)
         meas = {}
