@@ -951,3 +951,51 @@ def test_read_tracker_export_garbage_bytes(scratch, data, suffix):
     meas = outcome(read_tracker_export, tracker, EXAMPLES / "joints_for_tracker.csv")
     if meas is not None:
         assert_valid(meas)
+
+
+# The readers' quick paths (plain split, one float per cell) against the careful ones they skip.
+_CELLS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-10**12, 10**12).map(str),
+    st.sampled_from(["nan", "-inf", "Infinity", "1_000", "١٢", "", "1e999", "1.5e9", "-1e9", "999999999.9",
+                     "+.5", "5.", "1,5", "0x1f", "1e", "e5", ".", "-", "1 2", "1.5E+03", "007", "²", "1e-400"]),
+    st.text(alphabet="0123456789.eE+-_ ,xn", max_size=8),
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.lists(_CELLS, min_size=2, max_size=2), min_size=1, max_size=6))
+def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
+    from types import SimpleNamespace
+
+    from kincal.io import measurements as mio
+
+    records = [(i + 2, [c.strip() for c in row]) for i, row in enumerate(rows)]
+    table = SimpleNamespace(decimal_comma=False, file="m.csv")
+    cols = [SimpleNamespace(name=f"q{j + 1}", index=j) for j in range(2)]
+    quick = mio._plain_numbers(records, [0, 1])
+    try:
+        careful = np.array([[mio._number(table, line, c, f[c.index]) for c in cols] for line, f in records])
+    except KincalInputError:
+        assert quick is None  # a bad cell: the careful path names it
+    else:
+        if quick is not None:
+            assert np.array_equal(quick, careful) and quick.dtype == careful.dtype
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet=st.sampled_from(list("ab1.5-, ;\t\x00\"é")), min_size=1, max_size=30),
+       st.sampled_from([",", ";", "\t", " "]))
+def test_quick_split_agrees_with_csv(line, delimiter):
+    import csv
+
+    from kincal.io import measurements as mio
+
+    ref = line.strip().replace("\t", " ") if delimiter == " " else line
+    try:
+        expected = [f.strip() for f in next(csv.reader([ref], delimiter=delimiter, skipinitialspace=True), [])]
+    except csv.Error:
+        with pytest.raises(csv.Error):
+            mio._split(line, delimiter)
+        return
+    assert mio._split(line, delimiter) == expected

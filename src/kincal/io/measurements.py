@@ -1359,6 +1359,8 @@ def _split(line: str, delimiter: str) -> list[str]:
     """Fields of one line, stripped; quotes ("a, b") are honoured."""
     if delimiter == " ":
         line = line.strip().replace("\t", " ")
+    elif '"' not in line:  # no quotes to honour: what csv would give, ~3× faster
+        return [f.strip() for f in line.split(delimiter)]
     fields = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))
     return [f.strip() for f in fields]
 
@@ -1656,10 +1658,12 @@ def _parse_groups(table: _Table, records, *groups) -> list[np.ndarray | None]:
     group that is None.  The first bad cell in file order raises.
     """
     columns = [c for group in groups if group is not None for c in group]
-    values = np.empty((len(records), len(columns)))
-    for i, (line, fields) in enumerate(records):
-        for j, column in enumerate(columns):
-            values[i, j] = _number(table, line, column, fields[column.index])
+    values = None if table.decimal_comma else _plain_numbers(records, [c.index for c in columns])
+    if values is None:  # a cell the quick path does not take: cell by cell, the first bad one raises
+        values = np.empty((len(records), len(columns)))
+        for i, (line, fields) in enumerate(records):
+            for j, column in enumerate(columns):
+                values[i, j] = _number(table, line, column, fields[column.index])
     result, start = [], 0
     for group in groups:
         if group is None:
@@ -1668,6 +1672,27 @@ def _parse_groups(table: _Table, records, *groups) -> list[np.ndarray | None]:
             result.append(values[:, start : start + len(group)])
             start += len(group)
     return result
+
+
+def _plain_numbers(records, indices: list[int]) -> np.ndarray | None:
+    """The cells ``indices`` of every record as a (len(records), len(indices)) array, if each is a
+    number :func:`_number` accepts (no decimal comma) — else None.
+
+    The quick path of :func:`_parse_groups`: one ``float`` per cell instead of a regular
+    expression and an error message prepared per cell. ``float`` accepts more than
+    :data:`_NUMBER` does (``nan``, ``inf``, ``1_000``, non-ASCII digits, surrounding white space);
+    those are ruled out before (no ``_`` or non-ASCII character; cells arrive stripped, and inner
+    white space fails ``float``) or after (non-finite and out-of-range values fail the bound).
+    """
+    try:
+        cells = [fields[i] for _, fields in records for i in indices]
+        text = "".join(cells)
+        if "_" in text or not text.isascii():
+            return None
+        values = np.array(list(map(float, cells)), dtype=float).reshape(len(records), len(indices))
+    except (ValueError, IndexError):
+        return None
+    return values if bool(np.all(np.abs(values) < _MAX_ABS_VALUE)) else None
 
 
 def _number(table: _Table, line: int, column: _Column, text: str) -> float:
