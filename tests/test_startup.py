@@ -201,3 +201,55 @@ def test_new_file_and_folder_are_exclusive_and_private(tmp_path):
         fd, path = new_file(tmp_path, "c.", "")
     os.close(fd)
     assert path != str(taken) and taken.exists()
+
+
+# `kincal` / `python -m kincal` end without the interpreter's teardown (cli.app.run), but with
+# everything teardown would do that anyone can see: output flushed, atexit handlers run, threads
+# waited for.
+_RUN = """
+import atexit, sys, threading, time
+class Teardown:
+    def __del__(self):
+        print("teardown ran", flush=True)
+keep = Teardown()
+atexit.register(lambda: print("atexit ran", flush=True))
+if sys.argv[1] == "thread":
+    threading.Thread(target=lambda: (time.sleep(0.3), print("thread finished", flush=True))).start()
+sys.argv = ["kincal", *sys.argv[2:]]
+from kincal.cli import run
+run()
+"""
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    e = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-c", _RUN, *args], env=e, capture_output=True, text=True, timeout=120)
+
+
+def test_program_exit_keeps_status_output_and_atexit_but_skips_teardown():
+    from kincal.builtin_robots import builtin_names
+
+    p = _run("plain", "robots")
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    assert lines[-1] == "atexit ran" and "teardown ran" not in p.stdout  # no interpreter teardown
+    assert all(any(f" {name} " in ln for ln in lines) for name in builtin_names())  # every row flushed
+    p = _run("plain", "calibrate", "missing.csv", "--robot", "staubli-tx60", "-o", "cal.json")
+    assert p.returncode == 2 and p.stderr.count("kincal: error:") == 1 and p.stdout.strip() == "atexit ran"
+
+
+def test_program_exit_waits_for_running_threads():
+    p = _run("thread", "--help")
+    assert p.returncode == 0, p.stderr
+    assert "thread finished" in p.stdout and "Commands:" in p.stdout and "atexit ran" in p.stdout
+
+
+def test_module_and_script_entry_points_are_the_program():
+    import tomllib
+
+    assert tomllib.loads((Path(SRC).parent / "pyproject.toml").read_text())["project"]["scripts"] == {
+        "kincal": "kincal.cli:run"}
+    e = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-m", "kincal", "--threads", "zero", "robots"], env=e, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.startswith("kincal: error: --threads") and not p.stdout

@@ -9,6 +9,6 @@ from . import export as _export  # noqa: F401  (registers `kincal export`)
 from . import filter as _filter  # noqa: F401  (registers `kincal filter`)
 from . import iso9283 as _iso9283  # noqa: F401  (registers `kincal iso9283`)
 from . import plan as _plan  # noqa: F401  (registers `kincal plan`, `kincal accuracy`)
-from .app import cli, main
+from .app import cli, main, run
 
-__all__ = ["cli", "main"]
+__all__ = ["cli", "main", "run"]

@@ -1083,3 +1083,38 @@ def main(argv=None) -> int:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
     return rv if isinstance(rv, int) else 0
+
+
+def run() -> None:
+    """The ``kincal`` program (console script and ``python -m kincal``): :func:`main` on the
+    process's arguments, then the process ends with its status.
+
+    It ends without CPython's interpreter teardown, which frees every object of every loaded module
+    one by one — 30–50 ms after a short command with numpy loaded, a fifth of a 50-pose calibrate
+    (``benchmarks/bench_startup.py``). What teardown would do that matters is done first: stdout
+    and stderr are flushed and the ``atexit`` handlers run (logging, coverage, weak-reference
+    finalizers); kincal's own files are complete by then (every output is closed and published
+    inside its command). Where any of that cannot be ensured — a flush that fails (a closed pipe),
+    a thread still running, no ``atexit._run_exitfuncs`` — it falls back to ``sys.exit``.
+    """
+    import os
+    import threading
+
+    status = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        sys.exit(status)  # Python's own shutdown reports the broken pipe as it always did
+    import atexit
+
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
+    if run_exitfuncs is None or threading.active_count() > 1:
+        sys.exit(status)
+    run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        sys.exit(status)
+    os._exit(status)
