@@ -964,7 +964,7 @@ _CELLS = st.one_of(
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.lists(_CELLS, min_size=2, max_size=2), min_size=1, max_size=6))
+@given(st.lists(st.lists(_CELLS, min_size=2, max_size=2), min_size=1, max_size=11))
 def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
     from types import SimpleNamespace
 
@@ -973,7 +973,11 @@ def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
     records = [(i + 2, [c.strip() for c in row]) for i, row in enumerate(rows)]
     table = SimpleNamespace(decimal_comma=False, file="m.csv")
     cols = [SimpleNamespace(name=f"q{j + 1}", index=j) for j in range(2)]
-    quick = mio._plain_numbers(records, [0, 1])
+    saved, mio._QUICK_ROWS = mio._QUICK_ROWS, 4  # several blocks, the last one short
+    try:
+        quick = mio._plain_numbers(records, [0, 1])
+    finally:
+        mio._QUICK_ROWS = saved
     try:
         careful = np.array([[mio._number(table, line, c, f[c.index]) for c in cols] for line, f in records])
     except KincalInputError:
@@ -999,3 +1003,16 @@ def test_quick_split_agrees_with_csv(line, delimiter):
             mio._split(line, delimiter)
         return
     assert mio._split(line, delimiter) == expected
+
+
+def test_quick_number_path_in_blocks(monkeypatch):
+    from kincal.io import measurements as mio
+
+    rng = np.random.default_rng(4)
+    values = rng.normal(0, 1e3, (10, 3))
+    records = [(i + 2, [repr(float(v)) for v in row]) for i, row in enumerate(values)]
+    monkeypatch.setattr(mio, "_QUICK_ROWS", 4)
+    assert np.array_equal(mio._plain_numbers(records, [0, 2]), values[:, [0, 2]])
+    records[9][1][2] = "1e9"  # out of range, in the last (short) block
+    assert mio._plain_numbers(records, [0, 2]) is None
+    assert np.array_equal(mio._plain_numbers(records, [0, 1]), values[:, :2])

@@ -1684,15 +1684,22 @@ def _plain_numbers(records, indices: list[int]) -> np.ndarray | None:
     those are ruled out before (no ``_`` or non-ASCII character; cells arrive stripped, and inner
     white space fails ``float``) or after (non-finite and out-of-range values fail the bound).
     """
-    try:
-        cells = [fields[i] for _, fields in records for i in indices]
-        text = "".join(cells)
-        if "_" in text or not text.isascii():
+    values = np.empty((len(records), len(indices)))
+    for start in range(0, len(records), _QUICK_ROWS):  # in blocks: the temporary lists stay small
+        block = records[start : start + _QUICK_ROWS]
+        try:
+            cells = [fields[i] for _, fields in block for i in indices]
+            text = "".join(cells)
+            if "_" in text or not text.isascii():
+                return None
+            values[start : start + len(block)] = np.array(list(map(float, cells))).reshape(len(block), len(indices))
+        except (ValueError, IndexError):
             return None
-        values = np.array(list(map(float, cells)), dtype=float).reshape(len(records), len(indices))
-    except (ValueError, IndexError):
-        return None
     return values if bool(np.all(np.abs(values) < _MAX_ABS_VALUE)) else None
+
+
+#: Rows per block of :func:`_plain_numbers`.
+_QUICK_ROWS = 4096
 
 
 def _number(table: _Table, line: int, column: _Column, text: str) -> float:
