@@ -14,13 +14,18 @@ from pathlib import Path
 
 import pytest
 
+from kincal.cli import term as _TERM
+
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
+_RICH_ENVIRONMENT = _TERM._RICH_ENVIRONMENT
 
 
 def _python(code: str, env: dict | None = None, args: tuple = ()) -> subprocess.CompletedProcess:
+    # (also without the settings that send kincal's output through rich: FORCE_COLOR, TERM=dumb, ...)
     e = {k: v for k, v in os.environ.items()
-         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KINCAL_KERNEL")}
+         if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KINCAL_KERNEL",
+                      "KINCAL_RICH", "TERM", *_RICH_ENVIRONMENT)}
     e["PYTHONPATH"] = SRC + os.pathsep + e.get("PYTHONPATH", "")
     e.update(env or {})
     p = subprocess.run([sys.executable, "-c", code, *args], env=e, capture_output=True, text=True, timeout=120)

@@ -31,7 +31,8 @@ FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCh
 
 def _rich(obj, width: int, **kwargs) -> str:
     buf = io.StringIO()
-    RichConsole(file=buf, width=width, emoji=False).print(obj, **kwargs)
+    # a file, not a terminal, whatever this process's environment says (FORCE_COLOR, TTY_COMPATIBLE)
+    RichConsole(file=buf, width=width, emoji=False, force_terminal=False).print(obj, **kwargs)
     return buf.getvalue()
 
 
