@@ -292,7 +292,7 @@ def measured(tmp_path_factory) -> Path:
     return d
 
 
-@pytest.mark.parametrize("args", [["calibrate", "m.csv", "--robot", "staubli-tx60", "-o", "cal [1].json"],
+@pytest.mark.parametrize("args", [["calibrate", "m.csv", "--robot", "staubli-tx60", "-o", "cal[x].json"],
                                   ["robots"], ["show", "kuka-kr6-r900"], ["--help"]],
                          ids=["calibrate", "robots", "show", "help"])
 def test_commands_off_a_terminal_never_import_rich_and_print_rich_s_text(measured, tmp_path, args):
@@ -309,7 +309,7 @@ def test_commands_off_a_terminal_never_import_rich_and_print_rich_s_text(measure
     assert out.strip()
     if args[0] == "calibrate":
         assert modules_r and "rich.table" in modules_r  # the comparison ran through rich indeed
-        assert "┏" in out and "wrote cal [1].json" in out
+        assert "┏" in out and "wrote cal[x].json\n" in out  # (the name as it is, not markup)
 
 
 def test_a_column_added_after_rows_is_left_to_rich():

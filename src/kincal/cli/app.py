@@ -47,11 +47,11 @@ def _note(msg: str) -> None:
     err_console.print(f"note: {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
 
 
-def _say(text: str) -> None:
+def _say(text: str, markup: bool = True) -> None:
     """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
     numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first
     use, cost a short command several milliseconds."""
-    console.print(text, highlight=False)
+    console.print(text, highlight=False, markup=markup)
 
 
 def _load_robot(spec: str):
@@ -312,7 +312,8 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
                  "(tracker_T_base · base_T_flange(q) · flange_T_target)")
     else:
         where = f"pose of the target in the base frame of the calibrated {r.name} (base_T_flange(q) · flange_T_target)"
-    console.print(f"wrote {len(q)} poses to {output}{_replaced(out)} — {columns}; {where}", highlight=False)
+    console.print(f"wrote {len(q)} poses to {output}{_replaced(out)} — {columns}; {where}", highlight=False,
+                  markup=False)
 
 
 def _load_any_model(spec: str):
@@ -374,7 +375,7 @@ def convert_cmd(model_file, to, output, samples):
                                _TOOL_ORIENTATION if cal is not None and cal.position_only else ()))
     console.print(f"largest FK discrepancy over {samples} random configurations: "
                   f"{dp:.3e} mm, {dr:.3e} rad")
-    console.print(f"wrote {output} ({form})")
+    console.print(f"wrote {output} ({form})", markup=False)
 
 
 def _read_meas(path, robot, angle_unit):
@@ -587,20 +588,20 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
         _print_cv(cvr)
     if res.analysis.error_model == "position":
         _say("position-only data: the target's orientation in the flange is not determined "
-                      f"(marked so in {output})")
+             f"(marked so in {output})", markup=False)
     save_calibration(res, dest)
-    _say(f"wrote {output}")
+    _say(f"wrote {output}", markup=False)
     if res_dest is not None:
         from ..calibration.calibrate import residual_table
         from ..io.residuals import write_residuals
 
         write_residuals(res_dest, residual_table(res, m, v))
-        _say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}")
+        _say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}", markup=False)
     if report_stage is not None:
         from ..report import build_calibration_report
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
-        _say(f"wrote report {report}/index.html")
+        _say(f"wrote report {report}/index.html", markup=False)
 
 
 def _print_transmission(res) -> None:
@@ -675,7 +676,7 @@ def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
                                    extra=extra)
     console.print(f"wrote {len(q)} predicted poses to {output}{_replaced(out)} — {columns}; pose of the target "
                   f"in the tracker (measurement) frame of {cal} (tracker_T_base · base_T_flange(q) · flange_T_target)",
-                  highlight=False)
+                  highlight=False, markup=False)
 
 
 @cli.group("import")
@@ -704,7 +705,7 @@ def import_tracker_cmd(tracker_file, joints_file, output, robot, angle_unit):
         _warn(line)
     console.print(f"wrote {m.n_poses} {'full' if m.full_pose else 'position-only'} poses to {output}{_replaced(out)} "
                   f"(joined by {result.joined_by}) — {columns}; target positions in the tracker frame",
-                  highlight=False)
+                  highlight=False, markup=False)
 
 
 @import_grp.command("smr")
@@ -723,7 +724,7 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
                            joint_types=r.model.joint_types if r else None, angle_unit=angle_unit)
         columns = write_measurements(dest, m)
     console.print(f"wrote {m.n_poses} full poses to {output}{_replaced(out)} — {columns}; target frame "
-                  "(origin p1, x → p2) in the tracker frame", highlight=False)
+                  "(origin p1, x → p2) in the tracker frame", highlight=False, markup=False)
 
 
 def _parse_region(spec: str | None, boxes=None, option: str = "--region"):
@@ -865,7 +866,7 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
                                                                else "")
     if truth:
         msg += f"; truth to {truth}"
-    console.print(msg + f" — {columns}; target poses in the tracker frame", highlight=False)
+    console.print(msg + f" — {columns}; target poses in the tracker frame", highlight=False, markup=False)
 
 
 @cli.command("demo")
@@ -896,7 +897,8 @@ def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, schedu
         from ..report import build_experiment_report
 
         build_experiment_report(exp, stage)
-    console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)")
+    console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)",
+                  markup=False)
 
 
 def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=False) -> dict:

@@ -6,7 +6,7 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
-from .app import _ANGLE_UNIT, cli, console, err_console
+from .app import _ANGLE_UNIT, cli, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 EXIT_FLAGGED = 3
@@ -106,11 +106,11 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
     ok_rows = comp.ok
     dq_max = np.abs(comp.dq[ok_rows][:, rev]).max() if ok_rows.any() and rev.any() else 0.0
     console.print(f"compensated {n} target(s) with {cal}: {n - bad.size} ok, {bad.size} flagged; "
-                  f"largest joint correction {np.rad2deg(dq_max):.4f} deg; wrote {output_path}")
+                  f"largest joint correction {np.rad2deg(dq_max):.4f} deg; wrote {output_path}", markup=False)
     if bad.size:
         kinds = ", ".join(f"{k} {v}" for k, v in zip(*np.unique(comp.status[bad], return_counts=True)))
         lines = ", ".join(str(r) for r in tg.rows[bad[:10]]) + (" …" if bad.size > 10 else "")
-        err_console.print(f"[yellow]warning:[/yellow] {targets}: {bad.size} row(s) not compensated ({kinds}); "
+        err_console.print(f"[yellow]warning:[/yellow] {escape(targets)}: {bad.size} row(s) not compensated ({kinds}); "
                           f"line(s) {lines} — see the status column")
         return EXIT_FLAGGED
     return 0
@@ -128,7 +128,7 @@ def _warn_foreign_joints(targets, tg, comp, rev, robot_name):
     far = np.flatnonzero(off > _FOREIGN_DEG)
     if far.size:
         lines = ", ".join(str(r) for r in tg.rows[far[:10]]) + (" …" if far.size > 10 else "")
-        err_console.print(f"[yellow]warning:[/yellow] {targets}: the q columns of {far.size} row(s) are not a solution "
-                          f"of their x,y,z on {robot_name} with this --tool (up to {off.max():.1f} deg away; line(s) "
-                          f"{lines}); the nominal solution nearest them was used — is the file for this robot and "
-                          "tool?", soft_wrap=True)
+        err_console.print(f"[yellow]warning:[/yellow] {escape(targets)}: the q columns of {far.size} row(s) are not a "
+                          f"solution of their x,y,z on {robot_name} with this --tool (up to {off.max():.1f} deg away; "
+                          f"line(s) {lines}); the nominal solution nearest them was used — is the file for this robot "
+                          "and tool?", soft_wrap=True)

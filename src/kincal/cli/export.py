@@ -40,4 +40,4 @@ def export_cmd(source, fmt, output):
     rounding = " (the table's rounding to 1e-9 mm and 1e-9 deg)" if fmt == "table" else ""
     console.print(f"read back: largest FK difference {dp:.2e} mm, {dr:.2e} rad over {READ_BACK_SAMPLES} "
                   f"configurations within the joint limits{rounding}", highlight=False)
-    console.print(f"wrote {fmt} of {what}{robot.name} to {output}{_replaced(out)}", highlight=False)
+    console.print(f"wrote {fmt} of {what}{robot.name} to {output}{_replaced(out)}", highlight=False, markup=False)

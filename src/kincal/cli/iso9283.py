@@ -111,7 +111,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, angle_unit)
     what = f", joints compensated by {cal_path}" if cal_path else ""
     console.print(f"wrote {len(plan.pose_id)} steps ({cycles} cycles of P1 → P5 → P4 → P3 → P2{what}) to {output}"
                   f"{_replaced(out)} — {columns}; controller joints, target "
-                  "poses in the base frame", highlight=False)
+                  "poses in the base frame", highlight=False, markup=False)
 
 
 def _compensated(cal_path, robot, q):
@@ -187,7 +187,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, angle_un
     _print_summary(result)
     _warn_implausible(result, cal_path is not None)
     rep = f"; report {Path(report_dir) / 'index.html'}" if report_dir else ""
-    console.print(f"wrote {output}{_replaced(out)}{rep}", highlight=False)
+    console.print(f"wrote {output}{_replaced(out)}{rep}", highlight=False, markup=False)
 
 
 #: Largest pose accuracy AP_p an industrial arm shows uncalibrated, mm (a few mm is typical): beyond it
@@ -257,4 +257,4 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
                   f"repeatability {sim.repeatability_mm:g} mm) to {output}{_replaced(out)}"
                   + (f"; truth to {truth}" if truth else "")
                   + f" — {columns}; target poses in the tracker frame",
-                  highlight=False)
+                  highlight=False, markup=False)

@@ -91,7 +91,7 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
                           "parameters are identifiable from these candidates"
                           + (" (with position-only data a target on the last joint axis hides that axis: give "
                              "--target)" if position_only else ""))
-    console.print(f"wrote {poses} planned configurations to {output}")
+    console.print(f"wrote {poses} planned configurations to {output}", markup=False)
 
 
 @cli.command("accuracy")
@@ -146,4 +146,4 @@ def accuracy_cmd(cal, output, region, points, seed):
     console.print(f"predicted position σ over {points} configurations ({where}): "
                   f"median {np.median(s):.4f} mm, 95 % {np.percentile(s, 95):.4f} mm, max {s.max():.4f} mm at "
                   f"({worst[0]:.0f}, {worst[1]:.0f}, {worst[2]:.0f}) mm")
-    console.print(f"wrote {output}")
+    console.print(f"wrote {output}", markup=False)
