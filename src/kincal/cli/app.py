@@ -50,7 +50,8 @@ def _note(msg: str) -> None:
 def _say(text: str, markup: bool = True) -> None:
     """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
     numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first
-    use, cost a short command several milliseconds."""
+    use, cost a short command several milliseconds. ``markup=False`` for a line that carries a
+    file name and no markup (a name like ``cal[x].json`` must print as it is)."""
     console.print(text, highlight=False, markup=markup)
 
 
