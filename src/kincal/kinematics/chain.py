@@ -26,7 +26,7 @@ import numpy as np
 from . import kernel as _kernel
 from .transforms import adjoint
 
-__all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain"]
+__all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain", "joint_generators"]
 
 
 @dataclass(frozen=True)
@@ -228,8 +228,13 @@ def compile_chain(factors: list[Factor], n_errors: int) -> Chain:
             for idx, coef, twist in f.gens:
                 blocks[-1][:, idx] += coef * (Ad @ np.asarray(twist, dtype=float))
     consts.append(P)
+    return Chain(np.array(consts), tuple(joint_types), np.array(blocks), joint_generators(joint_types))
+
+
+def joint_generators(joint_types) -> np.ndarray:
+    """Generator matrices (n+1, 6, n) of the joint values: joint j's unit twist at frame j+1."""
     n = len(joint_types)
     joint_xi = np.zeros((n + 1, 6, n))
     for j, jt in enumerate(joint_types):
         joint_xi[j + 1, :, j] = _JOINT_TWIST[jt]
-    return Chain(np.array(consts), tuple(joint_types), np.array(blocks), joint_xi)
+    return joint_xi

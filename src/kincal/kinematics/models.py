@@ -32,8 +32,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from .chain import Chain, compile_chain, const, joint, marker
+from .chain import Chain, compile_chain, const, joint, joint_generators, marker
 from .transforms import (
+    adjoint,
+    cross,
     exp_se3,
     exp_so3,
     make_T,
@@ -127,16 +129,17 @@ class KinematicModel(ABC):
         """Names, units and values of the convention's own (non-frame) parameters."""
 
     @abstractmethod
-    def _with_geometry(self, values: np.ndarray) -> "KinematicModel":
-        """A copy with the convention's own parameters replaced (same order as _geometry)."""
+    def _with_geometry(self, values: np.ndarray, **fields) -> "KinematicModel":
+        """A copy with the convention's own parameters replaced (same order as _geometry), and
+        the dataclass ``fields`` given (``base``, ``tool``) in the same copy."""
 
     @abstractmethod
     def _factors(self, e0: int) -> tuple[list, list[str]]:
         """Chain factors between base and tool, and error names, error indices from ``e0``."""
 
     @abstractmethod
-    def _retract_geometry(self, delta: np.ndarray) -> "KinematicModel":
-        """Apply the geometry error step ``delta``."""
+    def _retract_geometry(self, delta: np.ndarray, **fields) -> "KinematicModel":
+        """Apply the geometry error step ``delta``; set the dataclass ``fields`` in the same copy."""
 
     # -- common API --------------------------------------------------------------------------
     @property
@@ -166,9 +169,8 @@ class KinematicModel(ABC):
         values = np.asarray(values, dtype=float)
         if values.shape != (len(self.param_names),):
             raise ValueError(f"{self.convention}: expected {len(self.param_names)} parameters, got {values.shape}")
-        m = self._with_geometry(values[6:-6])
-        return replace(m, base=frame_from_xyz_rpy(values[:3], values[3:6]),
-                       tool=frame_from_xyz_rpy(values[-6:-3], values[-3:]))
+        return self._with_geometry(values[6:-6], base=frame_from_xyz_rpy(values[:3], values[3:6]),
+                                   tool=frame_from_xyz_rpy(values[-6:-3], values[-3:]))
 
     def with_frames(self, base: np.ndarray | None = None, tool: np.ndarray | None = None) -> "KinematicModel":
         """A copy with ``world_T_base`` and/or ``flange_T_tool`` replaced."""
@@ -176,6 +178,11 @@ class KinematicModel(ABC):
 
     @cached_property
     def _compiled(self) -> tuple[Chain, tuple[str, ...]]:
+        return self._compile()
+
+    def _compile(self) -> tuple[Chain, tuple[str, ...]]:
+        """The compiled chain and the error names, from :meth:`_factors` (the reference; a
+        convention may override it with a closed form that gives the same chain)."""
         base_gens = [(k, 1.0, _E[k]) for k in range(6)]
         inner, names = self._factors(6)
         m = 6 + len(names) + 6
@@ -228,8 +235,8 @@ class KinematicModel(ABC):
         delta = np.asarray(delta, dtype=float)
         if delta.shape != (len(self.error_names),):
             raise ValueError(f"expected {len(self.error_names)} error coordinates, got {delta.shape}")
-        m = self._retract_geometry(delta[6:-6])
-        return replace(m, base=self.base @ exp_se3(delta[:6]), tool=self.tool @ exp_se3(delta[-6:]))
+        step = exp_se3(np.stack([delta[:6], delta[-6:]]))  # one batched call: LM retracts every trial
+        return self._retract_geometry(delta[6:-6], base=self.base @ step[0], tool=self.tool @ step[1])
 
     def joint_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint axis lines at the zero configuration in the world frame: (points (n,3), directions (n,3))."""
@@ -299,17 +306,17 @@ class _LinkTableModel(KinematicModel):
                 vals.append(getattr(self, c)[i])
         return names, units, np.array(vals)
 
-    def _with_geometry(self, values):
+    def _with_geometry(self, values, **fields):
         cols = {c: np.array(getattr(self, c)) for c in self._columns}
         k = 0
         for i in range(self.n_joints):
             for c in self._free(i):
                 cols[c][i] = values[k]
                 k += 1
-        return replace(self, **cols)
+        return replace(self, **cols, **fields)
 
-    def _retract_geometry(self, delta):
-        return self._with_geometry(self._geometry()[2] + delta)
+    def _retract_geometry(self, delta, **fields):
+        return self._with_geometry(self._geometry()[2] + delta, **fields)
 
     def _indexed(self, e0):
         """Per joint: {column: error index}, and the flat error names."""
@@ -426,12 +433,9 @@ def _check_units(name, u):
 
 def _turn_axes(u, delta2):
     """Rotate unit axes ``u`` (n,3) by tangent steps ``delta2`` (n,2) on their planes."""
-    out = np.empty_like(u)
-    for i in range(len(u)):
-        w1, w2 = perpendicular_basis(u[i])
-        v = exp_so3(delta2[i, 0] * w1 + delta2[i, 1] * w2) @ u[i]
-        out[i] = v / np.linalg.norm(v)
-    return out
+    w1, w2 = perpendicular_basis(u)
+    v = np.einsum("nij,nj->ni", exp_so3(delta2[:, :1] * w1 + delta2[:, 1:] * w2), u)
+    return v / np.sqrt(np.sum(v * v, axis=1, keepdims=True))
 
 
 @dataclass(frozen=True, eq=False)
@@ -468,32 +472,80 @@ class ZRMModel(KinematicModel):
             vals += list(self.b[i])
         return names, units, np.array(vals)
 
-    def _with_geometry(self, values):
+    def _with_geometry(self, values, **fields):
         n = self.n_joints
         u = values[: 3 * n].reshape(n, 3)
-        return replace(self, u=u / np.linalg.norm(u, axis=1, keepdims=True), b=values[3 * n:].reshape(n + 1, 3))
+        return replace(self, u=u / np.linalg.norm(u, axis=1, keepdims=True), b=values[3 * n:].reshape(n + 1, 3),
+                       **fields)
 
     def _factors(self, e0):
         n = self.n_joints
         bidx = {i: e0 + 2 * n + 3 * i for i in range(n + 1)}
-        names = [f"u{i + 1}.w{k}" for i in range(n) for k in (1, 2)]
-        names += [f"b{i + 1}.{c}" for i in range(n + 1) for c in "xyz"]
         fs = [const(make_T(None, self.b[0]), [(bidx[0] + k, 1.0, _E[k]) for k in range(3)])]
+        Q = rotation_aligning_z(self.u)
+        w1, w2 = Q[:, :, 0], Q[:, :, 1]
         for i in range(n):
-            # rotation_aligning_z(u) without computing the basis twice (this runs on every compile)
-            w1, w2 = perpendicular_basis(self.u[i])
-            Q = make_T(np.stack([w1, w2, self.u[i] / np.linalg.norm(self.u[i])], axis=1))
             # Turning the axis by G about the joint point is the conjugation G·Rot(u, q)·Gᵀ.
-            tw = [np.concatenate((_ZERO3, w)) for w in (w1, w2)]
+            tw = [np.concatenate((_ZERO3, w)) for w in (w1[i], w2[i])]
             k0 = e0 + 2 * i
-            fs += [marker([(k0, 1.0, tw[0]), (k0 + 1, 1.0, tw[1])]), const(Q), joint(self.joint_types[i]),
-                   const(Q.T), marker([(k0, -1.0, tw[0]), (k0 + 1, -1.0, tw[1])]),
+            Qi = make_T(Q[i])
+            fs += [marker([(k0, 1.0, tw[0]), (k0 + 1, 1.0, tw[1])]), const(Qi), joint(self.joint_types[i]),
+                   const(Qi.T), marker([(k0, -1.0, tw[0]), (k0 + 1, -1.0, tw[1])]),
                    const(make_T(None, self.b[i + 1]), [(bidx[i + 1] + k, 1.0, _E[k]) for k in range(3)])]
-        return fs, names
+        return fs, self._error_names()
 
-    def _retract_geometry(self, delta):
+    def _error_names(self) -> list[str]:
         n = self.n_joints
-        return replace(self, u=_turn_axes(self.u, delta[: 2 * n].reshape(n, 2)),
+        return [f"u{i + 1}.w{k}" for i in range(n) for k in (1, 2)] + [f"b{i + 1}.{c}" for i in range(n + 1)
+                                                                       for c in "xyz"]
+
+    def _compile(self) -> tuple[Chain, tuple[str, ...]]:
+        """:func:`compile_chain` of :meth:`_factors` in closed form, batched over the joints.
+
+        Identification compiles a chain for every trial step, and at tens of poses the generic
+        fold of ~6 factors per joint costs more than the kinematics (0.56 ms of a 1.3 ms LM
+        iteration, TX60, 50 poses); this builds the same constants and generators from a few
+        array operations. ``tests/test_models.py`` checks it against the generic fold.
+
+        With ``Q_i = [w1 w2 u_i]`` (joint i's frame, z along its axis), the frame the chain has
+        reached just before joint ``i``'s axis markers is ``L_0 = base·Trans(b_1)`` and
+        ``L_i = Q_{i-1}ᵀ·Trans(b_{i+1})`` (local to the frame after joint ``i-1``); the constants are
+        ``C_i = L_i·Q_i`` (``C_n = L_n·tool``), and the generators in frame ``i`` are the ``b``
+        translations ``(R_{L_i} e_k, 0)``, the axis turns ``(p_{L_i} × R_{L_i} w, R_{L_i} w)`` and,
+        after joint ``i``, their undoing ``(0, −Q_iᵀ w)``; base and tool twists map by ``Ad``.
+        """
+        n = self.n_joints
+        u_col, b_col = 6, 6 + 2 * n
+        m = b_col + 3 * (n + 1) + 6
+        Q = rotation_aligning_z(self.u)  # (n, 3, 3)
+        QT = Q.transpose(0, 2, 1)
+        RL = np.concatenate([self.base[None, :3, :3], QT])  # (n+1, 3, 3): rotation of L_i
+        pL = np.concatenate([(self.base[:3, :3] @ self.b[0] + self.base[:3, 3])[None],
+                             np.einsum("nij,nj->ni", QT, self.b[1:])])  # (n+1, 3): origin of L_i
+        consts = np.zeros((n + 1, 4, 4))
+        consts[:, 3, 3] = 1.0
+        consts[:n, :3, :3] = RL[:n] @ Q
+        consts[:n, :3, 3] = pL[:n]
+        L_n = make_T(RL[n], pL[n])
+        consts[n] = L_n @ self.tool
+        xi = np.zeros((n + 1, 6, m))
+        xi[0, :, :6] = adjoint(self.base)
+        f = np.arange(n + 1)[:, None]  # frame i carries the translations of b_{i+1}: (R_{L_i} e_k, 0)
+        xi[f, :3, b_col + 3 * f + np.arange(3)] = RL.transpose(0, 2, 1)
+        j = f[:n]
+        cols = u_col + 2 * j + np.arange(2)  # (n, 2): u_i.w1, u_i.w2
+        W = Q[:, :, :2]  # (n, 3, 2): w1, w2 of each axis
+        RW = (RL[:n] @ W).transpose(0, 2, 1)  # (n, 2, 3): the turn axes in frame i
+        xi[j, 3:, cols] = RW
+        xi[j, :3, cols] = cross(pL[:n, None, :], RW)
+        xi[j + 1, 3:, cols] = -(QT @ W).transpose(0, 2, 1)  # undone right after joint i
+        xi[n, :, m - 6:] = adjoint(consts[n])
+        names = tuple([f"base.{s}" for s in _FRAME_ERR] + self._error_names() + [f"tool.{s}" for s in _FRAME_ERR])
+        return Chain(consts, tuple(self.joint_types), xi, joint_generators(self.joint_types)), names
+
+    def _retract_geometry(self, delta, **fields):
+        n = self.n_joints
+        return replace(self, **fields, u=_turn_axes(self.u, delta[: 2 * n].reshape(n, 2)),
                        b=self.b + delta[2 * n:].reshape(n + 1, 3))
 
     def joint_points(self) -> np.ndarray:
@@ -534,11 +586,11 @@ class POEModel(KinematicModel):
         vals += list(frame_to_xyz_rpy(self.M))
         return names, units, np.array(vals)
 
-    def _with_geometry(self, values):
+    def _with_geometry(self, values, **fields):
         n = self.n_joints
         ap = values[: 6 * n].reshape(n, 6)
         axis = ap[:, :3] / np.linalg.norm(ap[:, :3], axis=1, keepdims=True)
-        return replace(self, axis=axis, point=ap[:, 3:], M=frame_from_xyz_rpy(values[-6:-3], values[-3:]))
+        return replace(self, axis=axis, point=ap[:, 3:], M=frame_from_xyz_rpy(values[-6:-3], values[-3:]), **fields)
 
     def _line_twists(self, i):
         w1, w2 = perpendicular_basis(self.axis[i])
@@ -563,7 +615,7 @@ class POEModel(KinematicModel):
         fs.append(const(self.M, [(k + j, 1.0, _E[j]) for j in range(6)]))
         return fs, names
 
-    def _retract_geometry(self, delta):
+    def _retract_geometry(self, delta, **fields):
         axis, point, k = self.axis.copy(), self.point.copy(), 0
         for i in range(self.n_joints):
             tws = self._line_twists(i)
@@ -572,7 +624,7 @@ class POEModel(KinematicModel):
             point[i] = g[:3, :3] @ self.point[i] + g[:3, 3]
             k += len(tws)
         axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-        return replace(self, axis=axis, point=point, M=self.M @ exp_se3(delta[k:k + 6]))
+        return replace(self, axis=axis, point=point, M=self.M @ exp_se3(delta[k:k + 6]), **fields)
 
 
 CONVENTIONS: dict[str, type[KinematicModel]] = {

@@ -37,6 +37,7 @@ __all__ = [
     "rotation_error",
     "is_rigid",
     "perpendicular_basis",
+    "cross",
     "rotation_aligning_z",
 ]
 
@@ -340,19 +341,31 @@ def perpendicular_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors ``w1, w2`` with ``(w1, w2, u)`` right-handed orthonormal, smooth in ``u``.
 
     Deterministic: ``w1`` is the component of the coordinate axis least aligned with ``u``
-    orthogonal to ``u``; used to perturb a unit axis on its tangent plane.
+    orthogonal to ``u``; used to perturb a unit axis on its tangent plane. ``u`` may be a batch
+    (…×3); ``w1``, ``w2`` then have its shape.
     """
     u = np.asarray(u, dtype=float)
-    u = u / np.sqrt(u @ u)
-    k = int(np.argmin(np.abs(u)))
-    w1 = -u[k] * u
-    w1[k] += 1.0
-    w1 /= np.sqrt(w1 @ w1)
-    w2 = np.array([u[1] * w1[2] - u[2] * w1[1], u[2] * w1[0] - u[0] * w1[2], u[0] * w1[1] - u[1] * w1[0]])
-    return w1, w2
+    shape = u.shape
+    u = u.reshape(-1, 3)
+    u = u / np.sqrt(np.sum(u * u, axis=1, keepdims=True))
+    rows, k = np.arange(len(u)), np.argmin(np.abs(u), axis=1)
+    w1 = -u[rows, k, None] * u
+    w1[rows, k] += 1.0
+    w1 /= np.sqrt(np.sum(w1 * w1, axis=1, keepdims=True))
+    return w1.reshape(shape), cross(u, w1).reshape(shape)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` of 3-vectors (…×3), broadcast; ``numpy.cross`` without its per-call overhead
+    (it dominates for the few vectors of one chain)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def rotation_aligning_z(u: np.ndarray) -> np.ndarray:
-    """A rotation matrix whose third column is the unit vector ``u`` (columns ``w1, w2, u``)."""
+    """A rotation matrix whose third column is the unit vector ``u`` (columns ``w1, w2, u``);
+    batched over leading axes of ``u`` (…×3 → …×3×3)."""
+    u = np.asarray(u, dtype=float)
     w1, w2 = perpendicular_basis(u)
-    return np.column_stack([w1, w2, np.asarray(u, float) / np.linalg.norm(u)])
+    return np.stack([w1, w2, u / np.sqrt(np.sum(u * u, axis=-1, keepdims=True))], axis=-1)
