@@ -68,7 +68,7 @@ def test_numpy_path_is_the_product_of_factors(monkeypatch):
 def test_kernel_equals_numpy_reference():
     for chain in _chains():
         q = _q(chain, 3000, seed=1)
-        A, _ = chain._frames(q, keep=False)  # the numpy path
+        A = chain._frames(q)  # the numpy path
         T = kernel.fk(chain.consts, chain.joint_types, q)
         scale = max(1.0, np.abs(A[:, :, 3]).max())
         np.testing.assert_allclose(T[:, :3, :3], A[:, :, :3], rtol=0, atol=1e-13)
@@ -105,7 +105,7 @@ def test_jacobian_kernels_equal_numpy_reference(monkeypatch):
         q = _q(chain, 700, seed=2)
         # position rows are lever arms × angles: their rounding scales with the arm's size, even
         # in a column whose exact values are all zero
-        reach = np.abs(chain._frames(q, keep=False)[0][:, :, 3]).max()
+        reach = np.abs(chain._frames(q)[:, :, 3]).max()
         for columns in _columns_cases(chain):
             monkeypatch.setenv(kernel.ENV_VAR, "numpy")
             ref_p, ref_r = chain.jacobian_rows(q, columns)

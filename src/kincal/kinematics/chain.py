@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernel as _kernel
-from .transforms import adjoint
+from .transforms import adjoint, cross
 
 __all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain", "joint_generators"]
 
@@ -75,26 +75,33 @@ class Chain:
     def n_joints(self) -> int:
         return len(self.joint_types)
 
-    def _frames(self, q: np.ndarray, keep: bool):
-        """Top three rows of T_i (after joint i), i = 0..n, and of the tool pose."""
+    def _frames(self, q: np.ndarray) -> np.ndarray:
+        """Top three rows of the tool pose (N, 3, 4)."""
         q = np.asarray(q, dtype=float)
         N = q.shape[0]
         C = self.consts
         A = np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
-        after = [None] * (self.n_joints + 1) if keep else None
         for j, jt in enumerate(self.joint_types):
-            qj = q[:, j, None]
-            if jt == "R":
-                c, s = np.cos(qj), np.sin(qj)
-                a0 = A[:, :, 0].copy()
-                A[:, :, 0] = c * a0 + s * A[:, :, 1]
-                A[:, :, 1] = c * A[:, :, 1] - s * a0
-            else:
-                A[:, :, 3] += qj * A[:, :, 2]
-            if keep:
-                after[j + 1] = A
+            _move(A, q[:, j, None], jt)
             A = (A.reshape(3 * N, 4) @ C[j + 1]).reshape(N, 3, 4)
-        return A, after
+        return A
+
+    def _frame_stack(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Top three rows of every frame (n+1, N, 3, 4): frame 0 the world (``[I | 0]``), frame
+        i ≥ 1 right after joint i; and of the tool pose (N, 3, 4)."""
+        q = np.asarray(q, dtype=float)
+        N, n = q.shape[0], self.n_joints
+        C = self.consts
+        F = np.empty((n + 1, N, 3, 4))
+        F[0] = np.eye(3, 4)
+        if n == 0:
+            return F, np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
+        F[1] = C[0][:3]
+        for j, jt in enumerate(self.joint_types):
+            _move(F[j + 1], q[:, j, None], jt)
+            if j + 1 < n:  # frames are contiguous (N, 3, 4) blocks: the product goes straight in
+                np.matmul(F[j + 1].reshape(3 * N, 4), C[j + 1], out=F[j + 2].reshape(3 * N, 4))
+        return F, (F[n].reshape(3 * N, 4) @ C[n]).reshape(N, 3, 4)
 
     def _check_q(self, q):
         q = np.asarray(q, dtype=float)
@@ -113,8 +120,7 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _kernel.fk(self.consts, self.joint_types, q)
-        A, _ = self._frames(q, keep=False)
-        return _to_homogeneous(A)
+        return _to_homogeneous(self._frames(q))
 
     def joint_frames(self, q: np.ndarray) -> np.ndarray:
         """World poses of each joint's frame just before its motion ((N, n, 4, 4)).
@@ -124,14 +130,14 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _to_homogeneous(_kernel.frames(self.consts, self.joint_types, q))
-        _, after = self._frames(q, keep=True)
+        F, _ = self._frame_stack(q)
         N = q.shape[0]
         out = np.empty((N, self.n_joints, 4, 4))
         prev = np.broadcast_to(self.consts[0][:3], (N, 3, 4))
         for j in range(self.n_joints):
             out[:, j] = _to_homogeneous(prev)
             if j + 1 < self.n_joints:
-                prev = (after[j + 1].reshape(3 * N, 4) @ self.consts[j + 1]).reshape(N, 3, 4)
+                prev = (F[j + 1].reshape(3 * N, 4) @ self.consts[j + 1]).reshape(N, 3, 4)
         return out
 
     def _jacobian_rows(self, q, xi_all):
@@ -141,23 +147,19 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _kernel.jacobian_rows(self.consts, self.joint_types, xi_all, q)
-        A, after = self._frames(q, keep=True)
+        F, A = self._frame_stack(q)
         p_tool = A[:, :, 3]
         N, K, m = q.shape[0], xi_all.shape[0], xi_all.shape[-1]
-        used = [i for i in range(K) if xi_all[i].any()]
+        used = np.flatnonzero(xi_all.reshape(K, -1).any(axis=1))
         nu = len(used)
-        # A twist (v, ω) at joint frame i (rotation R_i, origin p_i) moves the tool point by
-        # R_i v + (p_i − p_tool) × R_i ω and turns the tool by R_i ω. Summed over the frames that
-        # carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
-        # (3N × 6·nu) and its left half: no zero blocks, no per-frame products.
-        S = np.empty((N, 3, 6 * nu))
-        for k, i in enumerate(used):
-            if i == 0:  # the world frame itself
-                R, r = np.broadcast_to(np.eye(3), (N, 3, 3)), -p_tool
-            else:
-                R, r = after[i][:, :, :3], after[i][:, :, 3] - p_tool
-            S[:, :, 3 * k:3 * k + 3] = R
-            _cross_cols(r, R, out=S[:, :, 3 * (nu + k):3 * (nu + k) + 3])
+        # A twist (v, ω) at frame i (rotation R_i, origin p_i; frame 0 is the world) moves the tool
+        # point by R_i v + (p_i − p_tool) × R_i ω and turns the tool by R_i ω. Summed over the
+        # frames that carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
+        # (3N × 6·nu) and its left half, built for all those frames at once.
+        Fu = F[used]  # (nu, N, 3, 4)
+        Rc = Fu[..., :3].transpose(0, 1, 3, 2)  # (nu, N, 3 columns, 3 components)
+        X = cross((Fu[..., 3] - p_tool)[:, :, None, :], Rc)  # r_i × (column c of R_i)
+        S = np.concatenate([Rc, X]).transpose(1, 3, 0, 2)  # (N, 3 components, 2·nu, 3 columns)
         V = xi_all[used, :3].reshape(3 * nu, m)
         W = xi_all[used, 3:].reshape(3 * nu, m)
         S2 = S.reshape(3 * N, 6 * nu)
@@ -192,14 +194,16 @@ class Chain:
         return np.concatenate(self._jacobian_rows(q, self._joint_xi), axis=1)
 
 
-def _cross_cols(r: np.ndarray, W: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``r × W[:, :, k]`` for every column k: r (N, 3), W (N, 3, m) → (N, 3, m) (into ``out``)."""
-    r0, r1, r2 = r[:, 0, None], r[:, 1, None], r[:, 2, None]
-    out = np.empty(W.shape) if out is None else out
-    out[:, 0] = r1 * W[:, 2] - r2 * W[:, 1]
-    out[:, 1] = r2 * W[:, 0] - r0 * W[:, 2]
-    out[:, 2] = r0 * W[:, 1] - r1 * W[:, 0]
-    return out
+def _move(A: np.ndarray, qj: np.ndarray, joint_type: str) -> None:
+    """Apply joint motions in place to frames ``A`` (N, 3, 4): rotate about (``"R"``, ``qj`` rad)
+    or translate along (``"P"``, mm) each frame's local z axis; ``qj`` (N, 1)."""
+    if joint_type == "R":
+        c, s = np.cos(qj), np.sin(qj)
+        a0 = A[:, :, 0].copy()
+        A[:, :, 0] = c * a0 + s * A[:, :, 1]
+        A[:, :, 1] = c * A[:, :, 1] - s * a0
+    else:
+        A[:, :, 3] += qj * A[:, :, 2]
 
 
 def _to_homogeneous(A: np.ndarray) -> np.ndarray:
