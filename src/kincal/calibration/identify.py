@@ -463,12 +463,14 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
     mu = 1e-3
     total = np.zeros(m)
     converged, message, steps = False, f"stopped: maximum number of iterations ({max_iter}) reached", 0
+    final_JtJ = None
     for _ in range(max_iter):
         JtJ, g = _normal_equations(model, meas, weights, k, cols, w, r)
         D = np.maximum(np.diag(JtJ), 1e-12 * max(np.diag(JtJ).max(), 1e-300))
         share = _gauss_newton_share(JtJ, D, g, cost)
         if share < tol:
             converged, message = True, f"converged in {steps} iterations (gradient vanishes)"
+            final_JtJ = JtJ  # of this very model and these weights: the covariance's linearisation
             break
         improved = False
         for _ in range(30):
@@ -489,6 +491,7 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
                 break
             mu *= 10.0
         if not improved:
+            final_JtJ = JtJ  # the model did not move
             converged = share < _SQRT_EPS
             message = (f"converged in {steps} iterations: no step reduces the cost further" if converged
                        else f"stopped after {steps} iterations: no step reduces the cost, yet a Gauss–Newton "
@@ -505,7 +508,7 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
             converged, message = True, f"converged in {steps} iterations"
             break
     # Covariance from the final linearisation.
-    JtJ, _ = _normal_equations(model, meas, weights, k, cols, w, None)
+    JtJ = _normal_equations(model, meas, weights, k, cols, w, None)[0] if final_JtJ is None else final_JtJ
     dof = max(N * k - m, 1)
     sigma0 = float(np.sqrt(cost / dof))
     try:

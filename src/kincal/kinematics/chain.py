@@ -81,8 +81,9 @@ class Chain:
         N = q.shape[0]
         C = self.consts
         A = np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
+        cs = np.cos(q), np.sin(q)
         for j, jt in enumerate(self.joint_types):
-            _move(A, q[:, j, None], jt)
+            _move(A, q, cs, j, jt)
             A = (A.reshape(3 * N, 4) @ C[j + 1]).reshape(N, 3, 4)
         return A
 
@@ -97,8 +98,9 @@ class Chain:
         if n == 0:
             return F, np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
         F[1] = C[0][:3]
+        cs = np.cos(q), np.sin(q)
         for j, jt in enumerate(self.joint_types):
-            _move(F[j + 1], q[:, j, None], jt)
+            _move(F[j + 1], q, cs, j, jt)
             if j + 1 < n:  # frames are contiguous (N, 3, 4) blocks: the product goes straight in
                 np.matmul(F[j + 1].reshape(3 * N, 4), C[j + 1], out=F[j + 2].reshape(3 * N, 4))
         return F, (F[n].reshape(3 * N, 4) @ C[n]).reshape(N, 3, 4)
@@ -194,16 +196,17 @@ class Chain:
         return np.concatenate(self._jacobian_rows(q, self._joint_xi), axis=1)
 
 
-def _move(A: np.ndarray, qj: np.ndarray, joint_type: str) -> None:
-    """Apply joint motions in place to frames ``A`` (N, 3, 4): rotate about (``"R"``, ``qj`` rad)
-    or translate along (``"P"``, mm) each frame's local z axis; ``qj`` (N, 1)."""
+def _move(A: np.ndarray, q: np.ndarray, cs: tuple[np.ndarray, np.ndarray], j: int, joint_type: str) -> None:
+    """Apply joint ``j``'s motion in place to frames ``A`` (N, 3, 4): rotate about (``"R"``, rad) or
+    translate along (``"P"``, mm) each frame's local z axis by ``q[:, j]``; ``cs`` are ``cos(q)``,
+    ``sin(q)`` (N, n), taken once for all joints."""
     if joint_type == "R":
-        c, s = np.cos(qj), np.sin(qj)
+        c, s = cs[0][:, j, None], cs[1][:, j, None]
         a0 = A[:, :, 0].copy()
         A[:, :, 0] = c * a0 + s * A[:, :, 1]
         A[:, :, 1] = c * A[:, :, 1] - s * a0
     else:
-        A[:, :, 3] += qj * A[:, :, 2]
+        A[:, :, 3] += q[:, j, None] * A[:, :, 2]
 
 
 def _to_homogeneous(A: np.ndarray) -> np.ndarray:
