@@ -542,6 +542,39 @@ def test_perpendicular_basis_is_right_handed_orthonormal():
         np.testing.assert_allclose(tf.rotation_aligning_z(u)[:, 2], u, atol=1e-15)
 
 
+def test_perpendicular_basis_batched_equals_one_by_one():
+    rng = np.random.default_rng(8)
+    U = np.vstack([_rand_axis(rng, 30), np.eye(3), -np.eye(3)]).reshape(4, 9, 3)
+    W1, W2 = tf.perpendicular_basis(U)
+    Q = tf.rotation_aligning_z(U)
+    for i, j in np.ndindex(4, 9):
+        w1, w2 = tf.perpendicular_basis(U[i, j])
+        np.testing.assert_array_equal(W1[i, j], w1)
+        np.testing.assert_array_equal(W2[i, j], w2)
+        np.testing.assert_array_equal(Q[i, j], tf.rotation_aligning_z(U[i, j]))
+        np.testing.assert_allclose(w2, np.cross(U[i, j], w1), atol=1e-15)
+
+
+@pytest.mark.parametrize("joint_types", [JOINT_TYPES, ("R",) * 6, ("P", "R"), ("R",)])
+def test_zrm_closed_form_chain_equals_generic_fold(joint_types):
+    # ZRM's _compile is a closed form of compile_chain(_factors): same constants, generators and
+    # names as the generic fold (the reference), including prismatic joints and after retracts.
+    rng = np.random.default_rng(len(joint_types))
+    from kincal.kinematics.models import KinematicModel
+
+    for _ in range(5):
+        z = random_model("zrm", rng, joint_types)
+        z = z.retract(rng.normal(size=len(z.error_names)) * 0.05)
+        fast, names = z._compile()
+        ref, ref_names = KinematicModel._compile(z)
+        assert names == ref_names
+        assert fast.joint_types == ref.joint_types
+        scale = max(1.0, np.abs(ref.consts).max())
+        np.testing.assert_allclose(fast.consts, ref.consts, rtol=0, atol=1e-14 * scale)
+        np.testing.assert_allclose(fast.xi, ref.xi, rtol=0, atol=1e-14 * max(1.0, np.abs(ref.xi).max()))
+        np.testing.assert_array_equal(fast._joint_xi, ref._joint_xi)
+
+
 def test_rpy_at_gimbal_lock_is_canonical():
     rng = np.random.default_rng(11)
     for sign in (1.0, -1.0):
