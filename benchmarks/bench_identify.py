@@ -28,6 +28,9 @@ What is timed (best of several ``time.perf_counter`` runs after one untimed warm
   poses in ≤ 50 ms, 5,000 poses in ≤ 1 s.
 * ``kincal LM position``: the same, on the same poses with the orientations dropped and
   position residuals (3 per pose; 26 free coordinates). This is the data pybotics sees.
+* ``kincal LM zrm pose`` / ``position``: the same LM in the ZRM (kincal's default model and the
+  ``kincal`` row of ``bench_peers.py``), from :func:`~kincal.kinematics.convert.to_zrm` of the nominal
+  table with the rig registered the same way, over ``analyze``'s free set.
 * ``kincal calibrate zrm``: the whole :func:`kincal.calibration.calibrate.calibrate` pipeline (rig
   registration, rig-only fit, analysis, ZRM identification, statistics, validation) with its
   default method ``zrm``. ZRM represents any serial chain exactly, so it contains the truth too.
@@ -92,6 +95,7 @@ import kincal  # noqa: E402
 from kincal.calibration.calibrate import calibrate  # noqa: E402
 from kincal.calibration.identify import Weights, analyze, levenberg_marquardt, register_rig  # noqa: E402
 from kincal.io.measurements import Measurements  # noqa: E402
+from kincal.kinematics.convert import to_zrm  # noqa: E402
 from kincal.kinematics.transforms import exp_so3, make_T, matrix_to_quat, rotx, roty, rotz  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
 from kincal.sim.simulate import sample_poses  # noqa: E402
@@ -335,6 +339,16 @@ def main(argv=None) -> int:
             an_p = analyze(registered, mpos, wpos, "position")
             t_lmp, times_lmp, fit_p = best_time(
                 lambda: levenberg_marquardt(registered, mpos, an_p.kept, wpos, "position"), reps)
+            # kincal's default model, as bench_peers.py's "kincal" row: ZRM from the same registration
+            zrm = {d: register_rig(to_zrm(nominal), m) for d, m in (("pose", meas), ("position", mpos))}
+            zrm_rows = []
+            for d, m, wd in (("pose", meas, w), ("position", mpos, wpos)):
+                kept = analyze(zrm[d], m, wd, d).kept
+                t_z, times_z, fit_z = best_time(lambda: levenberg_marquardt(zrm[d], m, kept, wd, d), reps)
+                zrm_rows.append({"tool": f"kincal LM zrm {d}", "n_poses": N, "data": d, "n_free": len(fit_z.free),
+                                 "time_s": t_z, "times_s": times_z, "cpu_s": LAST_CPU[0],
+                                 "iterations": fit_z.iterations, "converged": bool(fit_z.converged),
+                                 "sigma0": fit_z.sigma0, "validation": val_errors(fit_z.model, val)})
             t_cal, times_cal, res = best_time(lambda: calibrate(robot, meas, "zrm", validation=val),
                                               max(reps // 3, 1) if small else 1)
             case = {
@@ -353,6 +367,7 @@ def main(argv=None) -> int:
                          "time_s": t_lmp, "times_s": times_lmp, "iterations": fit_p.iterations,
                          "converged": bool(fit_p.converged), "sigma0": fit_p.sigma0,
                          "validation": val_errors(fit_p.model, val)})
+            rows += zrm_rows
             rows.append({"tool": "kincal calibrate zrm", "n_poses": N, "data": "pose", "n_free": len(res.fit.free),
                          "time_s": t_cal, "times_s": times_cal, "iterations": res.fit.iterations,
                          "converged": bool(res.fit.converged), "sigma0": res.fit.sigma0,

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernel as _kernel
-from .transforms import adjoint, cross
+from .transforms import adjoint
 
 __all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain", "joint_generators"]
 
@@ -159,9 +159,12 @@ class Chain:
         # frames that carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
         # (3N × 6·nu) and its left half, built for all those frames at once.
         Fu = F[used]  # (nu, N, 3, 4)
-        Rc = Fu[..., :3].transpose(0, 1, 3, 2)  # (nu, N, 3 columns, 3 components)
-        X = cross((Fu[..., 3] - p_tool)[:, :, None, :], Rc)  # r_i × (column c of R_i)
-        S = np.concatenate([Rc, X]).transpose(1, 3, 0, 2)  # (N, 3 components, 2·nu, 3 columns)
+        r = Fu[..., 3] - p_tool  # (nu, N, 3)
+        S = np.empty((N, 3, 2, nu, 3))  # pose, component; R block / cross block, frame, column
+        S[:, :, 0] = Fu[..., :3].transpose(1, 2, 0, 3)
+        for i in range(3):  # component i of r × (column c of R): r_a R_bc − r_b R_ac, (i, a, b) cyclic
+            a, b = (i + 1) % 3, (i + 2) % 3
+            S[:, i, 1] = (r[..., a, None] * Fu[..., b, :3] - r[..., b, None] * Fu[..., a, :3]).transpose(1, 0, 2)
         V = xi_all[used, :3].reshape(3 * nu, m)
         W = xi_all[used, 3:].reshape(3 * nu, m)
         S2 = S.reshape(3 * N, 6 * nu)
