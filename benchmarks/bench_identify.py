@@ -249,14 +249,15 @@ def craig_table_pybotics(model) -> np.ndarray:
 
 
 def run_pybotics(python: str, registered, meas: Measurements, val: Measurements, kept_position, repeats: int,
-                 workdir: Path, warmup: int = 0) -> dict:
+                 workdir: Path, warmup: int = 0, min_time: float = 0.0) -> dict:
     kc_mask, world_mask, tool_mask = pybotics_masks(registered, kept_position)
     path = workdir / f"pybotics_{meas.n_poses}.npz"
     np.savez(path, q=meas.q, position=meas.position, q_val=val.q, mdh=craig_table_pybotics(registered),
              world=registered.base, tool=registered.tool, kc_mask=kc_mask, world_mask=world_mask,
              tool_mask=tool_mask, check_q=val.q[:20], check_position=registered.fk(val.q[:20])[:, :3, 3])
     env = dict(os.environ)
-    cmd = [python, str(HERE / "pybotics_runner.py"), str(path), "--repeats", str(repeats), "--warmup", str(warmup)]
+    cmd = [python, str(HERE / "pybotics_runner.py"), str(path), "--repeats", str(repeats), "--warmup", str(warmup),
+           "--min-time", str(min_time)]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0

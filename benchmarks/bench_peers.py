@@ -174,17 +174,28 @@ def run_json(cmd: list[str], what: str, timeout: float = 3600.0) -> dict:
     return json.loads(lines[-1])
 
 
-def timed(fn, warmup: int, repeats: int):
-    """(min wall time s, all times, last result) of ``repeats`` calls after ``warmup`` untimed ones."""
+def timed(fn, warmup: int, repeats: int, min_time: float = 0.0):
+    """(min wall time s, all wall times, their CPU times, last result) of timed calls after ``warmup``
+    untimed ones: at least ``repeats`` calls, and more until they add up to ``min_time`` s (the rule
+    every tool's runner follows, so each is sampled over a window of at least that length)."""
     out = None
     for _ in range(warmup):
         out = fn()
-    times = []
-    for _ in range(max(repeats, 1)):
-        t0 = time.perf_counter()
+    times, cpu = [], []
+    while len(times) < max(repeats, 1) or sum(times) < min_time:
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return min(times), times, out
+        cpu.append(time.process_time() - c0)
+    return min(times), times, cpu, out
+
+
+def timing(times: list[float], cpu: list[float] | None = None) -> dict:
+    """The row fields of a timing: best (the reported time), all runs, median, and CPU time of the best run."""
+    out = {"time_s": min(times), "times_s": times, "n_runs": len(times), "median_s": float(np.median(times))}
+    if cpu:
+        out["cpu_s"] = cpu[int(np.argmin(times))]
+    return out
 
 
 def errors_mm(p: np.ndarray, p_true: np.ndarray) -> dict:
@@ -202,53 +213,56 @@ def position_only(meas: Measurements) -> Measurements:
                         joint_types=meas.joint_types)
 
 
-def arm_data(name: str, seed: int):
+def arm_data(name: str, seed: int, sizes=SIZES):
     """The robot, its calibration sets {size: Measurements (model joints)}, validation q and true positions."""
     robot = load_robot(name)
-    sets, truth = simulate_sets(robot, [*SIZES, N_VAL], seed=seed)
-    cal = {n: robot.model_measurements(m) for n, m in zip(SIZES, sets)}
+    sets, truth = simulate_sets(robot, [*sizes, N_VAL], seed=seed)
+    cal = {n: robot.model_measurements(m) for n, m in zip(sizes, sets)}
     val = robot.model_measurements(sets[-1])
     p_true = truth.true_poses(sets[-1].q)[:, :3, 3]
     return robot, cal, val.q, p_true, truth
 
 
-def kincal_rows(robot, meas: Measurements, data: str, qv, p_true, warmup: int, repeats: int) -> tuple[list, dict]:
-    """kincal's rows for one data set; also the Craig-MDH registration and free set pybotics is given."""
+def kincal_rows(robot, meas: Measurements, data: str, qv, p_true, warmup: int, repeats: int, min_time: float = 0.0,
+                pipeline: bool = True) -> tuple[list, dict]:
+    """kincal's rows for one data set (``pipeline``: with the ``calibrate`` row); also the Craig-MDH
+    registration and free set pybotics is given."""
     em = data
     w = Weights.from_measurements(meas)
     rows = []
     zrm = register_rig(to_zrm(robot.model), meas)
     an = analyze(zrm, meas, w, em)
-    t, times, fit = timed(lambda: levenberg_marquardt(zrm, meas, an.kept, w, em), warmup, repeats)
-    rows.append({"tool": "kincal", "model": "zrm", "n_free": len(fit.free), "time_s": t, "times_s": times,
+    *tm, fit = timed(lambda: levenberg_marquardt(zrm, meas, an.kept, w, em), warmup, repeats, min_time)
+    rows.append({"tool": "kincal", "model": "zrm", "n_free": len(fit.free), **timing(*tm[1:]),
                  "converged": bool(fit.converged), "iterations": fit.iterations,
                  "validation": errors_mm(fit.model.fk(qv)[:, :3, 3], p_true)})
     craig = register_rig(to_craig_mdh(robot.model), meas)
     an_c = analyze(craig, meas, w, em)
-    t, times, fit = timed(lambda: levenberg_marquardt(craig, meas, an_c.kept, w, em), warmup, repeats)
-    rows.append({"tool": "kincal craig-mdh", "model": "craig-mdh", "n_free": len(fit.free), "time_s": t,
-                 "times_s": times, "converged": bool(fit.converged), "iterations": fit.iterations,
+    *tm, fit = timed(lambda: levenberg_marquardt(craig, meas, an_c.kept, w, em), warmup, repeats, min_time)
+    rows.append({"tool": "kincal craig-mdh", "model": "craig-mdh", "n_free": len(fit.free), **timing(*tm[1:]),
+                 "converged": bool(fit.converged), "iterations": fit.iterations,
                  "validation": errors_mm(fit.model.fk(qv)[:, :3, 3], p_true)})
-    cal_meas = meas if robot.controller.is_identity else None
+    cal_meas = meas if robot.controller.is_identity and pipeline else None
     if cal_meas is not None:
-        t, times, res = timed(lambda: calibrate(robot, cal_meas, "zrm"), warmup, repeats)
-        rows.append({"tool": "kincal calibrate", "model": "zrm", "n_free": len(res.fit.free), "time_s": t,
-                     "times_s": times, "converged": bool(res.fit.converged), "iterations": res.fit.iterations,
+        *tm, res = timed(lambda: calibrate(robot, cal_meas, "zrm"), warmup, repeats, min_time)
+        rows.append({"tool": "kincal calibrate", "model": "zrm", "n_free": len(res.fit.free), **timing(*tm[1:]),
+                     "converged": bool(res.fit.converged), "iterations": res.fit.iterations,
                      "validation": errors_mm(res.model.fk(qv)[:, :3, 3], p_true)})
     return rows, {"craig": craig, "craig_kept": an_c.kept, "zrm": zrm, "zrm_kept": an.kept}
 
 
-def pybotics_row(py, start, meas, qv, p_true, warmup, repeats, workdir) -> dict:
+def pybotics_row(py, start, meas, qv, p_true, warmup, repeats, workdir, min_time: float = 0.0) -> dict:
     val = Measurements(q=qv, position=p_true)
-    r = run_pybotics(py, start["craig"], meas, val, start["craig_kept"], repeats, workdir, warmup=warmup)
-    return {"tool": "pybotics", "model": "craig-mdh", "n_free": r["n_free"], "time_s": r["time_s"],
-            "times_s": r["times_s"], "converged": bool(r["success"]), "iterations": None, "nfev": r["nfev"],
+    r = run_pybotics(py, start["craig"], meas, val, start["craig_kept"], repeats, workdir, warmup=warmup,
+                     min_time=min_time)
+    return {"tool": "pybotics", "model": "craig-mdh", "n_free": r["n_free"], **timing(r["times_s"]),
+            "converged": bool(r["success"]), "iterations": None, "nfev": r["nfev"],
             "message": r["message"], "fk_check_mm": r["fk_check_mm"],
             "version": f"pybotics {r['pybotics_version']}, numpy {r['numpy_version']}",
             "validation": {"mean_mm": r["validation"]["mean_mm"], "max_mm": r["validation"]["max_mm"]}}
 
 
-def figaroh_row(py, robot, start, meas, data, qv, p_true, warmup, repeats, workdir) -> dict:
+def figaroh_row(py, robot, start, meas, data, qv, p_true, warmup, repeats, workdir, min_time: float = 0.0) -> dict:
     """FIGAROH's geometric calibration of the same data, driven by ``figaroh_runner.py``."""
     reg = start["zrm"]
     tag = f"{robot.name}_{data}_{meas.n_poses}"
@@ -262,12 +276,39 @@ def figaroh_row(py, robot, start, meas, data, qv, p_true, warmup, repeats, workd
     np.savez(path, q=meas.q, position=meas.position, quaternion=quat, sigma_p=sigma_p, sigma_r=sigma_r, q_val=qv,
              check_q=qv[:20], check_position=reg.fk(qv[:20])[:, :3, 3])
     r = run_json([py, str(HERE / "figaroh_runner.py"), str(path), str(urdf), "--data", data,
-                  "--warmup", str(warmup), "--repeats", str(repeats)], "figaroh_runner.py")
-    return {"tool": "figaroh", "model": r.get("model", "figaroh"), "n_free": r["n_free"], "time_s": r["time_s"],
-            "times_s": r["times_s"], "converged": bool(r["converged"]), "iterations": r.get("iterations"),
+                  "--warmup", str(warmup), "--repeats", str(repeats), "--min-time", str(min_time)],
+                 "figaroh_runner.py")
+    return {"tool": "figaroh", "model": r.get("model", "figaroh"), "n_free": r["n_free"], **timing(r["times_s"]),
+            "converged": bool(r["converged"]), "iterations": r.get("iterations"),
             "message": r.get("message"), "fk_check_mm": r["fk_check_mm"], "version": r["version"],
             "param_names": r.get("param_names"), "nfev": r.get("nfev"),
             "validation": errors_mm(np.array(r["val_position"]), p_true)}
+
+
+def peer_rows(peers: dict, robot, start, meas, data, qv, p_true, warmup, repeats, min_time, workdir) -> list[dict]:
+    """pybotics' and FIGAROH's rows for one data set (a peer that fails gets a row saying why)."""
+    rows = []
+    if data == "position" and peers["pybotics"]:
+        try:
+            rows.append(pybotics_row(peers["pybotics"], start, meas, qv, p_true, warmup, repeats, workdir, min_time))
+        except (RuntimeError, ValueError, KeyError) as exc:
+            rows.append({"tool": "pybotics", "error": str(exc)})
+    elif data == "pose":
+        rows.append({"tool": "pybotics", "error": "pybotics' calibration (optimize_accuracy) fits "
+                     "positions only", "not_applicable": True})
+    if peers["figaroh"]:
+        try:
+            rows.append(figaroh_row(peers["figaroh"], robot, start, meas, data, qv, p_true, warmup, repeats, workdir,
+                                    min_time))
+        except (RuntimeError, ValueError, KeyError) as exc:
+            rows.append({"tool": "figaroh", "error": str(exc)})
+    return rows
+
+
+def accuracy_of(rows: list[dict]) -> dict:
+    """{tool: validation} of the rows that ran, for the accuracy verdict (kincal, pybotics, figaroh)."""
+    return {r["tool"]: r["validation"] for r in rows if r["tool"] in ("kincal", "pybotics", "figaroh")
+            and "validation" in r}
 
 
 def identification(args, workdir: Path, notes: list[str]) -> list[dict]:
@@ -283,35 +324,65 @@ def identification(args, workdir: Path, notes: list[str]) -> list[dict]:
     cases = []
     for arm in args.arms:
         robot, cal, qv, p_true, truth = arm_data(arm, args.seed)
+        # Further twins for the accuracy verdict: new seeds, everything drawn afresh (arm errors, tracker,
+        # noise, poses), the same data for every tool; untimed.
+        small = [n for n in args.sizes if n <= MAX_REALISATION_POSES]
+        extra = [arm_data(arm, args.seed + r, small) for r in range(1, args.realisations)] if small else []
         for N in args.sizes:
             for data in args.data:
                 meas = cal[N] if data == "pose" else position_only(cal[N])
                 reps = args.repeats if N <= 500 else args.repeats_large
-                rows, start = kincal_rows(robot, meas, data, qv, p_true, args.warmup, reps)
-                if data == "position" and peers["pybotics"]:
-                    try:
-                        rows.append(pybotics_row(peers["pybotics"], start, meas, qv, p_true, args.warmup,
-                                                 reps, workdir))
-                    except (RuntimeError, ValueError, KeyError) as exc:
-                        rows.append({"tool": "pybotics", "error": str(exc)})
-                elif data == "pose":
-                    rows.append({"tool": "pybotics", "error": "pybotics' calibration (optimize_accuracy) fits "
-                                 "positions only", "not_applicable": True})
-                if peers["figaroh"]:
-                    try:
-                        rows.append(figaroh_row(peers["figaroh"], robot, start, meas, data, qv, p_true, args.warmup,
-                                                reps, workdir))
-                    except (RuntimeError, ValueError, KeyError) as exc:
-                        rows.append({"tool": "figaroh", "error": str(exc)})
-                case = {"arm": arm, "n_poses": N, "data": data, "warmup": args.warmup, "repeats": reps, "rows": rows}
+                rows, start = kincal_rows(robot, meas, data, qv, p_true, args.warmup, reps, args.min_time)
+                rows += peer_rows(peers, robot, start, meas, data, qv, p_true, args.warmup, reps, args.min_time,
+                                  workdir)
+                case = {"arm": arm, "n_poses": N, "data": data, "warmup": args.warmup, "repeats": reps,
+                        "min_time_s": args.min_time, "rows": rows,
+                        "realisations": [{"seed": args.seed, **accuracy_of(rows)}]}
+                if N in small:
+                    for r, (rob, cal_r, qv_r, pt_r, _) in enumerate(extra, start=1):
+                        m_r = cal_r[N] if data == "pose" else position_only(cal_r[N])
+                        k_rows, st = kincal_rows(rob, m_r, data, qv_r, pt_r, 0, 1, pipeline=False)
+                        p_rows = peer_rows(peers, rob, st, m_r, data, qv_r, pt_r, 0, 1, 0.0, workdir)
+                        case["realisations"].append({"seed": args.seed + r, **accuracy_of(k_rows + p_rows)})
                 add_ratios(case)
                 cases.append(case)
                 print_case(case, flush=True)
     return cases
 
 
+#: Largest data set evaluated on several twins (``--realisations``); the peers take minutes at 5,000.
+MAX_REALISATION_POSES = 500
+
+
+def accuracy_verdict(realisations: list[dict]) -> dict | None:
+    """Is kincal at least as accurate as the best peer, over the twins of ``realisations``?
+
+    The best peer is the one with the lowest validation mean error averaged over the twins (only
+    peers that ran on every twin compete). For the mean and for the max error, the paired
+    difference ``d = kincal − best peer`` per twin gives ``mean(d)`` and a tolerance of two standard
+    errors, ``2·sd(d)/√R`` (R twins): kincal is "as accurate" when ``mean(d) ≤`` that tolerance for
+    both, i.e. when it is not worse by more than the twin-to-twin spread explains. With one twin
+    the tolerance is 0 (a strict comparison).
+    """
+    have = [t for t in ("kincal", "pybotics", "figaroh") if all(t in r for r in realisations)]
+    peers = [t for t in have if t != "kincal"]
+    if "kincal" not in have or not peers:
+        return None
+    R = len(realisations)
+    avg = {t: {s: float(np.mean([r[t][s] for r in realisations])) for s in ("mean_mm", "max_mm")} for t in have}
+    best = min(peers, key=lambda t: avg[t]["mean_mm"])
+    out = {"n_realisations": R, "best_peer": best, "peer_mm": avg[best], "kincal_mm": avg["kincal"], "ok": True}
+    for s in ("mean_mm", "max_mm"):
+        d = np.array([r["kincal"][s] - r[best][s] for r in realisations])
+        tol = float(2.0 * d.std(ddof=1) / np.sqrt(R)) if R > 1 else 0.0
+        out[f"diff_{s}"], out[f"tol_{s}"] = float(d.mean()), tol
+        out["ok"] = out["ok"] and bool(d.mean() <= tol)
+    return out
+
+
 def add_ratios(case: dict) -> None:
-    """Peer time / kincal time and the accuracy comparison, within this case (same data, same run)."""
+    """Peer time / kincal time within this case (same data, same run), and the accuracy verdict over
+    the case's twins (:func:`accuracy_verdict`)."""
     k = next(r for r in case["rows"] if r["tool"] == "kincal")
     for r in case["rows"]:
         if "time_s" in r:
@@ -319,13 +390,11 @@ def add_ratios(case: dict) -> None:
     peers = [r for r in case["rows"] if r["tool"] in ("pybotics", "figaroh") and "time_s" in r]
     if peers:
         fastest = min(peers, key=lambda r: r["time_s"])
-        best = min(peers, key=lambda r: r["validation"]["mean_mm"])
         case["fastest_peer"] = {"tool": fastest["tool"], "ratio": fastest["time_s"] / k["time_s"]}
-        case["most_accurate_peer"] = {"tool": best["tool"], "mean_mm": best["validation"]["mean_mm"],
-                                      "max_mm": best["validation"]["max_mm"]}
-        case["kincal_at_least_as_accurate"] = bool(
-            k["validation"]["mean_mm"] <= best["validation"]["mean_mm"]
-            and k["validation"]["max_mm"] <= best["validation"]["max_mm"])
+    verdict = accuracy_verdict(case.get("realisations") or [{"seed": None, **accuracy_of(case["rows"])}])
+    if verdict:
+        case["accuracy"] = verdict
+        case["kincal_at_least_as_accurate"] = verdict["ok"]
 
 
 def fmt_time(t: float) -> str:
@@ -339,9 +408,17 @@ def print_case(case: dict, flush: bool = False) -> None:
             print(f"    {r['tool']:<18s} not run: {r['error']}", flush=flush)
             continue
         v = r["validation"]
-        print(f"    {r['tool']:<18s} {r['model']:<10s} {r['n_free']:>3d} free  {fmt_time(r['time_s']):>10s}  "
+        cpu = f" (cpu {fmt_time(r['cpu_s'])}, {r['n_runs']} runs)" if "cpu_s" in r else f" ({r['n_runs']} runs)"
+        print(f"    {r['tool']:<18s} {r['model']:<10s} {r['n_free']:>3d} free  {fmt_time(r['time_s']):>10s}{cpu}  "
               f"val {v['mean_mm']:.4f} / {v['max_mm']:.4f} mm  converged {r['converged']!s:<5s} "
               f"x{r['time_over_kincal']:.1f}", flush=flush)
+    a = case.get("accuracy")
+    if a:
+        print(f"    accuracy over {a['n_realisations']} twin(s): kincal {a['kincal_mm']['mean_mm']:.4f} / "
+              f"{a['kincal_mm']['max_mm']:.4f} mm, best peer {a['best_peer']} {a['peer_mm']['mean_mm']:.4f} / "
+              f"{a['peer_mm']['max_mm']:.4f} mm; kincal − peer {a['diff_mean_mm']:+.4f} (tol {a['tol_mean_mm']:.4f}) / "
+              f"{a['diff_max_mm']:+.4f} (tol {a['tol_max_mm']:.4f}) mm: as accurate {'yes' if a['ok'] else 'no'}",
+              flush=flush)
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,7 +431,7 @@ def fk_benchmark(args, workdir: Path, notes: list[str]) -> dict:
     lim = np.asarray(robot.limits, float)
     q = np.random.default_rng(FK_SEED).uniform(lim[:, 0], lim[:, 1], (args.fk_n, lim.shape[0]))
     m = robot.model
-    t, times, T_kin = timed(lambda: m.fk(q), args.fk_warmup, args.fk_repeats)
+    t, times, _, T_kin = timed(lambda: m.fk(q), args.fk_warmup, args.fk_repeats)
     rows = [{"tool": "kincal", "what": f"{FK_ROBOT} ({m.convention}) model.fk, batched", "time_s": t,
              "times_s": times, "poses_per_s": len(q) / t, "version": f"kincal {kincal.__version__}"}]
     data = workdir / "fk_q.npz"
@@ -420,7 +497,9 @@ def markdown(result: dict) -> str:
            f"at the start (shared with other work: times are the minimum of the repeats); BLAS "
            f"{describe_blas(m['blas'])}, pinned to {m['blas_threads_env']} thread(s) for every tool; "
            f"python {m['python']}, numpy {m['numpy']}, kincal {m['kincal']}. Every tool: {a['warmup']} "
-           f"untimed warm-up and {a['repeats']} timed runs up to 500 poses, {a['repeats_large']} at 5,000.", ""]
+           f"untimed warm-up, then timed runs until there are at least {a['repeats']} (up to 500 poses; "
+           f"{a['repeats_large']} at 5,000) and they add up to at least {a['min_time']:g} s; the time is the "
+           f"fastest run.", ""]
     fk = result.get("fk")
     if fk:
         out += [f"**Batched forward kinematics**, {fk['robot']}, {fk['n']:,} seeded configurations "
@@ -458,22 +537,30 @@ def markdown(result: dict) -> str:
                 out.append(f"{head} ({r['model']}) | {r['n_free']} | {'yes' if r['converged'] else 'no'} | "
                            f"{fmt_time(r['time_s'])} | {ratio} | {_num(v['mean_mm'])} / {_num(v['max_mm'])} |")
         out.append("")
-        summary = [c for c in cases if "fastest_peer" in c]
+        summary = [c for c in cases if "fastest_peer" in c and "accuracy" in c]
         if summary:
-            out += ["**Targets** (kincal at least as accurate as the best peer, mean and max; ≥ 20× faster than the "
-                    "fastest peer at 50 poses, ≥ 50× at 5,000):", "",
-                    "| arm | data | poses | fastest peer | its time / kincal's | best peer mean / max (mm) | "
-                    "kincal mean / max (mm) | as accurate |", "|---|---|---|---|---|---|---|---|"]
+            out += ["**Targets**: ≥ 20× faster than the fastest peer at 50 poses, ≥ 50× at 5,000; kincal at least "
+                    "as accurate as the best peer. Accuracy is judged over several seeded twins (the timed one and "
+                    f"{a['realisations'] - 1} more, up to {MAX_REALISATION_POSES} poses; each twin drawn afresh: "
+                    "arm errors, tracker, noise, poses; the same data for every tool): mean / max validation "
+                    "error averaged over the twins, the best peer the one with the lowest mean, and kincal "
+                    "\"as accurate\" when its paired difference from that peer (kincal − peer, per twin, averaged) "
+                    "is at most two standard errors of that difference (2·sd/√R), for the mean and for the max. "
+                    "At 5,000 poses one twin: a strict comparison.", "",
+                    "| arm | data | poses | fastest peer | its time / kincal's | twins | best peer mean / max (mm) | "
+                    "kincal mean / max (mm) | kincal − peer, mean / max (tolerance) (mm) | as accurate |",
+                    "|---|---|---|---|---|---|---|---|---|---|"]
             for c in summary:
-                k = next(r for r in c["rows"] if r["tool"] == "kincal")
-                f, b = c["fastest_peer"], c["most_accurate_peer"]
+                f, acc = c["fastest_peer"], c["accuracy"]
                 target = {50: 20.0, 5000: 50.0}.get(c["n_poses"])
                 met = "" if target is None else (" (target met)" if f["ratio"] >= target else
                                                  f" (target {target:.0f}× missed)")
+                pk, kk = acc["peer_mm"], acc["kincal_mm"]
                 out.append(f"| {c['arm']} | {c['data']} | {c['n_poses']:,} | {f['tool']} | {f['ratio']:.1f}×{met} | "
-                           f"{b['tool']} {_num(b['mean_mm'])} / {_num(b['max_mm'])} | "
-                           f"{_num(k['validation']['mean_mm'])} / {_num(k['validation']['max_mm'])} | "
-                           f"{'yes' if c['kincal_at_least_as_accurate'] else 'no'} |")
+                           f"{acc['n_realisations']} | {acc['best_peer']} {_num(pk['mean_mm'])} / "
+                           f"{_num(pk['max_mm'])} | {_num(kk['mean_mm'])} / {_num(kk['max_mm'])} | "
+                           f"{acc['diff_mean_mm']:+.4f} ({acc['tol_mean_mm']:.4f}) / {acc['diff_max_mm']:+.4f} "
+                           f"({acc['tol_max_mm']:.4f}) | {'yes' if acc['ok'] else 'no'} |")
             out.append("")
     if result["notes"]:
         out += ["Not measured in this run:", ""] + [f"* {n}" for n in result["notes"]] + [""]
@@ -501,6 +588,10 @@ def main(argv=None) -> int:
                     "up to 500 poses")
     ap.add_argument("--repeats-large", type=int, default=1, help="timed identification runs per tool, 5,000 "
                     "poses (the peers take minutes there)")
+    ap.add_argument("--min-time", type=float, default=1.0, help="every tool's timed runs continue until they add "
+                    "up to this many seconds (s): each tool is sampled over a window at least this long")
+    ap.add_argument("--realisations", type=int, default=4, help="seeded twins the accuracy verdict averages over, "
+                    f"data sets up to {MAX_REALISATION_POSES} poses (the first is the timed one)")
     ap.add_argument("--fk-n", type=int, default=10_000)
     ap.add_argument("--fk-warmup", type=int, default=1)
     ap.add_argument("--fk-repeats", type=int, default=5)
@@ -519,12 +610,12 @@ def main(argv=None) -> int:
           f"{' / '.join(f'{x:.1f}' for x in m['load_average_1_5_15'])}; BLAS {describe_blas(m['blas'])}; "
           f"BLAS threads pinned to {_THREADS} for every tool", flush=True)
     with tempfile.TemporaryDirectory(prefix="kincal_bench_peers_") as tmp:
-        if "fk" not in args.skip:
-            print(f"\nBatched FK, {FK_ROBOT}, {args.fk_n:,} configurations", flush=True)
-            result["fk"] = fk_benchmark(args, Path(tmp), result["notes"])
         if "identification" not in args.skip:
             print("\nIdentification", flush=True)
             result["identification"] = identification(args, Path(tmp), result["notes"])
+        if "fk" not in args.skip:  # last: nothing of the FK comparison runs before an identification timing
+            print(f"\nBatched FK, {FK_ROBOT}, {args.fk_n:,} configurations", flush=True)
+            result["fk"] = fk_benchmark(args, Path(tmp), result["notes"])
     text = markdown(result)
     print("\n" + text)
     out = Path(args.out)

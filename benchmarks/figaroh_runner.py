@@ -4,7 +4,7 @@ Standalone on purpose: it runs with the python of ``benchmarks/.venvs/figaroh`` 
 Pinocchio, PyPI ``figaroh`` and ``pin``), so it imports nothing from kincal::
 
     benchmarks/.venvs/figaroh/bin/python benchmarks/figaroh_runner.py DATA.npz ARM.urdf \\
-        --data pose|position [--warmup 1] [--repeats 3]
+        --data pose|position [--warmup 1] [--repeats 3] [--min-time 1.0]
 
 ``ARM.urdf`` is kincal's URDF export of the nominal arm (``kincal export ROBOT --format urdf``):
 ``world`` → joints → ``flange`` → ``tool0``, metres. ``DATA.npz`` holds (mm, rad)
@@ -144,6 +144,8 @@ def main(argv=None) -> int:
     ap.add_argument("--data", dest="kind", choices=("pose", "position"), required=True)
     ap.add_argument("--warmup", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--min-time", type=float, default=0.0, help="keep timing until the timed runs cover this "
+                    "many seconds (and --repeats runs are done)")
     args = ap.parse_args(argv)
     with np.load(args.data) as f:
         d = {k: f[k] for k in f.files}
@@ -173,7 +175,7 @@ def main(argv=None) -> int:
         for _ in range(args.warmup):
             fit(setup())
         times = []
-        for _ in range(max(args.repeats, 1)):
+        while len(times) < max(args.repeats, 1) or sum(times) < args.min_time:
             cal = setup()
             t0 = time.perf_counter()
             result, _ = fit(cal)

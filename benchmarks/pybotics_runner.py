@@ -83,6 +83,8 @@ def main(argv=None) -> int:
     ap.add_argument("data", help="npz written by bench_identify.py")
     ap.add_argument("--repeats", type=int, default=1, help="calibrations to time; the best is reported")
     ap.add_argument("--warmup", type=int, default=0, help="untimed calibrations before the timed ones")
+    ap.add_argument("--min-time", type=float, default=0.0, help="keep timing until the timed calibrations cover "
+                    "this many seconds (and --repeats are done)")
     args = ap.parse_args(argv)
     with np.load(args.data) as f:
         d = {k: f[k] for k in f.files}
@@ -93,7 +95,7 @@ def main(argv=None) -> int:
     for _ in range(args.warmup):
         calibrate_once(d)
     times, result, handler = [], None, None
-    for _ in range(max(args.repeats, 1)):
+    while len(times) < max(args.repeats, 1) or sum(times) < args.min_time:
         t, result, handler = calibrate_once(d)
         times.append(t)
     p_val = positions(handler.robot, d["q_val"])
