@@ -158,16 +158,19 @@ class Chain:
         # point by R_i v + (p_i − p_tool) × R_i ω and turns the tool by R_i ω. Summed over the
         # frames that carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
         # (3N × 6·nu) and its left half, built for all those frames at once.
-        Fu = F[used]  # (nu, N, 3, 4)
+        # S is built frame-major, (block, frame, column; pose, component), so that every fill streams
+        # through whole frames of F; the GEMMs take its transpose as it is (BLAS reads either order).
+        Fu = F if nu == K else F[used]  # (nu, N, 3, 4)
+        R = Fu[..., :3]
         r = Fu[..., 3] - p_tool  # (nu, N, 3)
-        S = np.empty((N, 3, 2, nu, 3))  # pose, component; R block / cross block, frame, column
-        S[:, :, 0] = Fu[..., :3].transpose(1, 2, 0, 3)
+        St = np.empty((2, nu, 3, N, 3))
+        St[0] = R.transpose(0, 3, 1, 2)
         for i in range(3):  # component i of r × (column c of R): r_a R_bc − r_b R_ac, (i, a, b) cyclic
             a, b = (i + 1) % 3, (i + 2) % 3
-            S[:, i, 1] = (r[..., a, None] * Fu[..., b, :3] - r[..., b, None] * Fu[..., a, :3]).transpose(1, 0, 2)
+            St[1, :, :, :, i] = (r[..., a, None] * R[:, :, b] - r[..., b, None] * R[:, :, a]).transpose(0, 2, 1)
         V = xi_all[used, :3].reshape(3 * nu, m)
         W = xi_all[used, 3:].reshape(3 * nu, m)
-        S2 = S.reshape(3 * N, 6 * nu)
+        S2 = St.reshape(6 * nu, 3 * N).T  # (3N, 6·nu), Fortran order
         Jp = (S2 @ np.concatenate([V, W])).reshape(N, 3, m)
         Jr = (S2[:, :3 * nu] @ W).reshape(N, 3, m)
         return Jp, Jr
