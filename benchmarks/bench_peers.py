@@ -34,11 +34,20 @@ Rows, per data set:
 ``figaroh``           ``benchmarks/figaroh_runner.py`` in ``benchmarks/.venvs/figaroh``: FIGAROH's
                       geometric calibration on kincal's URDF export of the same nominal arm.
 
-Each tool: the same untimed warm-up count and the same number of timed repeats (``--warmup``,
-``--repeats`` up to 500 poses, ``--repeats-large`` at 5,000); the time is the minimum of the
-repeats (the machine is shared; the minimum is the least disturbed run). Validation error =
+Each tool: the same untimed warm-up count (``--warmup``), then timed runs until there are at
+least ``--repeats`` (up to 500 poses; ``--repeats-large`` at 5,000) and they add up to at least
+``--min-time`` seconds; the time is the fastest run (the machine is shared and runs slower in
+phases of seconds, see benchmarks/README.md: every tool is sampled over a window of at least
+``--min-time``, the peers' runners follow the same rule). Validation error =
 ``|p_tool(q) − p_true(q)|`` over the 500 validation poses, mm. Ratios are peer time / kincal time
 for the same data set and data type in this run.
+
+Accuracy verdict: data sets up to 500 poses are also fitted, untimed, on ``--realisations`` − 1
+further twins (seeds ``seed+1 …``, everything drawn afresh, the same data for every tool); the
+best peer is the one with the lowest validation mean averaged over the twins, and kincal is "as
+accurate" when its paired difference from it (kincal − peer per twin, averaged) is at most two
+standard errors of that difference, for the mean and for the max error
+(:func:`accuracy_verdict`).
 
 FK
 --
@@ -48,9 +57,10 @@ RTB's ``DHRobot.fkine`` and compiled ``ETS.fkine`` of its zoo ``Puma560`` (the s
 ``puma560``. Every peer's poses are checked against kincal's (max position and rotation-element
 difference); a peer whose poses differ is reported as such, not ranked.
 
-BLAS is pinned to one thread for every tool (``OPENBLAS_NUM_THREADS`` = ``OMP_NUM_THREADS`` =
-``MKL_NUM_THREADS`` = 1 before numpy is imported, inherited by the peer processes): on this 2-core
-machine small problems run faster on one thread, and no tool gets more cores than another.
+The FK comparison runs after the identification. BLAS is pinned to one thread for every tool
+(``OPENBLAS_NUM_THREADS`` = ``OMP_NUM_THREADS`` = ``MKL_NUM_THREADS`` = 1 before numpy is imported,
+inherited by the peer processes): on this 2-core machine small problems run faster on one
+thread, and no tool gets more cores than another.
 ``KINCAL_BENCH_BLAS_THREADS`` overrides it. Results: ``benchmarks/results/peers.json``.
 """
 
