@@ -592,22 +592,25 @@ class POEModel(KinematicModel):
         axis = ap[:, :3] / np.linalg.norm(ap[:, :3], axis=1, keepdims=True)
         return replace(self, axis=axis, point=ap[:, 3:], M=frame_from_xyz_rpy(values[-6:-3], values[-3:]), **fields)
 
-    def _line_twists(self, i):
-        w1, w2 = perpendicular_basis(self.axis[i])
-        p = self.point[i]
-        rot = [np.r_[np.cross(p, w), w] for w in (w1, w2)]  # rotation about w through p
-        if self.joint_types[i] == "P":
-            return rot
-        return rot + [np.r_[w, 0, 0, 0] for w in (w1, w2)]
+    def _line_twists(self) -> list[list[np.ndarray]]:
+        """Per joint, the twists that move its line: rotations about ``w1``, ``w2`` through its point,
+        and (revolute) shifts along them; ``w1``, ``w2`` the perpendicular basis of its axis."""
+        W = perpendicular_basis(self.axis)
+        P = [cross(self.point, w) for w in W]
+        out = []
+        for i, jt in enumerate(self.joint_types):
+            rot = [np.concatenate([P[k][i], W[k][i]]) for k in (0, 1)]  # rotation about w through p
+            out.append(rot if jt == "P" else rot + [np.concatenate([W[k][i], _ZERO3]) for k in (0, 1)])
+        return out
 
     def _factors(self, e0):
         fs, names, k = [], [], e0
-        for i in range(self.n_joints):
-            tws = self._line_twists(i)
+        Q = rotation_aligning_z(self.axis)
+        for i, tws in enumerate(self._line_twists()):
             tags = ["r1", "r2", "t1", "t2"][: len(tws)]
             names += [f"S{i + 1}.{t}" for t in tags]
             gens = [(k + j, 1.0, tw) for j, tw in enumerate(tws)]
-            X = make_T(rotation_aligning_z(self.axis[i]), self.point[i])
+            X = make_T(Q[i], self.point[i])
             fs += [marker(gens), const(X), joint(self.joint_types[i]), const(np.linalg.inv(X)),
                    marker([(g, -c, tw) for g, c, tw in gens])]
             k += len(tws)
@@ -617,8 +620,7 @@ class POEModel(KinematicModel):
 
     def _retract_geometry(self, delta, **fields):
         axis, point, k = self.axis.copy(), self.point.copy(), 0
-        for i in range(self.n_joints):
-            tws = self._line_twists(i)
+        for i, tws in enumerate(self._line_twists()):
             g = exp_se3(sum(delta[k + j] * tw for j, tw in enumerate(tws)))
             axis[i] = g[:3, :3] @ self.axis[i]
             point[i] = g[:3, :3] @ self.point[i] + g[:3, 3]
