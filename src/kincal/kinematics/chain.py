@@ -26,7 +26,7 @@ import numpy as np
 from . import kernel as _kernel
 from .transforms import adjoint
 
-__all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain"]
+__all__ = ["Factor", "const", "joint", "marker", "Chain", "compile_chain", "joint_generators"]
 
 
 @dataclass(frozen=True)
@@ -75,26 +75,35 @@ class Chain:
     def n_joints(self) -> int:
         return len(self.joint_types)
 
-    def _frames(self, q: np.ndarray, keep: bool):
-        """Top three rows of T_i (after joint i), i = 0..n, and of the tool pose."""
+    def _frames(self, q: np.ndarray) -> np.ndarray:
+        """Top three rows of the tool pose (N, 3, 4)."""
         q = np.asarray(q, dtype=float)
         N = q.shape[0]
         C = self.consts
         A = np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
-        after = [None] * (self.n_joints + 1) if keep else None
+        cs = np.cos(q), np.sin(q)
         for j, jt in enumerate(self.joint_types):
-            qj = q[:, j, None]
-            if jt == "R":
-                c, s = np.cos(qj), np.sin(qj)
-                a0 = A[:, :, 0].copy()
-                A[:, :, 0] = c * a0 + s * A[:, :, 1]
-                A[:, :, 1] = c * A[:, :, 1] - s * a0
-            else:
-                A[:, :, 3] += qj * A[:, :, 2]
-            if keep:
-                after[j + 1] = A
+            _move(A, q, cs, j, jt)
             A = (A.reshape(3 * N, 4) @ C[j + 1]).reshape(N, 3, 4)
-        return A, after
+        return A
+
+    def _frame_stack(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Top three rows of every frame (n+1, N, 3, 4): frame 0 the world (``[I | 0]``), frame
+        i ≥ 1 right after joint i; and of the tool pose (N, 3, 4)."""
+        q = np.asarray(q, dtype=float)
+        N, n = q.shape[0], self.n_joints
+        C = self.consts
+        F = np.empty((n + 1, N, 3, 4))
+        F[0] = np.eye(3, 4)
+        if n == 0:
+            return F, np.broadcast_to(C[0][:3], (N, 3, 4)).copy()
+        F[1] = C[0][:3]
+        cs = np.cos(q), np.sin(q)
+        for j, jt in enumerate(self.joint_types):
+            _move(F[j + 1], q, cs, j, jt)
+            if j + 1 < n:  # frames are contiguous (N, 3, 4) blocks: the product goes straight in
+                np.matmul(F[j + 1].reshape(3 * N, 4), C[j + 1], out=F[j + 2].reshape(3 * N, 4))
+        return F, (F[n].reshape(3 * N, 4) @ C[n]).reshape(N, 3, 4)
 
     def _check_q(self, q):
         q = np.asarray(q, dtype=float)
@@ -113,8 +122,7 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _kernel.fk(self.consts, self.joint_types, q)
-        A, _ = self._frames(q, keep=False)
-        return _to_homogeneous(A)
+        return _to_homogeneous(self._frames(q))
 
     def joint_frames(self, q: np.ndarray) -> np.ndarray:
         """World poses of each joint's frame just before its motion ((N, n, 4, 4)).
@@ -124,14 +132,14 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _to_homogeneous(_kernel.frames(self.consts, self.joint_types, q))
-        _, after = self._frames(q, keep=True)
+        F, _ = self._frame_stack(q)
         N = q.shape[0]
         out = np.empty((N, self.n_joints, 4, 4))
         prev = np.broadcast_to(self.consts[0][:3], (N, 3, 4))
         for j in range(self.n_joints):
             out[:, j] = _to_homogeneous(prev)
             if j + 1 < self.n_joints:
-                prev = (after[j + 1].reshape(3 * N, 4) @ self.consts[j + 1]).reshape(N, 3, 4)
+                prev = (F[j + 1].reshape(3 * N, 4) @ self.consts[j + 1]).reshape(N, 3, 4)
         return out
 
     def _jacobian_rows(self, q, xi_all):
@@ -141,26 +149,28 @@ class Chain:
         q = self._check_q(q)
         if _kernel.use_kernel(q):
             return _kernel.jacobian_rows(self.consts, self.joint_types, xi_all, q)
-        A, after = self._frames(q, keep=True)
+        F, A = self._frame_stack(q)
         p_tool = A[:, :, 3]
         N, K, m = q.shape[0], xi_all.shape[0], xi_all.shape[-1]
-        used = [i for i in range(K) if xi_all[i].any()]
+        used = np.flatnonzero(xi_all.reshape(K, -1).any(axis=1))
         nu = len(used)
-        # A twist (v, ω) at joint frame i (rotation R_i, origin p_i) moves the tool point by
-        # R_i v + (p_i − p_tool) × R_i ω and turns the tool by R_i ω. Summed over the frames that
-        # carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
-        # (3N × 6·nu) and its left half: no zero blocks, no per-frame products.
-        S = np.empty((N, 3, 6 * nu))
-        for k, i in enumerate(used):
-            if i == 0:  # the world frame itself
-                R, r = np.broadcast_to(np.eye(3), (N, 3, 3)), -p_tool
-            else:
-                R, r = after[i][:, :, :3], after[i][:, :, 3] - p_tool
-            S[:, :, 3 * k:3 * k + 3] = R
-            _cross_cols(r, R, out=S[:, :, 3 * (nu + k):3 * (nu + k) + 3])
+        # A twist (v, ω) at frame i (rotation R_i, origin p_i; frame 0 is the world) moves the tool
+        # point by R_i v + (p_i − p_tool) × R_i ω and turns the tool by R_i ω. Summed over the
+        # frames that carry generators, as two GEMMs over the stacks S = [R_i … | [p_i − p_tool]× R_i …]
+        # (3N × 6·nu) and its left half, built for all those frames at once.
+        # S is built frame-major, (block, frame, column; pose, component), so that every fill streams
+        # through whole frames of F; the GEMMs take its transpose as it is (BLAS reads either order).
+        Fu = F if nu == K else F[used]  # (nu, N, 3, 4)
+        R = Fu[..., :3]
+        r = Fu[..., 3] - p_tool  # (nu, N, 3)
+        St = np.empty((2, nu, 3, N, 3))
+        St[0] = R.transpose(0, 3, 1, 2)
+        for i in range(3):  # component i of r × (column c of R): r_a R_bc − r_b R_ac, (i, a, b) cyclic
+            a, b = (i + 1) % 3, (i + 2) % 3
+            St[1, :, :, :, i] = (r[..., a, None] * R[:, :, b] - r[..., b, None] * R[:, :, a]).transpose(0, 2, 1)
         V = xi_all[used, :3].reshape(3 * nu, m)
         W = xi_all[used, 3:].reshape(3 * nu, m)
-        S2 = S.reshape(3 * N, 6 * nu)
+        S2 = St.reshape(6 * nu, 3 * N).T  # (3N, 6·nu), Fortran order
         Jp = (S2 @ np.concatenate([V, W])).reshape(N, 3, m)
         Jr = (S2[:, :3 * nu] @ W).reshape(N, 3, m)
         return Jp, Jr
@@ -192,14 +202,17 @@ class Chain:
         return np.concatenate(self._jacobian_rows(q, self._joint_xi), axis=1)
 
 
-def _cross_cols(r: np.ndarray, W: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``r × W[:, :, k]`` for every column k: r (N, 3), W (N, 3, m) → (N, 3, m) (into ``out``)."""
-    r0, r1, r2 = r[:, 0, None], r[:, 1, None], r[:, 2, None]
-    out = np.empty(W.shape) if out is None else out
-    out[:, 0] = r1 * W[:, 2] - r2 * W[:, 1]
-    out[:, 1] = r2 * W[:, 0] - r0 * W[:, 2]
-    out[:, 2] = r0 * W[:, 1] - r1 * W[:, 0]
-    return out
+def _move(A: np.ndarray, q: np.ndarray, cs: tuple[np.ndarray, np.ndarray], j: int, joint_type: str) -> None:
+    """Apply joint ``j``'s motion in place to frames ``A`` (N, 3, 4): rotate about (``"R"``, rad) or
+    translate along (``"P"``, mm) each frame's local z axis by ``q[:, j]``; ``cs`` are ``cos(q)``,
+    ``sin(q)`` (N, n), taken once for all joints."""
+    if joint_type == "R":
+        c, s = cs[0][:, j, None], cs[1][:, j, None]
+        a0 = A[:, :, 0].copy()
+        A[:, :, 0] = c * a0 + s * A[:, :, 1]
+        A[:, :, 1] = c * A[:, :, 1] - s * a0
+    else:
+        A[:, :, 3] += q[:, j, None] * A[:, :, 2]
 
 
 def _to_homogeneous(A: np.ndarray) -> np.ndarray:
@@ -228,8 +241,13 @@ def compile_chain(factors: list[Factor], n_errors: int) -> Chain:
             for idx, coef, twist in f.gens:
                 blocks[-1][:, idx] += coef * (Ad @ np.asarray(twist, dtype=float))
     consts.append(P)
+    return Chain(np.array(consts), tuple(joint_types), np.array(blocks), joint_generators(joint_types))
+
+
+def joint_generators(joint_types) -> np.ndarray:
+    """Generator matrices (n+1, 6, n) of the joint values: joint j's unit twist at frame j+1."""
     n = len(joint_types)
     joint_xi = np.zeros((n + 1, 6, n))
     for j, jt in enumerate(joint_types):
         joint_xi[j + 1, :, j] = _JOINT_TWIST[jt]
-    return Chain(np.array(consts), tuple(joint_types), np.array(blocks), joint_xi)
+    return joint_xi
