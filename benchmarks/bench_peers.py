@@ -600,7 +600,7 @@ def main(argv=None) -> int:
                     "poses (the peers take minutes there)")
     ap.add_argument("--min-time", type=float, default=1.0, help="every tool's timed runs continue until they add "
                     "up to this many seconds (s): each tool is sampled over a window at least this long")
-    ap.add_argument("--realisations", type=int, default=4, help="seeded twins the accuracy verdict averages over, "
+    ap.add_argument("--realisations", type=int, default=10, help="seeded twins the accuracy verdict averages over, "
                     f"data sets up to {MAX_REALISATION_POSES} poses (the first is the timed one)")
     ap.add_argument("--fk-n", type=int, default=10_000)
     ap.add_argument("--fk-warmup", type=int, default=1)
