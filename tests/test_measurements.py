@@ -1016,3 +1016,86 @@ def test_quick_number_path_in_blocks(monkeypatch):
     records[9][1][2] = "1e9"  # out of range, in the last (short) block
     assert mio._plain_numbers(records, [0, 2]) is None
     assert np.array_equal(mio._plain_numbers(records, [0, 1]), values[:, :2])
+
+
+def test_writer_in_blocks_writes_the_same_file(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from kincal.io import measurements as mio
+
+    meas = make_measurements(10)
+    write_measurements(tmp_path / "one.csv", meas)
+    monkeypatch.setattr(mio, "_WRITE_ROWS", 3)  # four blocks, the last one short
+    write_measurements(tmp_path / "blocks.csv", meas)
+    assert (tmp_path / "blocks.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
+    df = pd.read_csv(tmp_path / "blocks.csv")
+    assert len(df) == 10 and np.allclose(df[["x", "y", "z"]].to_numpy(), meas.position, atol=1e-6)
+    # A value that cannot be written, in the last block: the error, and the old file left as it was.
+    before = (tmp_path / "one.csv").read_bytes()
+    x = np.arange(10.0)
+    x[9] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        mio.write_table(tmp_path / "one.csv", [("name", [f"p{i}" for i in range(10)], None), ("x", x, "length")])
+    assert (tmp_path / "one.csv").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocks.csv", "one.csv"]  # no temporary left
+
+
+def test_table_writer_in_blocks(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from kincal.io import measurements as mio
+
+    names, x = [f"p,{i}" for i in range(7)], np.linspace(-1, 1, 7)
+    mio.write_table(tmp_path / "one.csv", [("name", names, None), ("x", x, "length")])
+    monkeypatch.setattr(mio, "_WRITE_ROWS", 2)
+    mio.write_table(tmp_path / "blocks.csv", [("name", names, None), ("x", x, "length")])
+    assert (tmp_path / "blocks.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
+    df = pd.read_csv(tmp_path / "blocks.csv")
+    assert df["name"].tolist() == names and np.allclose(df["x"], x)
+
+
+def test_atomic_write_bytes_takes_blocks(tmp_path):
+    atomic_write_bytes(tmp_path / "f.bin", iter([b"ab", bytearray(b"cd"), b""]))
+    assert (tmp_path / "f.bin").read_bytes() == b"abcd"
+
+    def failing():
+        yield b"partial"
+        raise RuntimeError("block failed")
+
+    with pytest.raises(RuntimeError):
+        atomic_write_bytes(tmp_path / "f.bin", failing())
+    assert (tmp_path / "f.bin").read_bytes() == b"abcd" and [p.name for p in tmp_path.iterdir()] == ["f.bin"]
+
+
+def _format_reference(values: np.ndarray, quantity: str) -> list[list[str]]:
+    """The writers' number format written the slow, obvious way: round by the rule, then numpy's
+    shortest positional digits."""
+    from kincal.io.measurements import WRITE_PRECISION
+
+    kind, count = WRITE_PRECISION[quantity]
+    if kind == "decimals":
+        rounded = np.round(values, count) + 0.0
+    else:
+        rounded = np.vectorize(lambda v: float(format(v, f".{count - 1}e")), otypes=[float])(values) + 0.0
+    return [[np.format_float_positional(v, unique=True, trim="-") for v in column] for column in rounded.T.tolist()]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e9, 1e9, allow_nan=False, allow_infinity=False) | st.sampled_from(
+           [0.0, -0.0, 1e-5, -8.72664625997e-05, 1e-300, 5e-324, 123456789.123456789, 1e8, 99.69999999999999,
+            0.1, 1e16 / 1e7, 2.5e-12, 4.4e-13]), min_size=1, max_size=24),
+       st.sampled_from(["length", "degree", "radian", "quaternion", "uncertainty"]))
+def test_number_format_matches_the_reference(values, quantity):
+    from kincal.io.measurements import _format_columns
+
+    a = np.array(values, dtype=float).reshape(-1, 1 if len(values) % 2 else 2)
+    assert _format_columns(a, quantity) == _format_reference(a, quantity)
+
+
+def test_number_format_on_every_magnitude():
+    from kincal.io.measurements import _format_columns
+
+    rng = np.random.default_rng(11)
+    a = (rng.choice([-1.0, 1.0], (4000, 3)) * 10.0 ** rng.uniform(-14, 9, (4000, 3))).round(rng.integers(0, 15))
+    for quantity in ("length", "radian", "uncertainty"):
+        assert _format_columns(a, quantity) == _format_reference(a, quantity)

@@ -59,7 +59,7 @@ def new_folder(directory: str | os.PathLike, prefix: str = "", suffix: str = "")
     return _exclusive(directory, prefix, suffix, lambda p: os.mkdir(p, 0o700))
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+def atomic_write_bytes(path: str | os.PathLike, data) -> None:
     """Write `data` to `path` atomically.
 
     The bytes go to a temporary file in the same directory, which is flushed
@@ -72,8 +72,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     ----------
     path : str or path-like
         Destination file.  Its directory must exist.
-    data : bytes
-        File content.
+    data : bytes or iterable of bytes
+        File content, whole or in blocks written one after the other (a large file need not be
+        held in memory at once; an exception while making a block leaves `path` untouched).
 
     Notes
     -----
@@ -89,7 +90,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     fd, tmp = new_file(directory, f".{os.path.basename(path)}.", ".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            for block in (data,) if isinstance(data, (bytes, bytearray, memoryview)) else data:
+                fh.write(block)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)

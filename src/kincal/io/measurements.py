@@ -73,7 +73,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
-from kincal.io.fileio import MAX_TABLE_BYTES, atomic_write_text, read_input
+from kincal.io.fileio import MAX_TABLE_BYTES, atomic_write_bytes, read_input
 from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
 
 __all__ = [
@@ -608,7 +608,7 @@ def write_table(path: str | os.PathLike, columns: Sequence[tuple[str, np.ndarray
         if len(values) != n_rows:
             raise ValueError(f"column {name!r} has {len(values)} values, expected {n_rows}")
         spec.append(([name], [str(v) for v in values] if quantity is None else np.asarray(values, float), quantity))
-    _write_file(path, _csv_text(spec, n_rows))
+    _write_file(path, _csv_chunks(spec, n_rows))
 
 
 def write_measurements(path: str | os.PathLike, meas: Measurements, angle_unit: str = "deg",
@@ -1842,11 +1842,11 @@ def format_value(value: float, quantity: str) -> str:
     ValueError
         If `value` is not finite or `quantity` is unknown.
     """
-    return _format_numbers(np.array([[value]], dtype=float), quantity)[0][0]
+    return _format_columns(np.array([[value]], dtype=float), quantity)[0][0]
 
 
-def _format_numbers(values: np.ndarray, quantity: str) -> list[list[str]]:
-    """Rows of formatted cells of a 2-D array, by the rule of `quantity` (see format_value)."""
+def _format_columns(values: np.ndarray, quantity: str) -> list[list[str]]:
+    """The formatted cells of each column of a 2-D array, by the rule of `quantity` (see format_value)."""
     rule = WRITE_PRECISION.get(quantity)
     if rule is None:
         raise ValueError(f"quantity must be one of {', '.join(WRITE_PRECISION)}, got {quantity!r}")
@@ -1858,15 +1858,25 @@ def _format_numbers(values: np.ndarray, quantity: str) -> list[list[str]]:
         # repr (shortest round trip) prints at most d decimals; + 0.0 turns -0.0 into 0.0.
         rounded = np.round(values, count) + 0.0
     else:
-        rounded = np.vectorize(lambda v: float(format(v, f".{count - 1}e")), otypes=[float])(values) + 0.0
-    return [[_plain(v) for v in row] for row in rounded.tolist()]
+        spec = f".{count - 1}e"
+        rounded = np.array([float(format(v, spec)) for v in values.ravel().tolist()]).reshape(values.shape) + 0.0
+    return [[_positional(t) if "e" in t else (t[:-2] if t.endswith(".0") else t) for t in map(repr, column)]
+            for column in rounded.T.tolist()]
 
 
-def _plain(value: float) -> str:
-    text = repr(value)
-    if "e" in text:  # repr uses an exponent below 1e-4 and from 1e16
-        return np.format_float_positional(value, unique=True, trim="-")
-    return text[:-2] if text.endswith(".0") else text
+def _positional(text: str) -> str:
+    """``repr``'s exponent form (``-8.7e-05``, ``1e+16``) written out without the exponent, the
+    same shortest digits (what ``np.format_float_positional(v, unique=True, trim="-")`` gives)."""
+    mantissa, _, exponent = text.partition("e")
+    sign = "-" if mantissa.startswith("-") else ""
+    whole, _, fraction = mantissa.lstrip("-").partition(".")
+    digits = whole + fraction  # repr's exponent form: one non-zero digit before the point
+    point = int(exponent) + len(whole)  # digits before the decimal point
+    if point <= 0:
+        return f"{sign}0.{'0' * -point}{digits}"
+    if point >= len(digits):
+        return sign + digits + "0" * (point - len(digits))
+    return f"{sign}{digits[:point]}.{digits[point:]}"
 
 
 # What each written column block holds, for the summary line of a command.
@@ -1882,7 +1892,7 @@ _COLUMN_TEXT = {
 
 
 def _leading(leading_columns, n_rows: int) -> list:
-    """Caller-named text columns for _csv_text."""
+    """Caller-named text columns for _csv_chunks."""
     out = []
     for name, texts in leading_columns:
         texts = [str(t) for t in texts]
@@ -1893,8 +1903,8 @@ def _leading(leading_columns, n_rows: int) -> list:
 
 
 def _write_csv(path, columns, n_rows: int, joints_text: str) -> str:
-    """Write `columns` (see _csv_text) atomically; return the one-line description of the columns."""
-    _write_file(path, _csv_text(columns, n_rows))
+    """Write `columns` (see _csv_chunks) atomically; return the one-line description of the columns."""
+    _write_file(path, _csv_chunks(columns, n_rows))
     parts = []
     for names, _, _ in columns:
         text = joints_text if _JOINT_COLUMN.fullmatch(names[0]) else _COLUMN_TEXT.get(names[0], names[0])
@@ -1903,23 +1913,30 @@ def _write_csv(path, columns, n_rows: int, joints_text: str) -> str:
     return ", ".join(parts)
 
 
-def _csv_text(columns, n_rows: int) -> str:
-    """Plain CSV: header line, then one line per row.
+def _csv_chunks(columns, n_rows: int):
+    """Plain CSV as UTF-8 blocks: the header line, then the rows, :data:`_WRITE_ROWS` at a time
+    (a million-pose file is not held as one string of every formatted cell).
 
     `columns` holds ``(names, values, quantity)``: numeric (n_rows, len(names))
     values formatted by :func:`format_value`, or (quantity None) a list of
     n_rows strings, quoted where a reader would otherwise misread them.
     """
-    header = [name for names, _, _ in columns for name in names]
-    cells = []
-    for names, values, quantity in columns:
-        if quantity is None:
-            cells.append([[_text_cell(v)] for v in values])
-        else:
-            cells.append(_format_numbers(np.asarray(values, dtype=float).reshape(n_rows, len(names)), quantity))
-    lines = [",".join(header)]
-    lines.extend(",".join(cell for block in row for cell in block) for row in zip(*cells))
-    return "\n".join(lines) + "\n"
+    yield (",".join(name for names, _, _ in columns for name in names) + "\n").encode("utf-8")
+    blocks = [(None, values) if quantity is None
+              else (quantity, np.asarray(values, dtype=float).reshape(n_rows, len(names)))
+              for names, values, quantity in columns]
+    for start in range(0, n_rows, _WRITE_ROWS):
+        cells = []  # one list of cells per column
+        for quantity, values in blocks:
+            if quantity is None:
+                cells.append([_text_cell(v) for v in values[start : start + _WRITE_ROWS]])
+            else:
+                cells += _format_columns(values[start : start + _WRITE_ROWS], quantity)
+        yield ("\n".join(map(",".join, zip(*cells))) + "\n").encode("utf-8")
+
+
+#: Rows per block of :func:`_csv_chunks`.
+_WRITE_ROWS = 8192
 
 
 def _text_cell(text: str) -> str:
@@ -1929,9 +1946,9 @@ def _text_cell(text: str) -> str:
     return text
 
 
-def _write_file(path, text: str) -> None:
+def _write_file(path, chunks) -> None:
     try:
-        atomic_write_text(path, text)
+        atomic_write_bytes(path, chunks)
     except OSError as exc:
         raise KincalInputError(
             f"cannot write the file ({exc.strerror or exc})",
