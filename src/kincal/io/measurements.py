@@ -60,7 +60,9 @@ naming the file, the line and the column, with a hint on how to fix it.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import gc
 import io
 import operator
 import os
@@ -364,6 +366,24 @@ def _joint_type_tuple(joint_types, n_joints: int) -> tuple[str, ...]:
 # --------------------------------------------------------------------------
 
 
+@contextlib.contextmanager
+def _gc_paused():
+    """Python's cyclic garbage collector off inside the block (and back on after, if it was on).
+
+    Splitting a million lines makes a million lists and tuples that form no cycles; with the
+    collector on, its repeated passes over them took half of the reading time. Also a decorator:
+    the public readers keep it off until the records are turned into arrays and dropped.
+    """
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_on:
+            gc.enable()
+
+
+@_gc_paused()
 def read_measurements(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -471,6 +491,7 @@ def _measurements_from_table(table: _Table, n_joints, joint_types, angle_unit: s
     )
 
 
+@_gc_paused()
 def read_joints(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -528,6 +549,7 @@ class Targets(NamedTuple):
     source: str
 
 
+@_gc_paused()
 def read_targets(
     path: str | os.PathLike,
     n_joints: int,
@@ -834,6 +856,7 @@ def _extra_columns(extra: dict | None, n_rows: int) -> list:
     return out
 
 
+@_gc_paused()
 def read_tracker_export(
     tracker_path: str | os.PathLike,
     joints_path: str | os.PathLike,
@@ -1002,6 +1025,7 @@ def import_tracker_export(
     return TrackerImport(measurements, joined_by, tuple(points_without_pose), tuple(poses_without_point))
 
 
+@_gc_paused()
 def read_three_smr(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -1228,7 +1252,8 @@ def _read_table(path) -> _Table:
         rows, delimiter = _xlsx_rows(file, data), None
     else:
         lines = _decode(file, data).replace("\r\n", "\n").replace("\r", "\n").split("\n")
-        rows, delimiter = _csv_rows(file, lines)
+        with _gc_paused():
+            rows, delimiter = _csv_rows(file, lines)
     if not rows:
         raise KincalInputError(
             "file is empty" if not data.strip() else "file has no header line, only comments or blank lines",
@@ -1360,6 +1385,8 @@ def _split(line: str, delimiter: str) -> list[str]:
     if delimiter == " ":
         line = line.strip().replace("\t", " ")
     elif '"' not in line:  # no quotes to honour: what csv would give, ~3× faster
+        if line.split(None, 1) == [line]:  # no white space at all (str.split's is strip's): nothing to strip
+            return line.split(delimiter)
         return [f.strip() for f in line.split(delimiter)]
     fields = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))
     return [f.strip() for f in fields]
