@@ -1099,3 +1099,23 @@ def test_number_format_on_every_magnitude():
     a = (rng.choice([-1.0, 1.0], (4000, 3)) * 10.0 ** rng.uniform(-14, 9, (4000, 3))).round(rng.integers(0, 15))
     for quantity in ("length", "radian", "uncertainty"):
         assert _format_columns(a, quantity) == _format_reference(a, quantity)
+
+
+def test_readers_leave_the_garbage_collector_as_they_found_it(tmp_path):
+    import gc
+
+    path = tmp_path / "m.csv"
+    write_measurements(path, make_measurements(6))
+    bad = tmp_path / "bad.csv"
+    bad.write_text("q1,q2,q3,q4,q5,q6,x,y,z\n1,2,3,4,5,6,7,8,nine\n")
+    assert gc.isenabled()
+    read_measurements(path)
+    with pytest.raises(KincalInputError):
+        read_measurements(bad)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        read_measurements(path)
+        assert not gc.isenabled()  # the caller's choice is kept
+    finally:
+        gc.enable()
