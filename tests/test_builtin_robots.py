@@ -86,3 +86,15 @@ def test_load_uses_the_index_only_while_the_file_is_unchanged(tmp_path, monkeypa
 def test_written_index_reads_back_with_json(tmp_path):
     path = builtin_robots.write_index(tmp_path / "index.json")
     assert json.loads(path.read_text(encoding="utf-8")) == json.loads(builtin_robots.INDEX.read_text(encoding="utf-8"))
+
+
+def test_a_damaged_index_is_ignored(tmp_path, monkeypatch):
+    truth = load_robot("kuka-kr6-r900")
+    for text in ("", "{", "[]", '{"format": "kincal-builtin-index/1", "robots": []}',
+                 '{"format": "other/1", "robots": {}}', '{"format": "kincal-builtin-index/1", "robots": {"kuka-kr6-r900": 3}}'):
+        path = tmp_path / "index.json"
+        path.write_text(text, encoding="utf-8")
+        monkeypatch.setattr(builtin_robots, "INDEX", path)
+        r = load_robot("kuka-kr6-r900")
+        assert (r.name, r.description, r.n_joints) == (truth.name, truth.description, truth.n_joints), text
+        assert len(builtin_robots.summaries()) == len(builtin_names())

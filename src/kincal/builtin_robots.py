@@ -66,7 +66,8 @@ def _read_index() -> dict:
         index = json.loads(INDEX.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-    return index.get("robots", {}) if isinstance(index, dict) and index.get("format") == _INDEX_FORMAT else {}
+    robots = index.get("robots") if isinstance(index, dict) and index.get("format") == _INDEX_FORMAT else None
+    return robots if isinstance(robots, dict) else {}  # anything else: no index, the YAML files are read
 
 
 def builtin_document(name: str, raw: bytes | None = None, index: dict | None = None):
