@@ -1055,24 +1055,28 @@ def run() -> None:
     inside its command). Where any of that cannot be ensured — a flush that fails (a closed pipe),
     a thread still running, no ``atexit._run_exitfuncs`` — it falls back to ``sys.exit``.
     """
+    import atexit
     import os
     import threading
 
     status = main()
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        sys.exit(status)  # Python's own shutdown reports the broken pipe as it always did
-    import atexit
-
+    # A failed flush (a closed pipe) goes to Python's own shutdown, which reports it as it always did.
+    if not _flushed():
+        sys.exit(status)
     run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
     if run_exitfuncs is None or threading.active_count() > 1:
         sys.exit(status)
     run_exitfuncs()
+    if not _flushed():  # what the handlers printed
+        sys.exit(status)
+    os._exit(status)
+
+
+def _flushed() -> bool:
+    """Flush stdout and stderr; False if either fails."""
     try:
         sys.stdout.flush()
         sys.stderr.flush()
     except (OSError, ValueError):
-        sys.exit(status)
-    os._exit(status)
+        return False
+    return True
