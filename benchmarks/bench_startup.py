@@ -59,15 +59,12 @@ def _launcher(how: str) -> list[str]:
     return [sys.executable, "-m", "kincal"]
 
 
-LAUNCHER = [sys.executable, "-m", "kincal"]
-
-
-def _kincal(args: list[str], env: dict) -> tuple[float, float]:
+def _kincal(launcher: list[str], args: list[str], env: dict) -> tuple[float, float]:
     """Wall time and CPU time (user + system, s) of one ``python -m kincal ARGS`` process; fails
     loudly on a non-zero exit. On a busy machine the CPU time is the better estimate of the wall
     time an idle one would show (a one-thread process waits for a core, but its CPU time does not grow)."""
     t = time.perf_counter()
-    proc = subprocess.Popen([*LAUNCHER, *args], env=env, stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen([*launcher, *args], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     err = proc.stderr.read()
     _, status, usage = os.wait4(proc.pid, 0)
@@ -87,16 +84,16 @@ def _blas() -> str:
     return p.stdout.strip() or p.stderr.strip().splitlines()[-1]
 
 
-def _time_group(cases: list[tuple[str, list[str]]], env: dict, repeats: int) -> list[tuple]:
+def _time_group(cases: list[tuple[str, list[str]]], launcher: list[str], env: dict, repeats: int) -> list[tuple]:
     """(label, median wall, min wall, median CPU) of each case, seconds: one warm-up run each, then
     ``repeats`` rounds that run every case once in turn, so that a change of the machine's load
     falls on all the cases of a group alike (the variants of one size are compared within a group)."""
     for _, args in cases:
-        _kincal(args, env)  # warm-up (and byte-code compilation)
+        _kincal(launcher, args, env)  # warm-up (and byte-code compilation)
     runs = {label: [] for label, _ in cases}
     for _ in range(repeats):
         for label, args in cases:
-            runs[label].append(_kincal(args, env))
+            runs[label].append(_kincal(launcher, args, env))
     out = []
     for label, r in runs.items():
         wall, cpu = [w for w, _ in r], [c for _, c in r]
@@ -104,8 +101,8 @@ def _time_group(cases: list[tuple[str, list[str]]], env: dict, repeats: int) -> 
     return out
 
 
-def _importtime(env: dict, top: int) -> list[tuple[int, str]]:
-    p = subprocess.run([LAUNCHER[0], "-X", "importtime", *LAUNCHER[1:], "--help"], env=env,
+def _importtime(launcher: list[str], env: dict, top: int) -> list[tuple[int, str]]:
+    p = subprocess.run([launcher[0], "-X", "importtime", *launcher[1:], "--help"], env=env,
                        capture_output=True, text=True)
     rows = []
     for line in p.stderr.splitlines():
@@ -130,20 +127,19 @@ def main(argv=None) -> int:
     ap.add_argument("--launcher", choices=["auto", "script", "module"], default="auto",
                     help="start kincal as the installed `kincal` script (auto: where it exists) or `python -m kincal`")
     a = ap.parse_args(argv)
-    global LAUNCHER
-    LAUNCHER = _launcher(a.launcher)
+    launcher = _launcher(a.launcher)
 
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}; median / min of {a.repeats} runs after 1 warm-up "
           "(byte code cached, as installed)")
-    started = " ".join([Path(LAUNCHER[0]).name, *LAUNCHER[1:]])
+    started = " ".join([Path(launcher[0]).name, *launcher[1:]])
     print(f"kincal from {a.src}, started as `{started}`; BLAS: " + _blas())
     with tempfile.TemporaryDirectory() as tmp:
         env = _env(str(Path(tmp) / "pycache"), a.src)
         meas = {}
         for n in a.sizes:
             meas[n] = str(Path(tmp) / f"meas{n}.csv")
-            _kincal(["simulate", "--robot", a.robot, "--poses", str(n), "--seed", "3", "-o", meas[n]], env)
+            _kincal(launcher, ["simulate", "--robot", a.robot, "--poses", str(n), "--seed", "3", "-o", meas[n]], env)
         groups = [] if a.no_short else [[("kincal --help", ["--help"])], [("kincal robots", ["robots"])]]
         for n in a.sizes:
             cal = ["calibrate", meas[n], "--robot", a.robot, "-o", str(Path(tmp) / "cal.json")]
@@ -151,12 +147,12 @@ def main(argv=None) -> int:
             group += [(f"kincal --threads {t} calibrate, {n} poses", ["--threads", str(t), *cal]) for t in a.threads]
             groups.append(group)
         for group in groups:
-            for label, med, best, cpu in _time_group(group, env, a.repeats):
+            for label, med, best, cpu in _time_group(group, launcher, env, a.repeats):
                 print(f"{label:<44} wall median {med * 1e3:7.1f} ms  min {best * 1e3:7.1f} ms   CPU median "
                       f"{cpu * 1e3:7.1f} ms", flush=True)
     if a.importtime:
         print("\nslowest imports of `kincal --help` (cumulative µs, one run):")
-        for us, name in _importtime(env, 12):
+        for us, name in _importtime(launcher, env, 12):
             print(f"{us:>10}  {name}")
     return 0
 
