@@ -578,7 +578,7 @@ def markdown(result: dict) -> str:
 
 
 def update_readme(text: str, path: Path = README) -> None:
-    from kincal.io.fileio import atomic_write_text
+    from kincal.fileio import atomic_write_text
 
     src = path.read_text(encoding="utf-8")
     pat = re.compile(re.escape(BEGIN) + r".*?" + re.escape(END), re.S)

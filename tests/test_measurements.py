@@ -1,4 +1,4 @@
-"""Tests of kincal.errors, kincal.io.fileio and kincal.io.measurements."""
+"""Tests of kincal.errors, kincal.fileio and kincal.io.measurements."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from kincal.errors import KincalError, KincalInputError
-from kincal.io import fileio
-from kincal.io.fileio import atomic_write_bytes, atomic_write_text, file_sha256
+from kincal import fileio
+from kincal.fileio import atomic_write_bytes, atomic_write_text, file_sha256
 from kincal.io.measurements import (
     Measurements,
     matrix_to_quat,

@@ -184,7 +184,7 @@ def test_new_file_and_folder_are_exclusive_and_private(tmp_path):
     # The staging places of Outputs and atomic writes (tempfile's mkstemp / mkdtemp, without tempfile).
     import stat
 
-    from kincal.io.fileio import new_file, new_folder
+    from kincal.fileio import new_file, new_folder
 
     made = set()
     for _ in range(20):
@@ -204,7 +204,7 @@ def test_new_file_and_folder_are_exclusive_and_private(tmp_path):
 
     taken = Path(new_file(tmp_path, "c.", "")[1])
     fixed = [uuid.UUID(taken.name[2:] + "0" * 20), uuid.UUID(int=7)]
-    with mock.patch("kincal.io.fileio.uuid.uuid4", side_effect=fixed):
+    with mock.patch("kincal.fileio.uuid.uuid4", side_effect=fixed):
         fd, path = new_file(tmp_path, "c.", "")
     os.close(fd)
     assert path != str(taken) and taken.exists()

@@ -113,7 +113,7 @@ def write_index(path: Path = INDEX) -> Path:
 
     Run ``python -m kincal.builtin_robots`` after editing a file in ``kincal/robots/data``.
     """
-    from .io.fileio import atomic_write_text
+    from .fileio import atomic_write_text
     from .robots.safe_load import parse_yaml
 
     robots = {}

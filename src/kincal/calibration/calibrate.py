@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import KincalInputError
-from ..io.fileio import file_sha256
+from ..fileio import file_sha256
 from ..io.measurements import Measurements
 from ..kinematics.convert import convert, fk_discrepancy, paper_cpa, to_hayati_mdh
 from ..kinematics.models import HayatiMDHModel, KinematicModel

@@ -825,7 +825,7 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles)
     if poses is None:
         _fail("missing option --poses (the number of poses to simulate)")
-    from ..io.fileio import atomic_write_text
+    from ..fileio import atomic_write_text
     from ..io.measurements import write_measurements
     from ..sim.simulate import simulate_sets
     from ..sim.workspace import experiment_regions, twin_rig

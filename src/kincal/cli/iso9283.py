@@ -153,7 +153,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, angle_un
     """
     import numpy as np
 
-    from ..io.fileio import atomic_write_text
+    from ..fileio import atomic_write_text
     from ..io.outputs import Outputs
     from ..iso9283.evaluate import evaluate_run, evaluate_with_calibration, read_run
 
@@ -231,7 +231,7 @@ def _print_summary(result) -> None:
 
 def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles) -> None:
     """``kincal simulate --iso9283``: the twin executes the ISO plan of ROBOT's test cube."""
-    from ..io.fileio import atomic_write_text
+    from ..fileio import atomic_write_text
     from ..io.measurements import write_measurements
     from ..io.outputs import Outputs
     from ..sim.iso9283 import simulate_iso9283

@@ -28,7 +28,7 @@ from ..errors import KincalInputError
 from ..kinematics.models import CONVENTIONS, HayatiMDHModel, KinematicModel, frame_to_xyz_rpy, model_class
 from ..kinematics.transforms import inv_T, is_rigid, rotation_error
 from ..robots import Robot, robot_from_dict, robot_to_dict
-from .fileio import atomic_write_text, json_loads, read_input
+from ..fileio import atomic_write_text, json_loads, read_input
 
 __all__ = [
     "FORMAT", "Calibration", "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",

@@ -75,7 +75,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
-from kincal.io.fileio import MAX_TABLE_BYTES, atomic_write_bytes, read_input
+from kincal.fileio import MAX_TABLE_BYTES, atomic_write_bytes, read_input
 from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
 
 __all__ = [

@@ -20,7 +20,7 @@ import uuid
 from pathlib import Path
 
 from ..errors import KincalInputError
-from .fileio import _UMASK, _fsync_directory, new_file, new_folder
+from ..fileio import _UMASK, _fsync_directory, new_file, new_folder
 
 __all__ = ["MARKER", "Outputs", "check_not_special"]
 

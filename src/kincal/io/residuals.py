@@ -6,7 +6,7 @@ import csv
 import io
 from pathlib import Path
 
-from .fileio import atomic_write_text
+from ..fileio import atomic_write_text
 
 __all__ = ["write_residuals"]
 

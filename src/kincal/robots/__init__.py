@@ -672,7 +672,7 @@ def robot_to_dict(robot: Robot) -> dict:
 
 def save_robot(robot: Robot, path: str | Path) -> None:
     """Write ``robot`` as YAML (``.yaml``/``.yml``) or JSON (``.json``), atomically."""
-    from ..io.fileio import atomic_write_text
+    from ..fileio import atomic_write_text
 
     d = robot_to_dict(robot)
     p = Path(path)

@@ -23,7 +23,7 @@ from functools import cache
 from pathlib import Path
 
 from ..errors import KincalInputError
-from ..io.fileio import json_loads, read_input
+from ..fileio import json_loads, read_input
 
 __all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "line_of", "load_document", "parse_json", "parse_yaml"]
 

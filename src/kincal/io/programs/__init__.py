@@ -21,7 +21,7 @@ import numpy as np
 
 from ...errors import KincalInputError
 from ...robots import Robot
-from ..fileio import read_input
+from ...fileio import read_input
 from .base import (
     CARTESIAN,
     JOINT,

@@ -151,7 +151,7 @@ def read_input(path: str | os.PathLike, limit: int, what: str, text: bool = True
     KincalInputError
         Missing, a folder, unreadable, larger than ``limit`` or, for text, binary.
     """
-    from ..errors import KincalInputError
+    from .errors import KincalInputError
 
     file = os.fsdecode(os.fspath(path)) if label is None else label
     chunks, size = [], 0
