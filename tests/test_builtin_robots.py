@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from kincal import builtin_robots
+from kincal.robots import builtin as builtin_robots
 from kincal.robots import builtin_names, load_robot
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -43,7 +43,7 @@ def test_robots_command_loads_no_numpy_and_lists_every_robot():
 
 def test_committed_index_matches_every_built_in_file():
     """index.json is what PyYAML itself reads from each file (rewrite it with
-    ``python -m kincal.builtin_robots`` after editing a built-in robot file)."""
+    ``python -m kincal.robots.builtin`` after editing a built-in robot file)."""
     import yaml
 
     index = json.loads(builtin_robots.INDEX.read_text(encoding="utf-8"))
@@ -51,7 +51,7 @@ def test_committed_index_matches_every_built_in_file():
     for name in builtin_robots.builtin_names():
         raw = builtin_robots.builtin_path(name).read_bytes()
         entry = index["robots"][name]
-        assert entry["bytes"] == len(raw), f"{name}: index.json is stale; run python -m kincal.builtin_robots"
+        assert entry["bytes"] == len(raw), f"{name}: index.json is stale; run python -m kincal.robots.builtin"
         assert entry["document"] == yaml.safe_load(raw.decode("utf-8")), name
         assert builtin_robots.builtin_document(name) == entry["document"]
 

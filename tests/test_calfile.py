@@ -18,6 +18,7 @@ from kincal.errors import KincalInputError
 from kincal.io.calfile import calibration_from_dict, load_calibration, save_calibration
 from kincal.io.measurements import read_measurements, write_measurements
 from kincal.kinematics.transforms import quat_to_matrix
+from kincal.io.robot_spec import robot_from_spec
 from kincal.robots import load_robot, save_robot
 from kincal.sim.simulate import simulate_sets
 
@@ -256,7 +257,7 @@ def test_hand_edits_are_refused_with_the_key(data, tmp_path, capsys, what, edit,
     _input_error(capsys, main(["predict", str(bad), str(joints), "-o", str(out)]), f"key {key}")
     assert not out.exists()
     with pytest.raises(Exception) as exc:
-        load_robot(bad)
+        robot_from_spec(bad)
     assert f"key {key}" in str(exc.value)
 
 
@@ -322,9 +323,17 @@ def test_commands_work_without_the_robot_file(rig, tmp_path, capsys):
     assert main(["convert", str(moved), "--to", "poe", "-o", str(y), "--samples", "200"]) == 0
 
 
+def test_the_robot_layer_refuses_a_calibration_by_name(rig):
+    """kincal.robots reads robot files only (a CAL.json is a format of the io layer above it): it says so."""
+    _, cal, _, _ = rig
+    with pytest.raises(KincalInputError, match="this is a calibration file") as exc:
+        load_robot(cal)
+    assert "robot_from_spec" in str(exc.value) and str(cal) in str(exc.value)
+
+
 def test_a_calibration_is_a_robot(rig, tmp_path, capsys):
     d, cal, sets, _ = rig
-    r = load_robot(cal)
+    r = robot_from_spec(cal)
     c = load_calibration(cal)
     q = sets[1].q
     np.testing.assert_allclose(r.model.fk(q), c.robot_model.fk(q), atol=1e-9)

@@ -234,7 +234,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_program_exit_keeps_status_output_and_atexit_but_skips_teardown():
-    from kincal.builtin_robots import builtin_names
+    from kincal.robots.builtin import builtin_names
 
     p = _run("plain", "robots")
     assert p.returncode == 0, p.stderr

@@ -56,9 +56,9 @@ def _say(text: str, markup: bool = True) -> None:
 
 
 def _load_robot(spec: str):
-    from ..robots import load_robot
+    from ..io.robot_spec import robot_from_spec
 
-    return load_robot(spec)
+    return robot_from_spec(spec)
 
 
 #: Commands that never touch numpy: the group does not load it (nor set its BLAS threads) for them.
@@ -94,7 +94,7 @@ def cli(ctx, threads):
 @cli.command("robots")
 def robots_cmd():
     """List the built-in robots."""
-    from ..builtin_robots import summaries  # the files' top-level keys: no numpy, no models
+    from ..robots.builtin import summaries  # the files' top-level keys: no numpy, no models
 
     t = _table("name", "convention", "joints", "description")
     for r in summaries():

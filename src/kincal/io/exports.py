@@ -526,12 +526,12 @@ def load_export_source(spec: str | Path) -> ExportSource:
     KincalInputError
         Unreadable input, or a calibration without a rigid robot (the paper's fitted T0).
     """
-    from ..robots import load_robot
     from .calfile import calibration_if_file
+    from .robot_spec import robot_from_spec
 
     cal = calibration_if_file(spec)
     if cal is None:
-        return ExportSource(load_robot(spec))
+        return ExportSource(robot_from_spec(spec))
     cal.require_robot("be exported")
     note = f"calibrated by kincal (method {cal.method}) in {Path(spec).name}"
     source = f"{note}; nominal robot's source: {cal.robot.source.strip()}" if cal.robot.source else note

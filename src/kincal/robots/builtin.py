@@ -1,7 +1,7 @@
 """The built-in robot files: where they are and what ``kincal robots`` lists, without numpy.
 
 The built-in arms are robot files (``docs/robot-format.md``) shipped in ``kincal/robots/data``.
-:func:`kincal.robots.load_robot` reads and validates one completely (numpy model included);
+:func:`kincal.robots.robotfile.load_robot` reads and validates one completely (numpy model included);
 listing them needs only four top-level entries of each file, so :func:`summaries` reads just
 those (no numpy, no models), which keeps ``kincal robots`` a fast command.
 ``tests/test_builtin_robots.py`` checks that every summary agrees with the full load, so the
@@ -12,11 +12,11 @@ The YAML files are the source (they carry the comments that say where each numbe
 CRC-32, because parsing YAML (importing PyYAML included) costs a short command ~15 ms where
 JSON costs well under one. :func:`builtin_document` uses a file's index entry only while the
 file still has the size and checksum recorded there, and parses the YAML otherwise, so an edited
-built-in file is never read stale. ``python -m kincal.builtin_robots`` rewrites the index; the
+built-in file is never read stale. ``python -m kincal.robots.builtin`` rewrites the index; the
 test suite fails when the committed index is out of date.
 
-This module lives outside :mod:`kincal.robots` on purpose: importing anything inside that
-package runs its ``__init__``, which imports numpy and the kinematic models.
+This module imports neither numpy nor the models (the package face :mod:`kincal.robots` loads
+its names on first use), so ``kincal robots`` stays fast.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ __all__ = ["DATA_DIR", "INDEX", "RobotSummary", "builtin_document", "builtin_nam
            "summaries", "write_index"]
 
 #: Folder of the built-in robot files, ``<name>.yaml`` each.
-DATA_DIR = Path(__file__).resolve().parent / "robots" / "data"
+DATA_DIR = Path(__file__).resolve().parent / "data"
 #: The built-in files already parsed: ``{"format", "robots": {name: {"bytes", "crc32", "document"}}}``.
 INDEX = DATA_DIR / "index.json"
 _INDEX_FORMAT = "kincal-builtin-index/1"
@@ -92,7 +92,7 @@ def summaries() -> list[RobotSummary]:
     """Name, convention, joint count and description of every built-in robot, in name order.
 
     Read from the files' top-level keys only (the files are kincal's own, validated in full by
-    the test suite through :func:`kincal.robots.load_robot`).
+    the test suite through :func:`kincal.robots.robotfile.load_robot`).
     """
     index = _read_index()
     out = []
@@ -111,10 +111,10 @@ def summaries() -> list[RobotSummary]:
 def write_index(path: Path = INDEX) -> Path:
     """Parse every built-in file with kincal's robot-file reader and write the index (atomically).
 
-    Run ``python -m kincal.builtin_robots`` after editing a file in ``kincal/robots/data``.
+    Run ``python -m kincal.robots.builtin`` after editing a file in ``kincal/robots/data``.
     """
-    from .fileio import atomic_write_text
-    from .robots.safe_load import parse_yaml
+    from ..fileio import atomic_write_text  # here, not at import: only the maintenance command writes
+    from .safe_load import parse_yaml
 
     robots = {}
     for name in builtin_names():

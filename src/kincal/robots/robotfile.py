@@ -1,13 +1,12 @@
-"""Robot descriptions: the robot file format (``docs/robot-format.md``) and the built-in arms.
-
-A :class:`Robot` is a kinematic model plus what the model itself does not carry: a name,
-joint names and limits, the map between controller joint readings and the model's joint
-variables (:class:`~kincal.robots.controller.JointMap`), metadata and the source of the
-numbers. Built-in robots are files in the same format as a user's, under ``kincal/robots/data``.
+"""The robot file (``docs/robot-format.md``): reading, validating and writing robot descriptions.
 
 Robot files are validated like kincal's CSV files: a missing or unknown key, a wrong type, a
 non-finite or implausible number is one :class:`~kincal.errors.KincalInputError` naming the
-file and the key (``joints[3].alpha``) and saying what to do.
+file and the key (``joints[3].alpha``) and saying what to do. Built-in robots are files in the
+same format as a user's (:mod:`kincal.robots.builtin`).
+
+A CAL.json is not a robot file: it is read by :mod:`kincal.io.calfile` (which sits above the
+robot layer); :func:`kincal.io.robot_spec.robot_from_spec` takes either.
 """
 
 from __future__ import annotations
@@ -15,13 +14,12 @@ from __future__ import annotations
 import json
 import re
 import reprlib
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..builtin_robots import builtin_document, builtin_names, builtin_path
 from ..errors import KincalInputError
+from ..fileio import atomic_write_text
 from ..kinematics.models import (
     CONVENTIONS,
     CraigMDHModel,
@@ -33,11 +31,14 @@ from ..kinematics.models import (
     frame_from_xyz_rpy,
     frame_to_xyz_rpy,
 )
+from .builtin import builtin_document, builtin_names, builtin_path
 from .controller import JointMap, check_coupling
+from .robot import Robot
 from .safe_load import line_of, load_document, parse_yaml
 
-__all__ = ["JointMap", "Robot", "builtin_names", "controller_from_dict", "controller_to_dict", "load_robot",
-           "robot_from_dict", "robot_to_dict", "save_robot", "NAME_RULE", "JOINT_NAME_RULE"]
+__all__ = ["FORMAT", "JOINT_NAME_RULE", "NAME_RULE", "controller_from_dict", "controller_to_dict",
+           "is_calibration_document", "load_robot", "read_robot_document", "robot_from_dict", "robot_from_document",
+           "robot_to_dict", "save_robot"]
 
 FORMAT = "kincal-robot/1"
 _LENGTH = {"mm": 1.0, "m": 1000.0}
@@ -71,115 +72,38 @@ MAX_LENGTH_MM = 1_000_000.0
 MAX_TURNS = 10.0  # joint limits and angle parameters: at most ±10 turns (catches deg declared as rad)
 
 
-@dataclass(frozen=True, eq=False)
-class Robot:
-    """A named arm: its kinematic model, joint names and limits, controller joint map, provenance.
-
-    Attributes
-    ----------
-    name : str
-        Follows :data:`NAME_RULE`.
-    model : KinematicModel
-        Its joint variables are the *model* joint values (rad / mm).
-    joint_names : tuple of str
-    limits : (n, 2) ndarray
-        Lower and upper limit of each **controller** joint value, rad (revolute) / mm (prismatic):
-        the ranges the controller enforces and reports, as in the manufacturer's data sheet.
-    controller : JointMap
-        ``q_model = C · q_controller + offset``; the identity when the robot file has no
-        ``controller`` key (a ``None`` argument means the identity).
-    description, source, manufacturer, designation : str
-        Free text (``designation`` is the file's ``model`` key, e.g. ``"IRB 1600-10/1.45"``).
-    metadata : dict
-        ``payload_kg``, ``reach_mm``, ``repeatability_mm`` (each optional).
-    dynamics : dict or None
-        The file's optional ``dynamics`` section in kg, mm and m/s²: ``gravity`` (3,) in the world
-        frame, ``links`` (per joint ``mass_kg`` and ``com_mm``, the centre of mass in the world
-        frame at zero joints) and ``payload`` (``mass_kg``, ``com_mm`` in the flange frame).
-    """
-
-    name: str
-    model: KinematicModel
-    joint_names: tuple[str, ...]
-    limits: np.ndarray
-    description: str = ""
-    source: str = ""
-    manufacturer: str = ""
-    metadata: dict = field(default_factory=dict)
-    controller: JointMap | None = None
-    designation: str = ""
-    dynamics: dict | None = None  # parsed ``dynamics`` section (kg, mm, m/s²), see :func:`_dynamics_from_dict`
-
-    def __post_init__(self):
-        jt = self.model.joint_types
-        if self.controller is None:
-            object.__setattr__(self, "controller", JointMap.identity(jt))
-        elif tuple(self.controller.joint_types) != tuple(jt):
-            raise ValueError(f"controller map is for joints {self.controller.joint_types}, model has {jt}")
-        lim = np.array(self.limits, float)
-        if lim.shape != (len(jt), 2):
-            raise ValueError(f"limits must be ({len(jt)}, 2), got {lim.shape}")
-        lim.setflags(write=False)
-        object.__setattr__(self, "limits", lim)
-
-    @property
-    def n_joints(self) -> int:
-        return self.model.n_joints
-
-    def with_model(self, model: KinematicModel) -> "Robot":
-        """The same robot described by another model (e.g. a converted or calibrated one).
-
-        The controller map, limits and names are kept: the new model must use the same joint
-        variables (same zero and direction), as :func:`kincal.kinematics.convert.convert` and
-        calibration guarantee.
-        """
-        if model.n_joints != self.n_joints:
-            raise ValueError(f"model has {model.n_joints} joints, robot {self.name} has {self.n_joints}")
-        return replace(self, model=model)
-
-    def within_limits(self, q_controller: np.ndarray) -> np.ndarray:
-        """Boolean (N, n): which **controller** joint values (rad / mm) lie inside the limits."""
-        q = np.atleast_2d(q_controller)
-        return (q >= self.limits[:, 0] - 1e-9) & (q <= self.limits[:, 1] + 1e-9)
-
-    def to_model_joints(self, q_controller: np.ndarray) -> np.ndarray:
-        """Model joint values (N, n), rad / mm, from controller readings (N, n) or (n,), rad / mm.
-
-        ``q_model = C · q_controller + offset``; the identity for a robot without ``controller``.
-        """
-        return self.controller.to_model(q_controller)
-
-    def to_controller_joints(self, q_model: np.ndarray) -> np.ndarray:
-        """Controller joint values (N, n), rad / mm, for model joint values: the exact inverse of
-        :meth:`to_model_joints` (integer couplings such as Fanuc's J2/J3 invert without round-off)."""
-        return self.controller.to_controller(q_model)
-
-    def model_measurements(self, meas):
-        """``meas`` (a :class:`~kincal.io.measurements.Measurements` whose ``q`` are controller
-        readings) with ``q`` replaced by the model's joint values; everything else is kept.
-
-        The one conversion every identification step goes through: the CSV columns ``q1..qN``
-        are controller values, models work in model joint values.
-        """
-        if self.controller.is_identity:
-            return meas
-        return replace(meas, q=self.to_model_joints(meas.q))
-
-
 def load_robot(name_or_path: str | Path) -> Robot:
-    """A built-in robot by name, a robot file (YAML or JSON) or a CAL.json by path.
-
-    A CAL.json gives the calibrated arm in the robot's base frame, tool = ``flange_T_target``
-    (:attr:`kincal.io.calfile.Calibration.robot`).
+    """A built-in robot by name, or a robot file (YAML or JSON) by path.
 
     The file is parsed under the limits of :mod:`kincal.robots.safe_load` (no YAML aliases,
-    bounded size and nesting) and validated by :func:`robot_from_dict`.
+    bounded size and nesting) and validated by :func:`robot_from_dict`. A calibrated arm from a
+    CAL.json is :func:`kincal.io.robot_spec.robot_from_spec` (what the command line's ``--robot``
+    takes) or ``kincal.io.calfile.load_calibration(path).robot``.
 
     Raises
     ------
     KincalInputError
-        Unknown name, unreadable, malformed or implausible file (the message names the file and
-        the key).
+        Unknown name, unreadable, malformed or implausible file, or a CAL.json (the message names
+        the file and the key).
+    """
+    data, label, lines = read_robot_document(name_or_path)
+    if is_calibration_document(data):
+        raise KincalInputError("this is a calibration file (CAL.json), not a robot file", file=label,
+                               hint="read it with kincal.io.robot_spec.robot_from_spec or "
+                                    "kincal.io.calfile.load_calibration(path).robot")
+    return robot_from_document(data, label, lines)
+
+
+def read_robot_document(name_or_path: str | Path) -> tuple[object, str, dict[str, int]]:
+    """The parsed mapping of a built-in robot (by name) or of a file, unvalidated.
+
+    Returns ``(data, label, lines)``: ``label`` names the source in messages (``built-in:tx60`` or
+    the path), ``lines`` maps key paths to YAML line numbers (empty for JSON and for the index).
+
+    Raises
+    ------
+    KincalInputError
+        Unknown name; unreadable, oversized or malformed file.
     """
     s = str(name_or_path)
     p = Path(s)
@@ -190,25 +114,27 @@ def load_robot(name_or_path: str | Path) -> Robot:
         data = builtin_document(s, raw)
         if data is None:  # the file differs from its index entry (edited since): parse it
             data = parse_yaml(raw.decode("utf-8"), label, lines)
-    elif not p.suffix and not p.exists():
+        return data, label, lines
+    if not p.suffix and not p.exists():
         raise KincalInputError(f"unknown robot {s!r}",
                                hint=f"use one of {', '.join(builtin_names())} or a robot file path")
-    else:
-        from ..io.calfile import calibration_from_dict, calibration_if_file, looks_like_calibration
+    return load_document(p, s, lines), s, lines
 
-        cal = calibration_if_file(p)
-        if cal is not None:
-            return cal.require_robot("stand in for a robot")
-        label = s
-        data = load_document(p, s, lines)
-        if looks_like_calibration(data):  # e.g. a CAL.json whose 'format' was lost
-            return calibration_from_dict(data, label).require_robot("stand in for a robot")
+
+def robot_from_document(data, label: str, lines: dict[str, int]) -> Robot:
+    """:func:`robot_from_dict`, with the YAML line of the offending key added to the error."""
     try:
         return robot_from_dict(data, label)
     except KincalInputError as exc:
         if exc.row is None and exc.key:  # point at the line too, as the CSV readers do
             exc.row = line_of(exc.key, lines)
         raise
+
+
+def is_calibration_document(data) -> bool:
+    """Whether a parsed file is meant as a CAL.json (its format, or its signature keys if the format was lost)."""
+    return isinstance(data, dict) and (str(data.get("format", "")).startswith("kincal-calibration/")
+                                       or "nominal_robot_file" in data or "tracker_T_base" in data)
 
 
 def _suggest(key: str, allowed) -> str:
@@ -672,8 +598,6 @@ def robot_to_dict(robot: Robot) -> dict:
 
 def save_robot(robot: Robot, path: str | Path) -> None:
     """Write ``robot`` as YAML (``.yaml``/``.yml``) or JSON (``.json``), atomically."""
-    from ..fileio import atomic_write_text
-
     d = robot_to_dict(robot)
     p = Path(path)
     if p.suffix.lower() == ".json":

@@ -68,7 +68,7 @@ def _loader_base(yaml):
 def _bounded_loader():
     """The loader class of :func:`parse_yaml`, made on first use: PyYAML is imported only when a
     YAML file is parsed (the built-in robots load from their JSON index, see
-    :mod:`kincal.builtin_robots`)."""
+    :mod:`kincal.robots.builtin`)."""
     import yaml
 
     class _BoundedSafeLoader(_loader_base(yaml)):
