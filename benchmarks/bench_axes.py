@@ -19,7 +19,7 @@ Reported per arm and error model (full pose / position only):
   ``zrm-mdh``: ZRM identification, exact conversion to Hayati MDH, statistics), median of 3, s.
 
 A second table: compensation on the TRUE arm with the program's joints given
-(:func:`kincal.calibration.compensate.compensate`, targets as in ``bench_compensate.py``), and how
+(:func:`kincal.compensation.targets.compensate`, targets as in ``bench_compensate.py``), and how
 far the compensated joints are from the program's (the redundancy kept; the track held).
 
 Run from the repository root: ``python benchmarks/bench_axes.py`` (about a minute on one core).
@@ -82,7 +82,7 @@ def run_compensation(name: str, orientation: bool, seed: int = SEED, n_targets: 
     import os
     import tempfile
 
-    from kincal.calibration.compensate import compensate
+    from kincal.compensation.targets import compensate
     from kincal.io.calfile import load_calibration, save_calibration
     from kincal.kinematics.transforms import inv_T
     from kincal.sim.compensation import edge_joints

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.calibration.compensate import tcp_models
+from kincal.compensation.targets import tcp_models
 from kincal.cli import main
 from kincal.io.calfile import load_calibration, save_calibration
 from kincal.kinematics.models import frame_from_xyz_rpy

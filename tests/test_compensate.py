@@ -1,4 +1,4 @@
-"""Compensation (calibration/compensate.py) verified on the simulator's true arm."""
+"""Compensation (compensation/targets.py) verified on the simulator's true arm."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.calibration.compensate import compensate, compensate_joints, flange_alignment, tcp_models
+from kincal.compensation.targets import compensate, compensate_joints, flange_alignment, tcp_models
 from kincal.errors import KincalInputError
 from kincal.io.calfile import load_calibration, save_calibration
 from kincal.kinematics.models import frame_from_xyz_rpy

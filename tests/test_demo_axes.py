@@ -200,7 +200,7 @@ def test_targets_at_a_joint_limit_are_compensated_next_to_the_program():
     """The real arm reaches each target at the program's joints, some of them a hair inside a limit,
     where the nominal model needs a joint beyond it: the compensation must stay on the program's
     branch (not jump to another one far away, track included)."""
-    from kincal.calibration.compensate import compensate, tcp_models
+    from kincal.compensation.targets import compensate, tcp_models
     from kincal.io.calfile import as_calibration
     from kincal.kinematics.ik import redundancy_weights, solve_ik
     from kincal.kinematics.transforms import inv_T

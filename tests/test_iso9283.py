@@ -274,7 +274,7 @@ def test_cli_plan_with_calibration_compensates_the_joints(tmp_path):
     qcols = [f"q{i}" for i in range(1, 7)]
     dq = np.abs(a[qcols].to_numpy() - b[qcols].to_numpy())
     assert 1e-4 < dq.max() < 1.0  # degrees: a compensation, not another configuration
-    from kincal.calibration.compensate import tcp_models
+    from kincal.compensation.targets import tcp_models
 
     cal_model, nom_model = tcp_models(load_calibration(tmp_path / "CAL.json"))
     # The calibrated arm at the compensated joints is where the nominal arm is at the plan's joints

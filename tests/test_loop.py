@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.calibration.compensate import parse_tool, tcp_models
+from kincal.compensation.targets import parse_tool, tcp_models
 from kincal.cli import main
 from kincal.cli.filter import _default_tool
 from kincal.errors import KincalInputError
@@ -88,7 +88,7 @@ SINGULAR = {"kuka-kr6-r900": [0, -90, 90, 0, 0, 0],  # KUKA HOME: A5 = 0
 
 @pytest.mark.parametrize("name", list(SINGULAR))
 def test_wrist_singular_joint_target_stays_next_to_the_program(cals, name):
-    from kincal.calibration.compensate import compensate_joints
+    from kincal.compensation.targets import compensate_joints
     from kincal.kinematics.ik import pose_error
 
     cal = cals[name][1]
@@ -115,7 +115,7 @@ def test_wrist_singular_joint_target_stays_next_to_the_program(cals, name):
 
 def test_wrist_singular_position_target_is_ok(tmp_path):
     """Position-only compensation at KUKA HOME: the position is the requirement, met with A4 / A6 kept."""
-    from kincal.calibration.compensate import compensate
+    from kincal.compensation.targets import compensate
 
     robot = load_robot("kuka-kr6-r900")
     sets, _ = simulate_sets(robot, (50, 10), seed=5, orientation=False)
@@ -149,7 +149,7 @@ def test_branch_finder_returns_the_turn_nearest_the_seed():
 
 
 def test_program_joints_keep_their_turn_and_foreign_joints_get_the_nearest_branch(cals):
-    from kincal.calibration.compensate import compensate
+    from kincal.compensation.targets import compensate
 
     cal = cals["ur5e"][1]
     # Joints a turn away from their ±180° equivalents, inside the ±360° limits.

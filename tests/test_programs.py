@@ -39,8 +39,8 @@ from kincal.robots import load_robot
 DATA = Path(__file__).parent / "data" / "programs"
 SAMPLES = {"weld_cell.mod": "abb-irb1600", "weld_cell_crlf.mod": "abb-irb1600", "pick.src": "kuka-kr6-r900",
            "pick.dat": "kuka-kr6-r900", "palletize.script": "ur5e"}
-HAS_COMPENSATION = importlib.util.find_spec("kincal.calibration.compensate") is not None
-needs_compensation = pytest.mark.skipif(not HAS_COMPENSATION, reason="kincal.calibration.compensate not merged yet")
+HAS_COMPENSATION = importlib.util.find_spec("kincal.compensation.targets") is not None
+needs_compensation = pytest.mark.skipif(not HAS_COMPENSATION, reason="kincal.compensation.targets not merged yet")
 _NUMBER = re.compile(r"[-+]?\d+\.?\d*(?:[eE][-+]?\d+)?")
 
 
@@ -489,7 +489,7 @@ def _branch_solve(nom):
 @needs_compensation
 @pytest.mark.parametrize("key", ["abb-irb1600", "abb-irb1600/position"])
 def test_filtered_rapid_reaches_the_targets_on_the_true_arm(cal_files, tmp_path, key):
-    from kincal.calibration import compensate
+    from kincal.compensation import targets as compensate
     from kincal.io.calfile import load_calibration
     from kincal.kinematics.transforms import matrix_to_quat
 
@@ -536,7 +536,7 @@ def test_filtered_rapid_reaches_the_targets_on_the_true_arm(cal_files, tmp_path,
 
 @needs_compensation
 def test_filtered_krl_reaches_the_targets_on_the_true_arm(cal_files, tmp_path):
-    from kincal.calibration import compensate
+    from kincal.compensation import targets as compensate
     from kincal.io.calfile import load_calibration
 
     path, truth, res = cal_files["kuka-kr6-r900"]
@@ -571,7 +571,7 @@ def test_filtered_krl_reaches_the_targets_on_the_true_arm(cal_files, tmp_path):
 
 @needs_compensation
 def test_filtered_urscript_reaches_the_targets_on_the_true_arm(cal_files, tmp_path):
-    from kincal.calibration import compensate
+    from kincal.compensation import targets as compensate
     from kincal.io.calfile import load_calibration
     from kincal.kinematics import ik
 

@@ -52,7 +52,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
     """
     import numpy as np
 
-    from ..calibration.compensate import compensate, compensate_joints, parse_tool
+    from ..compensation.targets import compensate, compensate_joints, parse_tool
     from ..calibration.compliance import parse_mass
     from ..io.calfile import load_calibration
     from ..io.measurements import joint_table_columns, read_targets, write_table

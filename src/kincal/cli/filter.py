@@ -17,7 +17,7 @@ def _default_tool(spec: str | None, calibration) -> np.ndarray | None:
     """``--tool`` as a TCP in the controller's flange frame (mm), interpreted as ``kincal compensate`` does."""
     import numpy as np
 
-    from ..calibration.compensate import parse_tool
+    from ..compensation.targets import parse_tool
     from ..io.programs import arm
 
     if spec is None:
@@ -50,7 +50,7 @@ def filter_cmd(cal, program, output, dialect, tool_spec):
     """
     import numpy as np
 
-    from ..calibration.compensate import compensation_robots
+    from ..compensation.targets import compensation_robots
     from ..io.calfile import load_calibration
     from ..io.programs import (
         CalibrationCompensator,

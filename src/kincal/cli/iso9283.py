@@ -84,7 +84,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, angle_unit)
 
     PLAN.csv: step, pose_id, cycle, approach_from, controller joints q1..qN, and the target pose
     x,y,z (mm), qw..qz in the robot's base frame (tool = the robot file's tool). With --cal the
-    joints are compensated (kincal.calibration.compensate.compensate_joints) so that the real arm
+    joints are compensated (kincal.compensation.targets.compensate_joints) so that the real arm
     reaches where the nominal plan puts it: run that plan for the 'after' test.
     """
     import numpy as np
@@ -118,7 +118,7 @@ def _compensated(cal_path, robot, q):
     """The plan's joints compensated by CAL.json (one line and exit 2 when it does not fit the robot)."""
     import numpy as np
 
-    from ..calibration.compensate import compensate_joints
+    from ..compensation.targets import compensate_joints
     from ..io.calfile import load_calibration
 
     cal = load_calibration(cal_path)

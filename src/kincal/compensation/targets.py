@@ -327,7 +327,7 @@ def _within_calibration(model, limits, T_d, q, robot, position_only: bool) -> np
     The size is what a real arm can differ from its nominal (:meth:`quality.Thresholds.length_limit`
     at the arm's reach), in position and, over the reach, in orientation.
     """
-    from .quality import Thresholds, arm_reach
+    from ..calibration.quality import Thresholds, arm_reach
 
     reach = arm_reach(model, limits)
     limit = Thresholds().length_limit(reach)

@@ -284,12 +284,12 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
 
     Both arms carry the measured target: the calibrated one as identified (``flange_T_target`` on its
     own last frame), the nominal one on its flange through the constant flange alignment of
-    :func:`kincal.calibration.compensate.tcp_models` — the same TCP compensation uses, so a plan
+    :func:`kincal.compensation.targets.tcp_models` — the same TCP compensation uses, so a plan
     compensated with this calibration is judged against the pose it was compensated for.
 
     ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult``.
     """
-    from ..calibration.compensate import tcp_models
+    from ..compensation.targets import tcp_models
 
     cal = as_calibration(calibration)
     robot = robot if robot is not None else cal.nominal_robot

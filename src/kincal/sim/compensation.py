@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..calibration.calibrate import calibrate
-from ..calibration.compensate import compensate
+from ..compensation.targets import compensate
 from ..io.calfile import as_calibration
 from ..kinematics.transforms import inv_T
 from .simulate import simulate_sets

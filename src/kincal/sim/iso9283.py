@@ -132,14 +132,14 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
 
     "before": the plan's nominal joints are commanded and the attained poses are compared with the
     nominal arm's command poses. "after": the same targets are commanded with joints compensated by
-    ``calibration`` (:func:`kincal.calibration.compensate.compensate_joints`) in a second run,
+    ``calibration`` (:func:`kincal.compensation.targets.compensate_joints`) in a second run,
     compared with the calibrated arm's command poses. Both in the calibration's frames.
 
     ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult`` of a
     calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
     ``rig`` is that calibration's rig when it was not the seed's default (``Truth.rig``).
     """
-    from ..calibration.compensate import compensate_joints
+    from ..compensation.targets import compensate_joints
     from ..io.calfile import as_calibration
     from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
     from ..iso9283.plan import largest_cube, make_plan
@@ -161,6 +161,6 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     out = res[0]
     out["after"] = res[1]["after"]
     out["source"] = f"simulated twin of seed {seed}"
-    out["after_commands"] = "compensated (kincal.calibration.compensate.compensate_joints), a second run"
+    out["after_commands"] = "compensated (kincal.compensation.targets.compensate_joints), a second run"
     out["cube"] = {"centre_mm": np.asarray(cube.centre, float).tolist(), "side_mm": float(cube.side)}
     return out

@@ -4,7 +4,7 @@ Cartesian targets with configuration data (RAPID confdata, KRL S/T) are first so
 nominal model on the branch the configuration names: the nominal IK is run from the shoulder /
 elbow / wrist flips of a few seeds, and the first solution the dialect's ``resolve`` accepts (after
 moving joints by whole turns into the program's quadrants / signs) becomes the program's joints,
-``q_program`` for :func:`kincal.calibration.compensate.compensate`. Targets without
+``q_program`` for :func:`kincal.compensation.targets.compensate`. Targets without
 configuration (URScript, KRL without S/T) take the nominal solution reached continuously from
 their seed (the joints of the target before them), as the controller moves on from where it is;
 the branch finder's solution nearest the seed where that fails.
@@ -79,7 +79,7 @@ class CalibrationCompensator:
         return out
 
     def cartesian(self, base_T_tool, flange_T_tool, resolve, seed) -> CompensatorAnswer:
-        from ...calibration.compensate import compensate, tcp_models
+        from ...compensation.targets import compensate, tcp_models
         from ...kinematics.ik import solve_ik
 
         T = np.asarray(base_T_tool, float)
@@ -121,7 +121,7 @@ class CalibrationCompensator:
         return CompensatorAnswer(pose, q, status)
 
     def joints(self, q_program, flange_T_tool) -> CompensatorAnswer:
-        from ...calibration.compensate import compensate_joints
+        from ...compensation.targets import compensate_joints
 
         qp = np.asarray(q_program, float)
         q, status = np.full_like(qp, np.nan), np.array(["pending"] * len(qp), dtype=object)
