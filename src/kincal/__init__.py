@@ -6,4 +6,6 @@ identification from laser-tracker data, and a digital twin of the seed paper's r
 Lengths are in mm and angles in rad throughout; degrees appear only at the edges.
 """
 
-__version__ = "0.1.0"
+from ._version import __version__
+
+__all__ = ["__version__"]

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..errors import KincalInputError
 from ..fileio import file_sha256
 from ..io.measurements import Measurements

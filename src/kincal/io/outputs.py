@@ -231,7 +231,7 @@ class Outputs:
         self._files, self._folders = [], []
 
     def _publish(self) -> None:
-        from .. import __version__
+        from .._version import __version__
 
         published = []
         # Checked again at the end: a folder may have appeared (or been filled) while the command ran,

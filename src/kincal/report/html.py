@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..errors import KincalInputError
 
 __all__ = ["build_iso9283_report", "iso9283_section", "write_calibration_report", "write_experiment_report"]

@@ -19,7 +19,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..calibration.calibrate import CalibrationResult, calibrate
 from ..calibration.identify import error_statistics, levenberg_marquardt
 from ..errors import KincalInputError
