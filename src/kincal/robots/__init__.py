@@ -15,12 +15,9 @@ The names below are loaded on first use (PEP 562), so ``import kincal.robots.bui
 
 from __future__ import annotations
 
-import importlib
+from .._lazy import lazy_face
 
-__all__ = ["JOINT_NAME_RULE", "NAME_RULE", "JointMap", "Robot", "builtin_names", "controller_from_dict",
-           "controller_to_dict", "load_robot", "robot_from_dict", "robot_to_dict", "save_robot"]
-
-_HOME = {
+_HOMES = {
     "Robot": "robot",
     "JointMap": "controller",
     "builtin_names": "builtin",
@@ -33,17 +30,5 @@ _HOME = {
     "robot_to_dict": "robotfile",
     "save_robot": "robotfile",
 }
-
-
-def __getattr__(name: str):
-    try:
-        module = _HOME[name]
-    except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value  # later lookups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__ = sorted(_HOMES)
+__getattr__, __dir__ = lazy_face(__name__, _HOMES, globals())
