@@ -968,7 +968,7 @@ _CELLS = st.one_of(
 def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
     from types import SimpleNamespace
 
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     records = [(i + 2, [c.strip() for c in row]) for i, row in enumerate(rows)]
     table = SimpleNamespace(decimal_comma=False, file="m.csv")
@@ -993,7 +993,7 @@ def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
 def test_quick_split_agrees_with_csv(line, delimiter):
     import csv
 
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     ref = line.strip().replace("\t", " ") if delimiter == " " else line
     try:
@@ -1006,7 +1006,7 @@ def test_quick_split_agrees_with_csv(line, delimiter):
 
 
 def test_quick_number_path_in_blocks(monkeypatch):
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     rng = np.random.default_rng(4)
     values = rng.normal(0, 1e3, (10, 3))

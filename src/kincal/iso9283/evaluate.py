@@ -65,7 +65,7 @@ class IsoRun:
 
 
 def _text_column(table, key: str, required: bool):
-    from ..io.measurements import _name_key
+    from ..io.table import _name_key
 
     for i, name in enumerate(table.header):
         if _name_key(name) == key.replace("_", ""):
@@ -88,7 +88,8 @@ def read_run(path, robot, angle_unit: str = "deg") -> IsoRun:
         Malformed file (see :func:`kincal.io.measurements.read_measurements`), a missing ``pose_id`` or
         ``cycle`` column, an empty pose_id or a cycle that is not a positive integer.
     """
-    from ..io.measurements import _measurements_from_table, _read_table
+    from ..io.measurements import _measurements_from_table
+    from ..io.table import _read_table
 
     table = _read_table(path)  # read once: the measurements and the pose_id / cycle columns
     meas = _measurements_from_table(table, robot.n_joints, robot.model.joint_types, angle_unit)

@@ -1,0 +1,345 @@
+"""Laser-tracker point exports: read and joined with the robot's joint file by point name (or row order)."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from kincal.errors import KincalInputError
+from kincal.measurements.container import Measurements
+
+from .columns import (
+    _UNIT_SUFFIX,
+    _check_angle_unit,
+    _joint_columns,
+    _joint_values_to_internal,
+    _optional_column_group,
+    _positive,
+    _require_data_rows,
+    _required_columns,
+    _resolve_joint_types,
+    _simple_columns,
+    _unique_columns,
+    _unit_quaternions,
+)
+from .table import _TRACKER_KEYS, _Column, _gc_paused, _name_key, _parse_groups, _read_table, _Table
+
+__all__ = ["PointRef", "TrackerImport", "import_tracker_export", "read_tracker_export"]
+
+_LENGTH_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4}
+
+
+class PointRef(NamedTuple):
+    """A data row of an input file, by point name and line."""
+
+    name: str  # "" if the row has no name
+    file: str
+    line: int
+
+    def __str__(self) -> str:
+        return f"{self.name or '(no name)'} (line {self.line})"
+
+
+@dataclass(frozen=True)
+class TrackerImport:
+    """Result of :func:`import_tracker_export`: the joined poses and what was left over.
+
+    Attributes
+    ----------
+    measurements : Measurements
+        The matched poses, see :func:`import_tracker_export`.
+    joined_by : {'name', 'row order'}
+        How tracker points and joint rows were paired.
+    points_without_pose : tuple of PointRef
+        Tracker points that no joint row names (e.g. reference points), in
+        tracker-file order.
+    poses_without_point : tuple of PointRef
+        Joint rows whose name has no tracker point (or that have no name),
+        in joint-file order; these poses are not in `measurements`.
+    """
+
+    measurements: Measurements
+    joined_by: str
+    points_without_pose: tuple[PointRef, ...] = ()
+    poses_without_point: tuple[PointRef, ...] = ()
+
+    def warnings(self) -> list[str]:
+        """One line per kind of unmatched row, naming every one of them."""
+        lines = []
+        for refs, what in (
+            (self.points_without_pose, "tracker point{s} without a pose in the joint file, not imported"),
+            (self.poses_without_point, "joint row{s} without a tracker point, not imported"),
+        ):
+            if refs:
+                text = what.format(s="s" if len(refs) > 1 else "")
+                lines.append(f"{refs[0].file}: {len(refs)} {text}: {', '.join(map(str, refs))}")
+        return lines
+
+
+@_gc_paused()
+def read_tracker_export(
+    tracker_path: str | os.PathLike,
+    joints_path: str | os.PathLike,
+    n_joints: int | None = None,
+    joint_types: Sequence[str] | None = None,
+    angle_unit: str = "deg",
+) -> Measurements:
+    """Read a laser-tracker point export together with the robot's joint file.
+
+    The poses are :func:`import_tracker_export`'s ``measurements``; joint
+    rows without a tracker point are left out with a :class:`UserWarning`
+    naming them (use :func:`import_tracker_export` for the lists).
+    Parameters, return value and errors are those of
+    :func:`import_tracker_export`.
+    """
+    result = import_tracker_export(tracker_path, joints_path, n_joints, joint_types, angle_unit)
+    if result.poses_without_point:
+        warnings.warn(result.warnings()[-1], UserWarning, stacklevel=2)
+    return result.measurements
+
+
+def import_tracker_export(
+    tracker_path: str | os.PathLike,
+    joints_path: str | os.PathLike,
+    n_joints: int | None = None,
+    joint_types: Sequence[str] | None = None,
+    angle_unit: str = "deg",
+) -> TrackerImport:
+    """Join a laser-tracker point export with the robot's joint file.
+
+    Tracker file (CSV or ``.xlsx``, first sheet): one measured point per
+    row.  Column names are matched case-insensitively, ignoring spaces and
+    underscores, with an optional unit in brackets:
+
+    ===================  ====================================================
+    column               meaning
+    ===================  ====================================================
+    Point / Name / ID    optional point name, used to join with the joint file
+                         (also ``Point Name``, ``Point ID``)
+    X, Y, Z              target position in the tracker frame (required)
+    U(95) or U95         optional expanded uncertainty (k = 2) of the position;
+                         ``sigma_p = U / 2``
+    Q0, Q1, Q2, Q3       optional orientation (6-DoF probe), unit quaternion,
+                         scalar first (all four or none)
+    ===================  ====================================================
+
+    Length units are given in brackets or parentheses after the name, e.g.
+    ``X [mm]``, ``X [m]``, ``X (in)``; supported are mm, cm, m and in.
+    Without a unit, mm is assumed.  Other columns are ignored.
+
+    Joint file (CSV or ``.xlsx``): columns ``q1 … qN`` (degrees for
+    revolute, mm for prismatic joints), optionally a point-name column
+    (``Point`` / ``Name`` / ``ID``), one pose per row.
+
+    Joining: if both files have a point-name column, every pose of the joint
+    file is matched to the tracker point of the same name (exact match after
+    stripping spaces).  Tracker points without a pose (e.g. reference
+    points) and joint rows without a tracker point are left out and listed
+    in the result; it is an error if no pose matches at all.  Otherwise the
+    files are joined by row order and must have the same number of data
+    rows.
+
+    Parameters
+    ----------
+    tracker_path : str or path-like
+        Tracker export.
+    joints_path : str or path-like
+        Joint values of the measured poses.
+    n_joints : int, optional
+        Required number of joints; inferred from the joint file if omitted.
+    joint_types : sequence of {'R', 'P'}, optional
+        Joint types; also fixes `n_joints`.  Default: all revolute.
+    angle_unit : {'deg', 'rad'}, default 'deg'
+        Unit of the revolute ``q`` columns of the joint file.
+
+    Returns
+    -------
+    TrackerImport
+        ``measurements``: the matched poses in the order of the joint file,
+        positions in mm in the tracker frame; ``source`` is the tracker file,
+        ``rows`` its line numbers and ``names`` the point names (None when
+        neither file names its rows).  Plus the unmatched rows of each file.
+
+    Raises
+    ------
+    KincalInputError
+        On any problem with either file, a point name that is repeated (in
+        the joint file, or in the tracker file for a point a pose uses), no
+        matching point name at all, or unequal row counts when joining by
+        order.
+    ValueError
+        If `n_joints`, `joint_types` or `angle_unit` are invalid.
+
+    Examples
+    --------
+    >>> result = import_tracker_export("examples/tracker_export.csv",
+    ...                                "examples/joints_for_tracker.csv")  # doctest: +SKIP
+    >>> result.points_without_pose  # doctest: +SKIP
+    (PointRef(name='REF1', file='examples/tracker_export.csv', line=2),)
+    """
+    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
+    _check_angle_unit(angle_unit)
+
+    tracker = _read_table(tracker_path)
+    tracker_cols = _tracker_columns(tracker)
+    position_cols = _required_columns(tracker, tracker_cols, ("x", "y", "z"))
+    quat_cols = _optional_column_group(tracker, tracker_cols, ("q0", "q1", "q2", "q3"), "quaternion")
+    uncertainty_col = tracker_cols.get("u(95)") or tracker_cols.get("u95")
+    tracker_name = _name_column(tracker)
+
+    joints = _read_table(joints_path)
+    joint_cols = _joint_columns(joints, _simple_columns(joints), n_joints)
+    joint_types = joint_types or ("R",) * len(joint_cols)
+    joints_name = _name_column(joints)
+
+    _require_data_rows(tracker)
+    _require_data_rows(joints)
+    points_without_pose = poses_without_point = ()
+    if tracker_name is not None and joints_name is not None:
+        pairs, points_without_pose, poses_without_point = _join_by_name(tracker, tracker_name, joints, joints_name)
+        joined_by = "name"
+    elif len(tracker.records) != len(joints.records):
+        raise KincalInputError(
+            f"{tracker.file} has {len(tracker.records)} data rows but {joints.file} has "
+            f"{len(joints.records)}; without a point-name column in both files they are joined by row order",
+            hint="add a 'Point' column with the point names to both files, "
+            "or list the same poses in the same order in both",
+        )
+    else:
+        pairs = list(zip(tracker.records, joints.records))
+        joined_by = "row order"
+    tracker_records = [t for t, _ in pairs]
+    joint_records = [j for _, j in pairs]
+
+    (q,) = _parse_groups(joints, joint_records, joint_cols)
+    q = _joint_values_to_internal(joints, q, joint_cols, joint_types, angle_unit)
+    position, quat, uncertainty = _parse_groups(
+        tracker,
+        tracker_records,
+        position_cols,
+        quat_cols,
+        None if uncertainty_col is None else [uncertainty_col],
+    )
+    position = position * np.array([c.factor for c in position_cols])
+    if quat is not None:
+        quat = _unit_quaternions(tracker, tracker_records, quat, quat_cols)
+    sigma_p = None
+    if uncertainty is not None:
+        sigma_p = _positive(tracker, tracker_records, uncertainty[:, 0], uncertainty_col)
+        sigma_p = sigma_p * uncertainty_col.factor / 2.0
+    names = None
+    if tracker_name is not None:
+        names = [fields[tracker_name.index] for _, fields in tracker_records]
+    elif joints_name is not None:
+        names = [fields[joints_name.index] for _, fields in joint_records]
+    measurements = Measurements(
+        q=q,
+        position=position,
+        quaternion=quat,
+        sigma_p=sigma_p,
+        rows=[line for line, _ in tracker_records],
+        source=tracker.file,
+        joint_types=joint_types,
+        names=names,
+    )
+    return TrackerImport(measurements, joined_by, tuple(points_without_pose), tuple(poses_without_point))
+
+
+def _tracker_columns(table: _Table) -> dict[str, _Column]:
+    """Columns of a tracker export, keyed by normalized name without unit.
+
+    Length columns (X, Y, Z, U(95), U95) get the factor converting their
+    bracketed unit to mm.
+    """
+    length_keys = _TRACKER_KEYS - {"q0", "q1", "q2", "q3"}
+    entries = []
+    for i, name in enumerate(table.header):
+        match = _UNIT_SUFFIX.fullmatch(name)
+        if match and _name_key(match[1]) in length_keys:
+            key, unit = _name_key(match[1]), match[2]
+        else:
+            key, unit = _name_key(name), None
+        factor = 1.0
+        if key in length_keys and unit is not None:
+            factor = _LENGTH_UNITS.get(unit.lower())
+            if factor is None:
+                raise KincalInputError(
+                    f"unknown length unit {unit!r}",
+                    file=table.file,
+                    row=table.header_line,
+                    column=name,
+                    hint="use one of " + ", ".join(f"[{u}]" for u in _LENGTH_UNITS) + " (no unit means mm)",
+                )
+        entries.append((key, i, name, factor))
+    return _unique_columns(table, entries, lambda key: key in _TRACKER_KEYS)
+
+
+def _name_column(table: _Table) -> _Column | None:
+    """The point-name column (Point, Point Name, Name, Point ID, ID), if any."""
+    keys = {_name_key(name): _Column(i, name) for i, name in reversed(list(enumerate(table.header)))}
+    for key in ("point", "pointname", "name", "pointid", "id"):
+        if key in keys:
+            return keys[key]
+    return None
+
+
+def _join_by_name(tracker: _Table, tracker_name: _Column, joints: _Table, joints_name: _Column):
+    """Pair every joint record with the tracker record of the same point name.
+
+    Returns the pairs in joint-file order, the tracker points no pose uses
+    and the joint rows without a point (both as PointRef lists).
+    """
+    points: dict[str, list] = {}
+    for record in tracker.records:
+        points.setdefault(record[1][tracker_name.index], []).append(record)
+    pairs, poses_without_point = [], []
+    seen: dict[str, int] = {}
+    for line, fields in joints.records:
+        name = fields[joints_name.index]
+        if name in seen:
+            raise KincalInputError(
+                f"point name {name!r} appears twice (also on line {seen[name]})",
+                file=joints.file,
+                row=line,
+                column=joints_name.name,
+                hint="give every pose a unique name",
+            )
+        if name:
+            seen[name] = line
+        matches = points.get(name) if name else None
+        if not matches:
+            poses_without_point.append(PointRef(name, joints.file, line))
+            continue
+        if len(matches) > 1:
+            raise KincalInputError(
+                f"point {name!r} appears {len(matches)} times (lines {', '.join(str(r[0]) for r in matches)})",
+                file=tracker.file,
+                row=matches[1][0],
+                column=tracker_name.name,
+                hint="remove or rename the repeated measurement",
+            )
+        pairs.append((matches[0], (line, fields)))
+    if not pairs:
+        raise KincalInputError(
+            f"no point name of {joints.file} (column {joints_name.name!r}: {_sample_names(joints, joints_name)}) "
+            f"matches one of {tracker.file} (column {tracker_name.name!r}: {_sample_names(tracker, tracker_name)})",
+            hint="check that both files name the points the same way, or remove one name column to join by row order",
+        )
+    points_without_pose = [
+        PointRef(fields[tracker_name.index], tracker.file, line)
+        for line, fields in tracker.records
+        if fields[tracker_name.index] not in seen
+    ]
+    return pairs, points_without_pose, poses_without_point
+
+
+def _sample_names(table: _Table, column: _Column, count: int = 3) -> str:
+    names = [fields[column.index] for _, fields in table.records if fields[column.index]]
+    if not names:
+        return "all empty"
+    shown = ", ".join(repr(n) for n in names[:count])
+    return shown + (f", … ({len(names)} names)" if len(names) > count else "")
