@@ -12,11 +12,27 @@ from typing import Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
-from kincal.measurements.container import _joint_type_tuple
+from kincal.measurements import as_joint_types
 
-from .table import _DELIMITERS_TEXT, _SIMPLE_KEYS, _Column, _merged_header_field, _merged_header_text, _Table
+from .table import DELIMITERS_TEXT, SIMPLE_KEYS, Column, Table, merged_header_field, merged_header_text
 
-__all__ = ["QUATERNION_NORM_TOLERANCE"]
+__all__ = [
+    "HEADER_HINT",
+    "JOINT_COLUMN",
+    "QUATERNION_NORM_TOLERANCE",
+    "UNIT_SUFFIX",
+    "check_angle_unit",
+    "joint_columns",
+    "joint_values_to_internal",
+    "optional_column_group",
+    "positive_uncertainties",
+    "require_data_rows",
+    "required_columns",
+    "resolve_joint_types",
+    "simple_columns",
+    "unique_columns",
+    "unit_quaternions",
+]
 
 #: Largest accepted deviation of a quaternion's norm from 1.
 QUATERNION_NORM_TOLERANCE = 1e-3
@@ -28,11 +44,15 @@ _RADIANS_MIN_RANGE = 0.5
 
 _ANGLE_UNITS = ("deg", "rad")
 
-_HEADER_HINT = "the first line that is not a comment must be the header; put '#' in front of any lines above it"
+#: Hint of the errors for a header that lacks the columns a reader needs.
+HEADER_HINT = "the first line that is not a comment must be the header; put '#' in front of any lines above it"
 
-_JOINT_COLUMN = re.compile(r"q(\d+)", re.ASCII)
+#: A joint column's lower-case name, ``q1``, ``q2``, …; group 1 is the joint number as written.
+JOINT_COLUMN = re.compile(r"q(\d+)", re.ASCII)
 
-_UNIT_SUFFIX = re.compile(r"(.*?)\s*[\[(]\s*([^\[\]()]*?)\s*[\])]\s*")
+#: A header name with a unit in brackets or parentheses, ``X [mm]``, ``q1 (deg)``: group 1 the
+#: name, group 2 the unit.
+UNIT_SUFFIX = re.compile(r"(.*?)\s*[\[(]\s*([^\[\]()]*?)\s*[\])]\s*")
 
 
 # --------------------------------------------------------------------------
@@ -40,7 +60,27 @@ _UNIT_SUFFIX = re.compile(r"(.*?)\s*[\[(]\s*([^\[\]()]*?)\s*[\])]\s*")
 # --------------------------------------------------------------------------
 
 
-def _resolve_joint_types(n_joints, joint_types) -> tuple[int | None, tuple[str, ...] | None]:
+def resolve_joint_types(n_joints, joint_types) -> tuple[int | None, tuple[str, ...] | None]:
+    """Check a reader's `n_joints` and `joint_types` arguments against each other.
+
+    Parameters
+    ----------
+    n_joints : int or None
+        Number of joints the file must have, or None to take it from the file.
+    joint_types : sequence of {'R', 'P'} or None
+        Joint types (revolute, prismatic); they fix the number of joints.
+
+    Returns
+    -------
+    n_joints : int or None
+    joint_types : tuple of str or None
+        Upper-case types, None if not given.
+
+    Raises
+    ------
+    ValueError
+        If `n_joints` is below 1, a type is unknown or the two disagree.
+    """
     if n_joints is not None:
         n_joints = operator.index(n_joints)
         if n_joints < 1:
@@ -48,18 +88,43 @@ def _resolve_joint_types(n_joints, joint_types) -> tuple[int | None, tuple[str, 
     if joint_types is None:
         return n_joints, None
     joint_types = tuple(joint_types)
-    types = _joint_type_tuple(joint_types, len(joint_types))
+    types = as_joint_types(joint_types, len(joint_types))
     if n_joints is not None and n_joints != len(types):
         raise ValueError(f"n_joints={n_joints} but {len(types)} joint types given")
     return len(types), types
 
 
-def _check_angle_unit(angle_unit: str) -> None:
+def check_angle_unit(angle_unit: str) -> None:
+    """Raise ValueError unless `angle_unit` is ``'deg'`` or ``'rad'``."""
     if angle_unit not in _ANGLE_UNITS:
         raise ValueError(f"angle_unit must be 'deg' or 'rad', got {angle_unit!r}")
 
 
-def _joint_values_to_internal(table, values, joint_cols, joint_types, angle_unit) -> np.ndarray:
+def joint_values_to_internal(table, values, joint_cols, joint_types, angle_unit) -> np.ndarray:
+    """Joint values read in file units turned into rad (revolute) and mm (prismatic).
+
+    Parameters
+    ----------
+    table : Table
+        The file, for error messages.
+    values : numpy.ndarray, shape (N, n)
+        The joint columns as read: revolute in `angle_unit`, prismatic in mm.
+    joint_cols : list of Column
+        The n joint columns.
+    joint_types : sequence of {'R', 'P'}
+    angle_unit : {'deg', 'rad'}
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, n)
+        `values` itself for ``'rad'``, else a copy with the revolute columns in rad.
+
+    Raises
+    ------
+    KincalInputError
+        With ``'deg'``, if the revolute columns look like radians (rule in
+        :func:`kincal.io.measurements.read_measurements`).
+    """
     revolute = np.array([t == "R" for t in joint_types])
     if angle_unit == "rad":
         return values
@@ -95,21 +160,21 @@ def _check_not_radians(table, values, joint_cols, revolute) -> None:
 # --------------------------------------------------------------------------
 
 
-def _simple_columns(table: _Table) -> dict[str, _Column]:
+def simple_columns(table: Table) -> dict[str, Column]:
     """Columns of the native formats, keyed by lower-case name."""
     entries = ((name.lower(), i, name, 1.0) for i, name in enumerate(table.header))
-    return _unique_columns(table, entries, lambda key: _SIMPLE_KEYS.fullmatch(key) is not None)
+    return unique_columns(table, entries, lambda key: SIMPLE_KEYS.fullmatch(key) is not None)
 
 
-def _unique_columns(table: _Table, entries, used) -> dict[str, _Column]:
+def unique_columns(table: Table, entries, used) -> dict[str, Column]:
     """Map keys to columns; a repeated key is an error if ``used(key)``."""
-    columns: dict[str, _Column] = {}
+    columns: dict[str, Column] = {}
     for key, index, name, factor in entries:
         if not key:
             continue
         first = columns.get(key)
         if first is None:
-            columns[key] = _Column(index, name, factor)
+            columns[key] = Column(index, name, factor)
         elif used(key):
             raise KincalInputError(
                 f"column {name!r} (column {index + 1}) duplicates column {first.name!r} (column {first.index + 1})",
@@ -125,11 +190,11 @@ _JOINT_ANGLE_UNITS = frozenset({"deg", "degree", "degrees", "°", "rad", "radian
 _JOINT_LENGTH_UNITS = frozenset({"mm", "m", "cm", "in", "inch"})
 
 
-def _check_joint_headers_have_no_units(table: _Table, joint_types) -> None:
+def _check_joint_headers_have_no_units(table: Table, joint_types) -> None:
     """A joint header with a unit (``q1 [deg]``) is refused with what kincal expects, by joint type."""
     for name in table.header:
-        m = _UNIT_SUFFIX.fullmatch(name.strip())
-        if m is None or not _JOINT_COLUMN.fullmatch(m[1].strip().lower()):
+        m = UNIT_SUFFIX.fullmatch(name.strip())
+        if m is None or not JOINT_COLUMN.fullmatch(m[1].strip().lower()):
             continue
         k, unit = int(m[1].strip()[1:]), m[2].strip().lower()
         kind = joint_types[k - 1] if joint_types is not None and 1 <= k <= len(joint_types) else None
@@ -149,12 +214,30 @@ def _check_joint_headers_have_no_units(table: _Table, joint_types) -> None:
         )
 
 
-def _joint_columns(table: _Table, columns: dict[str, _Column], n_joints: int | None,
-                   joint_types=None) -> list[_Column]:
+def joint_columns(table: Table, columns: dict[str, Column], n_joints: int | None,
+                  joint_types=None) -> list[Column]:
+    """The joint columns ``q1 … qN`` of a table, in joint order.
+
+    Parameters
+    ----------
+    table : Table
+    columns : dict of str to Column
+        The table's columns by key (:func:`simple_columns`).
+    n_joints : int or None
+        Number of joint columns required; None takes every contiguous one.
+    joint_types : sequence of {'R', 'P'}, optional
+        Used only to word the error for a joint header with a unit.
+
+    Raises
+    ------
+    KincalInputError
+        No joint column, a gap (``q3`` without ``q2``), a leading zero (``q01``), a unit in a
+        joint header, or a count other than `n_joints`.
+    """
     _check_joint_headers_have_no_units(table, joint_types)
     found = {}
     for key, column in columns.items():
-        match = _JOINT_COLUMN.fullmatch(key)
+        match = JOINT_COLUMN.fullmatch(key)
         if match is None:
             continue
         if match[1].startswith("0"):
@@ -167,7 +250,7 @@ def _joint_columns(table: _Table, columns: dict[str, _Column], n_joints: int | N
             )
         found[int(match[1])] = column
     if not found:
-        _raise_missing_columns(table, "missing required joint columns q1, q2, ...", "q1", _JOINT_COLUMN.fullmatch)
+        _raise_missing_columns(table, "missing required joint columns q1, q2, ...", "q1", JOINT_COLUMN.fullmatch)
     count = max(found)
     missing = [k for k in range(1, count + 1) if k not in found]
     if missing:
@@ -189,7 +272,8 @@ def _joint_columns(table: _Table, columns: dict[str, _Column], n_joints: int | N
     return [found[k] for k in range(1, count + 1)]
 
 
-def _require_data_rows(table: _Table) -> None:
+def require_data_rows(table: Table) -> None:
+    """Raise KincalInputError if the table has a header but no data rows."""
     if not table.records:
         raise KincalInputError(
             "file has a header but no data rows",
@@ -199,7 +283,15 @@ def _require_data_rows(table: _Table) -> None:
         )
 
 
-def _required_columns(table: _Table, columns: dict[str, _Column], keys: Sequence[str]) -> list[_Column]:
+def required_columns(table: Table, columns: dict[str, Column], keys: Sequence[str]) -> list[Column]:
+    """The columns named by `keys`, in that order.
+
+    Raises
+    ------
+    KincalInputError
+        Naming every missing key, and the delimiter when a header split at the wrong one is
+        the cause.
+    """
     missing = [key for key in keys if key not in columns]
     if missing:
         _raise_missing_columns(
@@ -211,26 +303,38 @@ def _required_columns(table: _Table, columns: dict[str, _Column], keys: Sequence
     return [columns[key] for key in keys]
 
 
-def _raise_missing_columns(table: _Table, message: str, column: str, wanted) -> None:
+def _raise_missing_columns(table: Table, message: str, column: str, wanted) -> None:
     """Raise for missing header columns, naming the delimiter when it is the cause.
 
     `wanted(token)` tells whether a lower-case name is one of the missing
     columns; a header field holding such a name among others means the
     fields are separated by something other than the detected delimiter.
     """
-    hint = _HEADER_HINT
+    hint = HEADER_HINT
     if table.delimiter is not None:
-        merged = _merged_header_field(table.header, wanted)
+        merged = merged_header_field(table.header, wanted)
         if merged is not None:
-            message += "; " + _merged_header_text(table.delimiter, table.header_line, merged)
-            hint = f"separate all column names and values with one delimiter ({_DELIMITERS_TEXT})"
+            message += "; " + merged_header_text(table.delimiter, table.header_line, merged)
+            hint = f"separate all column names and values with one delimiter ({DELIMITERS_TEXT})"
         elif len(table.header) == 1:
             message += f"; the header line has a single column {table.header[0]!r}"
-            hint = f"separate the column names with {_DELIMITERS_TEXT}"
+            hint = f"separate the column names with {DELIMITERS_TEXT}"
     raise KincalInputError(message, file=table.file, row=table.header_line, column=column, hint=hint)
 
 
-def _optional_column_group(table, columns, keys, what) -> list[_Column] | None:
+def optional_column_group(table, columns, keys, what) -> list[Column] | None:
+    """The columns named by `keys` (e.g. ``qw, qx, qy, qz``), all or none.
+
+    Returns
+    -------
+    list of Column or None
+        None if the table has none of them.
+
+    Raises
+    ------
+    KincalInputError
+        If only some are present; `what` names the group in the message (``"quaternion"``).
+    """
     present = [key for key in keys if key in columns]
     if not present:
         return None
@@ -246,7 +350,29 @@ def _optional_column_group(table, columns, keys, what) -> list[_Column] | None:
     return [columns[key] for key in keys]
 
 
-def _unit_quaternions(table: _Table, records, quat: np.ndarray, columns: list[_Column]) -> np.ndarray:
+def unit_quaternions(table: Table, records, quat: np.ndarray, columns: list[Column]) -> np.ndarray:
+    """Quaternions read from `columns` of `records`, checked to be of unit norm and normalized.
+
+    Parameters
+    ----------
+    table : Table
+    records : list of (int, list of str)
+        The records `quat` was read from, for the line number of a bad one.
+    quat : numpy.ndarray, shape (N, 4)
+        Scalar first ``(qw, qx, qy, qz)``.
+    columns : list of Column
+        The four columns.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 4)
+        Each divided by its norm.
+
+    Raises
+    ------
+    KincalInputError
+        If a norm differs from 1 by more than :data:`QUATERNION_NORM_TOLERANCE`.
+    """
     norm = np.linalg.norm(quat, axis=1)
     bad = np.flatnonzero(~(np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE))
     if bad.size:
@@ -262,7 +388,14 @@ def _unit_quaternions(table: _Table, records, quat: np.ndarray, columns: list[_C
     return quat / norm[:, None]
 
 
-def _positive(table: _Table, records, values: np.ndarray, column: _Column) -> np.ndarray:
+def positive_uncertainties(table: Table, records, values: np.ndarray, column: Column) -> np.ndarray:
+    """`values` read from an uncertainty `column` (mm or rad) of `records`, checked to be positive.
+
+    Raises
+    ------
+    KincalInputError
+        Naming the first line whose value is not positive.
+    """
     bad = np.flatnonzero(values <= 0)
     if bad.size:
         i = bad[0]

@@ -69,24 +69,24 @@ import numpy as np
 from kincal.errors import KincalInputError
 from kincal.fileio import atomic_write_bytes
 from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
-from kincal.measurements.container import Measurements, _joint_type_tuple
+from kincal.measurements import Measurements, as_joint_types
 
 from .columns import (
-    _HEADER_HINT,
-    _JOINT_COLUMN,
-    _check_angle_unit,
-    _joint_columns,
-    _joint_values_to_internal,
-    _optional_column_group,
-    _positive,
-    _require_data_rows,
-    _required_columns,
-    _resolve_joint_types,
-    _simple_columns,
-    _unit_quaternions,
+    HEADER_HINT,
+    JOINT_COLUMN,
+    check_angle_unit,
+    joint_columns,
+    joint_values_to_internal,
+    optional_column_group,
+    positive_uncertainties,
+    require_data_rows,
+    required_columns,
+    resolve_joint_types,
+    simple_columns,
+    unit_quaternions,
 )
 from .smr import read_three_smr
-from .table import _gc_paused, _parse_groups, _read_table, _Table
+from .table import Table, gc_paused, parse_groups, read_table
 from .tracker import PointRef, TrackerImport, import_tracker_export, read_tracker_export
 
 __all__ = [
@@ -98,6 +98,7 @@ __all__ = [
     "import_tracker_export",
     "joint_table_columns",
     "matrix_to_quat",
+    "measurements_from_table",
     "quat_to_matrix",
     "read_joints",
     "read_measurements",
@@ -130,7 +131,7 @@ WRITE_PRECISION = MappingProxyType(
 # --------------------------------------------------------------------------
 
 
-@_gc_paused()
+@gc_paused()
 def read_measurements(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -184,18 +185,36 @@ def read_measurements(
     than 0.5.  Real calibration poses in degrees practically never stay
     within ±6.3°, while radian values always do.
     """
-    return _measurements_from_table(_read_table(path), n_joints, joint_types, angle_unit)
+    return measurements_from_table(read_table(path), n_joints, joint_types, angle_unit)
 
 
-def _measurements_from_table(table: _Table, n_joints, joint_types, angle_unit: str) -> Measurements:
-    """:func:`read_measurements` on a table already read (callers that need its other columns too)."""
-    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
-    _check_angle_unit(angle_unit)
-    columns = _simple_columns(table)
-    joint_cols = _joint_columns(table, columns, n_joints, joint_types)
+def measurements_from_table(table: Table, n_joints, joint_types, angle_unit: str) -> Measurements:
+    """:func:`read_measurements` on a table already read (callers that need its other columns too).
+
+    Parameters
+    ----------
+    table : Table
+        The file, read by :func:`kincal.io.table.read_table`.
+    n_joints, joint_types, angle_unit
+        As in :func:`read_measurements`.
+
+    Returns
+    -------
+    Measurements
+        Joint values in rad / mm, positions in mm in the measurement frame, unit quaternions.
+
+    Raises
+    ------
+    KincalInputError, ValueError
+        As :func:`read_measurements`.
+    """
+    n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
+    check_angle_unit(angle_unit)
+    columns = simple_columns(table)
+    joint_cols = joint_columns(table, columns, n_joints, joint_types)
     joint_types = joint_types or ("R",) * len(joint_cols)
-    position_cols = _required_columns(table, columns, ("x", "y", "z"))
-    quat_cols = _optional_column_group(table, columns, ("qw", "qx", "qy", "qz"), "quaternion")
+    position_cols = required_columns(table, columns, ("x", "y", "z"))
+    quat_cols = optional_column_group(table, columns, ("qw", "qx", "qy", "qz"), "quaternion")
     sigma_p_col = columns.get("sigma_p")
     sigma_r_col = columns.get("sigma_r")
     if sigma_r_col is not None and quat_cols is None:
@@ -206,9 +225,9 @@ def _measurements_from_table(table: _Table, n_joints, joint_types, angle_unit: s
             column=sigma_r_col.name,
             hint="add the quaternion columns or remove sigma_r",
         )
-    _require_data_rows(table)
+    require_data_rows(table)
     records = table.records
-    q, position, quat, sigma_p, sigma_r = _parse_groups(
+    q, position, quat, sigma_p, sigma_r = parse_groups(
         table,
         records,
         joint_cols,
@@ -217,13 +236,13 @@ def _measurements_from_table(table: _Table, n_joints, joint_types, angle_unit: s
         None if sigma_p_col is None else [sigma_p_col],
         None if sigma_r_col is None else [sigma_r_col],
     )
-    q = _joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
+    q = joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
     if quat is not None:
-        quat = _unit_quaternions(table, records, quat, quat_cols)
+        quat = unit_quaternions(table, records, quat, quat_cols)
     if sigma_p is not None:
-        sigma_p = _positive(table, records, sigma_p[:, 0], sigma_p_col)
+        sigma_p = positive_uncertainties(table, records, sigma_p[:, 0], sigma_p_col)
     if sigma_r is not None:
-        sigma_r = _positive(table, records, sigma_r[:, 0], sigma_r_col)
+        sigma_r = positive_uncertainties(table, records, sigma_r[:, 0], sigma_r_col)
     name_col = columns.get("name")
     return Measurements(
         q=q,
@@ -238,7 +257,7 @@ def _measurements_from_table(table: _Table, n_joints, joint_types, angle_unit: s
     )
 
 
-@_gc_paused()
+@gc_paused()
 def read_joints(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -275,14 +294,14 @@ def read_joints(
     ValueError
         If `n_joints`, `joint_types` or `angle_unit` are invalid.
     """
-    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
-    _check_angle_unit(angle_unit)
-    table = _read_table(path)
-    joint_cols = _joint_columns(table, _simple_columns(table), n_joints, joint_types)
+    n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
+    check_angle_unit(angle_unit)
+    table = read_table(path)
+    joint_cols = joint_columns(table, simple_columns(table), n_joints, joint_types)
     joint_types = joint_types or ("R",) * len(joint_cols)
-    _require_data_rows(table)
-    (q,) = _parse_groups(table, table.records, joint_cols)
-    q = _joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
+    require_data_rows(table)
+    (q,) = parse_groups(table, table.records, joint_cols)
+    q = joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
     return q, np.array([line for line, _ in table.records], dtype=np.int64)
 
 
@@ -296,7 +315,7 @@ class Targets(NamedTuple):
     source: str
 
 
-@_gc_paused()
+@gc_paused()
 def read_targets(
     path: str | os.PathLike,
     n_joints: int,
@@ -326,13 +345,13 @@ def read_targets(
         Missing ``x, y, z`` and joint columns, an incomplete quaternion, wrong joint count, a
         value that is not a finite number, a quaternion that is not of unit norm.
     """
-    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
-    _check_angle_unit(angle_unit)
-    table = _read_table(path)
-    columns = _simple_columns(table)
-    has_joints = any(_JOINT_COLUMN.fullmatch(k) for k in columns)
+    n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
+    check_angle_unit(angle_unit)
+    table = read_table(path)
+    columns = simple_columns(table)
+    has_joints = any(JOINT_COLUMN.fullmatch(k) for k in columns)
     has_position = any(k in columns for k in ("x", "y", "z"))
-    quat_cols = _optional_column_group(table, columns, ("qw", "qx", "qy", "qz"), "quaternion")
+    quat_cols = optional_column_group(table, columns, ("qw", "qx", "qy", "qz"), "quaternion")
     if quat_cols is not None and not has_position:
         raise KincalInputError(
             "orientation columns qw, qx, qy, qz are given without the position columns x, y, z",
@@ -347,17 +366,17 @@ def read_targets(
             file=table.file,
             row=table.header_line,
             column="x",
-            hint=_HEADER_HINT,
+            hint=HEADER_HINT,
         )
-    joint_cols = _joint_columns(table, columns, n_joints) if has_joints else None
-    position_cols = _required_columns(table, columns, ("x", "y", "z")) if has_position else None
-    _require_data_rows(table)
+    joint_cols = joint_columns(table, columns, n_joints) if has_joints else None
+    position_cols = required_columns(table, columns, ("x", "y", "z")) if has_position else None
+    require_data_rows(table)
     records = table.records
-    q, position, quat = _parse_groups(table, records, joint_cols, position_cols, quat_cols)
+    q, position, quat = parse_groups(table, records, joint_cols, position_cols, quat_cols)
     if q is not None:
-        q = _joint_values_to_internal(table, q, joint_cols, joint_types or ("R",) * n_joints, angle_unit)
+        q = joint_values_to_internal(table, q, joint_cols, joint_types or ("R",) * n_joints, angle_unit)
     if quat is not None:
-        quat = _unit_quaternions(table, records, quat, quat_cols)
+        quat = unit_quaternions(table, records, quat, quat_cols)
     return Targets(position=position, quaternion=quat, q=q,
                    rows=np.array([line for line, _ in records], dtype=np.int64), source=table.file)
 
@@ -427,7 +446,7 @@ def write_measurements(path: str | os.PathLike, meas: Measurements, angle_unit: 
     ValueError
         If `angle_unit` is invalid.
     """
-    _check_angle_unit(angle_unit)
+    check_angle_unit(angle_unit)
     columns = _leading(leading_columns, meas.n_poses)
     if meas.names is not None:
         columns.append((["name"], list(meas.names), None))
@@ -492,14 +511,14 @@ def write_poses(
         If the shapes of `q` and `transforms` do not match, or the joint
         types or `angle_unit` are invalid.
     """
-    _check_angle_unit(angle_unit)
+    check_angle_unit(angle_unit)
     q = np.asarray(q, dtype=float)
     transforms = np.asarray(transforms, dtype=float)
     if q.ndim != 2:
         raise ValueError(f"q must be a 2-D array (poses × joints), got shape {q.shape}")
     if transforms.shape != (q.shape[0], 4, 4):
         raise ValueError(f"transforms must have shape ({q.shape[0]}, 4, 4), got {transforms.shape}")
-    joint_types = _joint_type_tuple(joint_types, q.shape[1])
+    joint_types = as_joint_types(joint_types, q.shape[1])
     columns = _leading(leading_columns, q.shape[0]) + _joint_csv_columns(q, joint_types, angle_unit)
     columns.append((["x", "y", "z"], transforms[:, :3, 3], "length"))
     columns.append((["qw", "qx", "qy", "qz"], matrix_to_quat(transforms[:, :3, :3]), "quaternion"))
@@ -536,11 +555,11 @@ def write_joints(
     str
         One line describing the columns and their units.
     """
-    _check_angle_unit(angle_unit)
+    check_angle_unit(angle_unit)
     q = np.asarray(q, dtype=float)
     if q.ndim != 2:
         raise ValueError(f"q must be a 2-D array (poses × joints), got shape {q.shape}")
-    joint_types = _joint_type_tuple(joint_types, q.shape[1])
+    joint_types = as_joint_types(joint_types, q.shape[1])
     columns = _joint_csv_columns(q, joint_types, angle_unit) + _extra_columns(extra, len(q))
     return _write_csv(path, columns, len(q), _joint_unit_text(joint_types, angle_unit))
 
@@ -689,7 +708,7 @@ def _write_csv(path, columns, n_rows: int, joints_text: str) -> str:
     _write_file(path, _csv_chunks(columns, n_rows))
     parts = []
     for names, _, _ in columns:
-        text = joints_text if _JOINT_COLUMN.fullmatch(names[0]) else _COLUMN_TEXT.get(names[0], names[0])
+        text = joints_text if JOINT_COLUMN.fullmatch(names[0]) else _COLUMN_TEXT.get(names[0], names[0])
         if text not in parts:
             parts.append(text)
     return ", ".join(parts)

@@ -9,18 +9,18 @@ import numpy as np
 
 from kincal.errors import KincalInputError
 from kincal.kinematics.transforms import matrix_to_quat
-from kincal.measurements.container import Measurements
+from kincal.measurements import Measurements
 
 from .columns import (
-    _check_angle_unit,
-    _joint_columns,
-    _joint_values_to_internal,
-    _require_data_rows,
-    _required_columns,
-    _resolve_joint_types,
-    _simple_columns,
+    check_angle_unit,
+    joint_columns,
+    joint_values_to_internal,
+    require_data_rows,
+    required_columns,
+    resolve_joint_types,
+    simple_columns,
 )
-from .table import _gc_paused, _parse_groups, _read_table
+from .table import gc_paused, parse_groups, read_table
 
 __all__ = ["SMR_MIN_ANGLE_DEG", "read_three_smr"]
 
@@ -28,7 +28,7 @@ __all__ = ["SMR_MIN_ANGLE_DEG", "read_three_smr"]
 SMR_MIN_ANGLE_DEG = 5.0
 
 
-@_gc_paused()
+@gc_paused()
 def read_three_smr(
     path: str | os.PathLike,
     n_joints: int | None = None,
@@ -74,16 +74,16 @@ def read_three_smr(
     ValueError
         If `n_joints`, `joint_types` or `angle_unit` are invalid.
     """
-    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
-    _check_angle_unit(angle_unit)
-    table = _read_table(path)
-    columns = _simple_columns(table)
-    joint_cols = _joint_columns(table, columns, n_joints)
+    n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
+    check_angle_unit(angle_unit)
+    table = read_table(path)
+    columns = simple_columns(table)
+    joint_cols = joint_columns(table, columns, n_joints)
     joint_types = joint_types or ("R",) * len(joint_cols)
-    smr_cols = _required_columns(table, columns, tuple(f"p{i}{axis}" for i in (1, 2, 3) for axis in "xyz"))
-    _require_data_rows(table)
-    q, smr = _parse_groups(table, table.records, joint_cols, smr_cols)
-    q = _joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
+    smr_cols = required_columns(table, columns, tuple(f"p{i}{axis}" for i in (1, 2, 3) for axis in "xyz"))
+    require_data_rows(table)
+    q, smr = parse_groups(table, table.records, joint_cols, smr_cols)
+    q = joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
     points = smr.reshape(-1, 3, 3)  # pose, reflector, coordinate
     p1, p2, p3 = points[:, 0], points[:, 1], points[:, 2]
     smallest = np.minimum(np.minimum(_angle(p2 - p1, p3 - p1), _angle(p1 - p2, p3 - p2)), _angle(p1 - p3, p2 - p3))

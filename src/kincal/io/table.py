@@ -24,7 +24,19 @@ import numpy as np
 from kincal.errors import KincalInputError
 from kincal.fileio import MAX_TABLE_BYTES, read_input
 
-__all__: list[str] = []
+__all__ = [
+    "DELIMITERS_TEXT",
+    "SIMPLE_KEYS",
+    "TRACKER_KEYS",
+    "Column",
+    "Table",
+    "gc_paused",
+    "merged_header_field",
+    "merged_header_text",
+    "name_key",
+    "parse_groups",
+    "read_table",
+]
 
 # No joint value, length or uncertainty in robot calibration comes near this;
 # the bound keeps unit conversions and geometry free of overflow.
@@ -32,19 +44,24 @@ _MAX_ABS_VALUE = 1e9
 
 # " " stands for runs of spaces and tabs (whitespace-aligned exports); None for spreadsheet cells.
 _DELIMITER_NAMES = {",": "comma", ";": "semicolon", "\t": "tab", " ": "space", None: "cell"}
-_DELIMITERS_TEXT = "commas, semicolons, tabs or spaces"
+#: The delimiters the readers take, for messages.
+DELIMITERS_TEXT = "commas, semicolons, tabs or spaces"
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 _DECIMAL_COMMA_NUMBER = re.compile(r"[+-]?\d+,\d*(?:[eE][+-]?\d+)?", re.ASCII)
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.ASCII | re.IGNORECASE)
 
-# Column keys the readers use; only these must not be repeated.
-_SIMPLE_KEYS = re.compile(r"q\d+|[xyz]|q[wxyz]|sigma_[pr]|p[123][xyz]|name", re.ASCII)
-_TRACKER_KEYS = frozenset({"x", "y", "z", "u(95)", "u95", "q0", "q1", "q2", "q3"})
+# Column keys the readers use; only these must not be repeated. They live here, below the column
+# schema, because read_table names a header split at the wrong delimiter by the known names it
+# finds merged in one field.
+#: Lower-case keys of the native formats' columns (measurements, joints, targets, three SMRs).
+SIMPLE_KEYS = re.compile(r"q\d+|[xyz]|q[wxyz]|sigma_[pr]|p[123][xyz]|name", re.ASCII)
+#: Normalized keys (:func:`name_key`, unit removed) of a tracker export's columns.
+TRACKER_KEYS = frozenset({"x", "y", "z", "u(95)", "u95", "q0", "q1", "q2", "q3"})
 
 
 @contextlib.contextmanager
-def _gc_paused():
+def gc_paused():
     """Python's cyclic garbage collector off inside the block (and back on after, if it was on).
 
     Splitting a million lines makes a million lists and tuples that form no cycles; with the
@@ -65,14 +82,32 @@ def _gc_paused():
 # --------------------------------------------------------------------------
 
 
-class _Column(NamedTuple):
+class Column(NamedTuple):
+    """A column of a :class:`Table` a reader uses."""
+
     index: int  # position in the record
     name: str  # as written in the header
     factor: float = 1.0  # unit conversion to mm (tracker length columns)
 
 
 @dataclass
-class _Table:
+class Table:
+    """A table file read by :func:`read_table`: the header and the data records, as text.
+
+    Attributes
+    ----------
+    file : str
+        The file's path, for messages.
+    header : list of str
+        Column names as written (stripped, trailing empty ones dropped).
+    header_line : int
+        Line (spreadsheet row) number of the header.
+    records : list of (int, list of str)
+        Line number and fields of each data row, one field per header column.
+    delimiter : {',', ';', '\\t', ' ', None}
+        The field delimiter (``' '``: runs of white space; None: spreadsheet cells).
+    """
+
     file: str
     header: list[str]
     header_line: int
@@ -85,7 +120,7 @@ class _Table:
         return self.delimiter in (";", "\t", " ")
 
 
-def _read_table(path) -> _Table:
+def read_table(path) -> Table:
     """Read a CSV file or an .xlsx workbook into header and data records.
 
     Blank lines, lines whose fields are all empty and (CSV only) comment
@@ -93,6 +128,21 @@ def _read_table(path) -> _Table:
     header.  Fields are stripped of surrounding white space, and every
     record is checked to have one field per header column (trailing empty
     fields are dropped first; spreadsheet rows are padded with empty cells).
+
+    Parameters
+    ----------
+    path : str or path-like
+        CSV file, or ``.xlsx`` / ``.xlsm`` workbook (first sheet; needs openpyxl).
+
+    Returns
+    -------
+    Table
+
+    Raises
+    ------
+    KincalInputError
+        If the file cannot be read, is not UTF-8 text, has no header, or a row has more or
+        fewer fields than the header (naming the delimiter when another one fits the row).
     """
     file = os.fsdecode(os.fspath(path))
     data = _read_bytes(file)
@@ -101,7 +151,7 @@ def _read_table(path) -> _Table:
         rows, delimiter = _xlsx_rows(file, data), None
     else:
         lines = _decode(file, data).replace("\r\n", "\n").replace("\r", "\n").split("\n")
-        with _gc_paused():
+        with gc_paused():
             rows, delimiter = _csv_rows(file, lines)
     if not rows:
         raise KincalInputError(
@@ -123,16 +173,16 @@ def _read_table(path) -> _Table:
             message = f"line has {count} but the header (line {header_line}) has {width}"
             hint = f"check for a missing or extra {_DELIMITER_NAMES[delimiter]} on this line"
             other = None if lines is None else _fitting_delimiter(lines[line - 1], delimiter, width)
-            merged = None if lines is None else _merged_header_field(header, _is_known_key)
+            merged = None if lines is None else merged_header_field(header, _is_known_key)
             if other is not None:
                 message += (
                     f"; the header is separated by {_DELIMITER_NAMES[delimiter]}s, "
                     f"this line by {_DELIMITER_NAMES[other]}s"
                 )
-                hint = f"use one delimiter throughout the file ({_DELIMITERS_TEXT})"
+                hint = f"use one delimiter throughout the file ({DELIMITERS_TEXT})"
             elif merged is not None:
-                message += "; " + _merged_header_text(delimiter, header_line, merged)
-                hint = f"use one delimiter throughout the file ({_DELIMITERS_TEXT})"
+                message += "; " + merged_header_text(delimiter, header_line, merged)
+                hint = f"use one delimiter throughout the file ({DELIMITERS_TEXT})"
             raise KincalInputError(
                 message,
                 file=file,
@@ -140,7 +190,7 @@ def _read_table(path) -> _Table:
                 column=header[len(fields)] if len(fields) < width else None,
                 hint=hint,
             )
-    return _Table(file, header, header_line, rows, delimiter)
+    return Table(file, header, header_line, rows, delimiter)
 
 
 def _read_bytes(file: str) -> bytes:
@@ -303,33 +353,35 @@ def _cell_text(value) -> str:
     return str(value).strip()
 
 
-def _merged_header_field(header: list[str], wanted) -> str | None:
+# --------------------------------------------------------------------------
+# Header names
+# --------------------------------------------------------------------------
+
+
+def merged_header_field(header: list[str], wanted) -> str | None:
     """The first header field made of several names, one of them ``wanted``."""
     for name in header:
-        tokens = [_name_key(t) for t in re.split(r"[,;\s]+", name) if t]
+        tokens = [name_key(t) for t in re.split(r"[,;\s]+", name) if t]
         if len(tokens) > 1 and any(wanted(t) for t in tokens):
             return name
     return None
 
 
-def _merged_header_text(delimiter: str, header_line: int, field: str) -> str:
+def merged_header_text(delimiter: str, header_line: int, field: str) -> str:
+    """The message part telling that the header split at `delimiter` left `field` as one name."""
     return (
         f"the header was split at {_DELIMITER_NAMES[delimiter]}s (the delimiter detected on line "
         f"{header_line}), which leaves {field!r} as one column name"
     )
 
 
-# --------------------------------------------------------------------------
-# Header names
-# --------------------------------------------------------------------------
-
-
 def _is_known_key(key: str) -> bool:
     """Whether a normalized name is a column some kincal reader uses."""
-    return _SIMPLE_KEYS.fullmatch(key) is not None or key in _TRACKER_KEYS
+    return SIMPLE_KEYS.fullmatch(key) is not None or key in TRACKER_KEYS
 
 
-def _name_key(name: str) -> str:
+def name_key(name: str) -> str:
+    """A header name without white space and underscores, lower case (``"Point ID"`` → ``"pointid"``)."""
     return re.sub(r"[\s_]+", "", name).lower()
 
 
@@ -338,11 +390,24 @@ def _name_key(name: str) -> str:
 # --------------------------------------------------------------------------
 
 
-def _parse_groups(table: _Table, records, *groups) -> list[np.ndarray | None]:
+def parse_groups(table: Table, records, *groups) -> list[np.ndarray | None]:
     """Parse the cells of column groups into arrays, row by row.
 
     Returns one (len(records), len(group)) array per group, None for a
     group that is None.  The first bad cell in file order raises.
+
+    Parameters
+    ----------
+    table : Table
+        The file, for messages and its decimal-comma rule.
+    records : list of (int, list of str)
+        The records to parse (``table.records`` or a selection of them).
+    *groups : list of Column or None
+
+    Raises
+    ------
+    KincalInputError
+        For the first empty cell, or one that is not a finite number below 1e9 in magnitude.
     """
     columns = [c for group in groups if group is not None for c in group]
     values = None if table.decimal_comma else _plain_numbers(records, [c.index for c in columns])
@@ -365,7 +430,7 @@ def _plain_numbers(records, indices: list[int]) -> np.ndarray | None:
     """The cells ``indices`` of every record as a (len(records), len(indices)) array, if each is a
     number :func:`_number` accepts (no decimal comma) — else None.
 
-    The quick path of :func:`_parse_groups`: one ``float`` per cell instead of a regular
+    The quick path of :func:`parse_groups`: one ``float`` per cell instead of a regular
     expression and an error message prepared per cell. ``float`` accepts more than
     :data:`_NUMBER` does (``nan``, ``inf``, ``1_000``, non-ASCII digits, surrounding white space);
     those are ruled out before (no ``_`` or non-ASCII character; cells arrive stripped, and inner
@@ -389,7 +454,7 @@ def _plain_numbers(records, indices: list[int]) -> np.ndarray | None:
 _QUICK_ROWS = 4096
 
 
-def _number(table: _Table, line: int, column: _Column, text: str) -> float:
+def _number(table: Table, line: int, column: Column, text: str) -> float:
     value = None
     if not text:
         message, hint = "value is missing", "fill in the value or remove the row"

@@ -10,23 +10,23 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
-from kincal.measurements.container import Measurements
+from kincal.measurements import Measurements
 
 from .columns import (
-    _UNIT_SUFFIX,
-    _check_angle_unit,
-    _joint_columns,
-    _joint_values_to_internal,
-    _optional_column_group,
-    _positive,
-    _require_data_rows,
-    _required_columns,
-    _resolve_joint_types,
-    _simple_columns,
-    _unique_columns,
-    _unit_quaternions,
+    UNIT_SUFFIX,
+    check_angle_unit,
+    joint_columns,
+    joint_values_to_internal,
+    optional_column_group,
+    positive_uncertainties,
+    require_data_rows,
+    required_columns,
+    resolve_joint_types,
+    simple_columns,
+    unique_columns,
+    unit_quaternions,
 )
-from .table import _TRACKER_KEYS, _Column, _gc_paused, _name_key, _parse_groups, _read_table, _Table
+from .table import TRACKER_KEYS, Column, Table, gc_paused, name_key, parse_groups, read_table
 
 __all__ = ["PointRef", "TrackerImport", "import_tracker_export", "read_tracker_export"]
 
@@ -80,7 +80,7 @@ class TrackerImport:
         return lines
 
 
-@_gc_paused()
+@gc_paused()
 def read_tracker_export(
     tracker_path: str | os.PathLike,
     joints_path: str | os.PathLike,
@@ -181,23 +181,23 @@ def import_tracker_export(
     >>> result.points_without_pose  # doctest: +SKIP
     (PointRef(name='REF1', file='examples/tracker_export.csv', line=2),)
     """
-    n_joints, joint_types = _resolve_joint_types(n_joints, joint_types)
-    _check_angle_unit(angle_unit)
+    n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
+    check_angle_unit(angle_unit)
 
-    tracker = _read_table(tracker_path)
+    tracker = read_table(tracker_path)
     tracker_cols = _tracker_columns(tracker)
-    position_cols = _required_columns(tracker, tracker_cols, ("x", "y", "z"))
-    quat_cols = _optional_column_group(tracker, tracker_cols, ("q0", "q1", "q2", "q3"), "quaternion")
+    position_cols = required_columns(tracker, tracker_cols, ("x", "y", "z"))
+    quat_cols = optional_column_group(tracker, tracker_cols, ("q0", "q1", "q2", "q3"), "quaternion")
     uncertainty_col = tracker_cols.get("u(95)") or tracker_cols.get("u95")
     tracker_name = _name_column(tracker)
 
-    joints = _read_table(joints_path)
-    joint_cols = _joint_columns(joints, _simple_columns(joints), n_joints)
+    joints = read_table(joints_path)
+    joint_cols = joint_columns(joints, simple_columns(joints), n_joints)
     joint_types = joint_types or ("R",) * len(joint_cols)
     joints_name = _name_column(joints)
 
-    _require_data_rows(tracker)
-    _require_data_rows(joints)
+    require_data_rows(tracker)
+    require_data_rows(joints)
     points_without_pose = poses_without_point = ()
     if tracker_name is not None and joints_name is not None:
         pairs, points_without_pose, poses_without_point = _join_by_name(tracker, tracker_name, joints, joints_name)
@@ -215,9 +215,9 @@ def import_tracker_export(
     tracker_records = [t for t, _ in pairs]
     joint_records = [j for _, j in pairs]
 
-    (q,) = _parse_groups(joints, joint_records, joint_cols)
-    q = _joint_values_to_internal(joints, q, joint_cols, joint_types, angle_unit)
-    position, quat, uncertainty = _parse_groups(
+    (q,) = parse_groups(joints, joint_records, joint_cols)
+    q = joint_values_to_internal(joints, q, joint_cols, joint_types, angle_unit)
+    position, quat, uncertainty = parse_groups(
         tracker,
         tracker_records,
         position_cols,
@@ -226,10 +226,10 @@ def import_tracker_export(
     )
     position = position * np.array([c.factor for c in position_cols])
     if quat is not None:
-        quat = _unit_quaternions(tracker, tracker_records, quat, quat_cols)
+        quat = unit_quaternions(tracker, tracker_records, quat, quat_cols)
     sigma_p = None
     if uncertainty is not None:
-        sigma_p = _positive(tracker, tracker_records, uncertainty[:, 0], uncertainty_col)
+        sigma_p = positive_uncertainties(tracker, tracker_records, uncertainty[:, 0], uncertainty_col)
         sigma_p = sigma_p * uncertainty_col.factor / 2.0
     names = None
     if tracker_name is not None:
@@ -249,20 +249,20 @@ def import_tracker_export(
     return TrackerImport(measurements, joined_by, tuple(points_without_pose), tuple(poses_without_point))
 
 
-def _tracker_columns(table: _Table) -> dict[str, _Column]:
+def _tracker_columns(table: Table) -> dict[str, Column]:
     """Columns of a tracker export, keyed by normalized name without unit.
 
     Length columns (X, Y, Z, U(95), U95) get the factor converting their
     bracketed unit to mm.
     """
-    length_keys = _TRACKER_KEYS - {"q0", "q1", "q2", "q3"}
+    length_keys = TRACKER_KEYS - {"q0", "q1", "q2", "q3"}
     entries = []
     for i, name in enumerate(table.header):
-        match = _UNIT_SUFFIX.fullmatch(name)
-        if match and _name_key(match[1]) in length_keys:
-            key, unit = _name_key(match[1]), match[2]
+        match = UNIT_SUFFIX.fullmatch(name)
+        if match and name_key(match[1]) in length_keys:
+            key, unit = name_key(match[1]), match[2]
         else:
-            key, unit = _name_key(name), None
+            key, unit = name_key(name), None
         factor = 1.0
         if key in length_keys and unit is not None:
             factor = _LENGTH_UNITS.get(unit.lower())
@@ -275,19 +275,19 @@ def _tracker_columns(table: _Table) -> dict[str, _Column]:
                     hint="use one of " + ", ".join(f"[{u}]" for u in _LENGTH_UNITS) + " (no unit means mm)",
                 )
         entries.append((key, i, name, factor))
-    return _unique_columns(table, entries, lambda key: key in _TRACKER_KEYS)
+    return unique_columns(table, entries, lambda key: key in TRACKER_KEYS)
 
 
-def _name_column(table: _Table) -> _Column | None:
+def _name_column(table: Table) -> Column | None:
     """The point-name column (Point, Point Name, Name, Point ID, ID), if any."""
-    keys = {_name_key(name): _Column(i, name) for i, name in reversed(list(enumerate(table.header)))}
+    keys = {name_key(name): Column(i, name) for i, name in reversed(list(enumerate(table.header)))}
     for key in ("point", "pointname", "name", "pointid", "id"):
         if key in keys:
             return keys[key]
     return None
 
 
-def _join_by_name(tracker: _Table, tracker_name: _Column, joints: _Table, joints_name: _Column):
+def _join_by_name(tracker: Table, tracker_name: Column, joints: Table, joints_name: Column):
     """Pair every joint record with the tracker record of the same point name.
 
     Returns the pairs in joint-file order, the tracker points no pose uses
@@ -337,7 +337,7 @@ def _join_by_name(tracker: _Table, tracker_name: _Column, joints: _Table, joints
     return pairs, points_without_pose, poses_without_point
 
 
-def _sample_names(table: _Table, column: _Column, count: int = 3) -> str:
+def _sample_names(table: Table, column: Column, count: int = 3) -> str:
     names = [fields[column.index] for _, fields in table.records if fields[column.index]]
     if not names:
         return "all empty"

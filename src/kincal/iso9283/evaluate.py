@@ -65,10 +65,10 @@ class IsoRun:
 
 
 def _text_column(table, key: str, required: bool):
-    from ..io.table import _name_key
+    from ..io.table import name_key
 
     for i, name in enumerate(table.header):
-        if _name_key(name) == key.replace("_", ""):
+        if name_key(name) == key.replace("_", ""):
             return i, name
     if required:
         raise KincalInputError(f"missing required column {key} (the ISO 9283 test position of each row)"
@@ -88,11 +88,11 @@ def read_run(path, robot, angle_unit: str = "deg") -> IsoRun:
         Malformed file (see :func:`kincal.io.measurements.read_measurements`), a missing ``pose_id`` or
         ``cycle`` column, an empty pose_id or a cycle that is not a positive integer.
     """
-    from ..io.measurements import _measurements_from_table
-    from ..io.table import _read_table
+    from ..io.measurements import measurements_from_table
+    from ..io.table import read_table
 
-    table = _read_table(path)  # read once: the measurements and the pose_id / cycle columns
-    meas = _measurements_from_table(table, robot.n_joints, robot.model.joint_types, angle_unit)
+    table = read_table(path)  # read once: the measurements and the pose_id / cycle columns
+    meas = measurements_from_table(table, robot.n_joints, robot.model.joint_types, angle_unit)
     i_pose, _ = _text_column(table, "pose_id", True)
     i_cyc, cyc_name = _text_column(table, "cycle", True)
     app = _text_column(table, "approach_from", False)

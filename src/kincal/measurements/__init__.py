@@ -1,5 +1,5 @@
 """Measurements: the data set a calibration is identified from (joint values and measured target poses)."""
 
-from .container import Measurements
+from .container import Measurements, as_joint_types
 
-__all__ = ["Measurements"]
+__all__ = ["Measurements", "as_joint_types"]

@@ -15,7 +15,7 @@ import numpy as np
 
 from kincal.kinematics.transforms import quat_to_matrix
 
-__all__ = ["Measurements"]
+__all__ = ["Measurements", "as_joint_types"]
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Measurements:
@@ -74,7 +74,7 @@ class Measurements:
         fields = {
             "q": q,
             "position": _readonly(self.position, "position", shape=(n_poses, 3)),
-            "joint_types": _joint_type_tuple(self.joint_types, q.shape[1]),
+            "joint_types": as_joint_types(self.joint_types, q.shape[1]),
         }
         if self.quaternion is not None:
             fields["quaternion"] = _readonly(self.quaternion, "quaternion", shape=(n_poses, 4))
@@ -217,7 +217,26 @@ def _name_tuple(names, n_poses: int) -> tuple[str, ...]:
     return names
 
 
-def _joint_type_tuple(joint_types, n_joints: int) -> tuple[str, ...]:
+def as_joint_types(joint_types, n_joints: int) -> tuple[str, ...]:
+    """Joint types as a tuple of ``'R'`` (revolute) and ``'P'`` (prismatic), checked.
+
+    Parameters
+    ----------
+    joint_types : sequence of str or None
+        One type per joint, any case; None means all revolute.
+    n_joints : int
+        Number of joints the types must describe.
+
+    Returns
+    -------
+    tuple of str
+        Upper-case types, length `n_joints`.
+
+    Raises
+    ------
+    ValueError
+        If a type is not R or P, or their number is not `n_joints`.
+    """
     if joint_types is None:
         return ("R",) * n_joints
     types = tuple(str(t).upper() for t in joint_types)
