@@ -8,7 +8,7 @@ from typing import Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
-from kincal.kinematics.transforms import matrix_to_quat
+from kincal.kinematics.transforms import frame_from_three_points, matrix_to_quat, triangle_min_angle
 from kincal.measurements import Measurements
 
 from .columns import (
@@ -86,7 +86,7 @@ def read_three_smr(
     q = joint_values_to_internal(table, q, joint_cols, joint_types, angle_unit)
     points = smr.reshape(-1, 3, 3)  # pose, reflector, coordinate
     p1, p2, p3 = points[:, 0], points[:, 1], points[:, 2]
-    smallest = np.minimum(np.minimum(_angle(p2 - p1, p3 - p1), _angle(p1 - p2, p3 - p2)), _angle(p1 - p3, p2 - p3))
+    smallest = triangle_min_angle(p1, p2, p3)
     bad = np.flatnonzero(~(np.degrees(smallest) >= SMR_MIN_ANGLE_DEG))
     if bad.size:
         i = bad[0]
@@ -97,10 +97,7 @@ def read_three_smr(
             row=table.records[i][0],
             hint="check p1, p2 and p3 on this line; the reflectors must span a triangle",
         )
-    x_axis = _unit(p2 - p1)
-    z_axis = _unit(np.cross(p2 - p1, p3 - p1))
-    y_axis = np.cross(z_axis, x_axis)
-    rotation = np.stack([x_axis, y_axis, z_axis], axis=-1)
+    rotation = frame_from_three_points(p1, p2, p3)
     name_col = columns.get("name")
     return Measurements(
         q=q,
@@ -111,12 +108,3 @@ def read_three_smr(
         joint_types=joint_types,
         names=None if name_col is None else [fields[name_col.index] for _, fields in table.records],
     )
-
-
-def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    # atan2 form: accurate near 0 and 180 degrees; 0 if either vector is zero.
-    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.einsum("ij,ij->i", u, v))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)

@@ -39,6 +39,8 @@ __all__ = [
     "perpendicular_basis",
     "cross",
     "rotation_aligning_z",
+    "triangle_min_angle",
+    "frame_from_three_points",
 ]
 
 
@@ -369,3 +371,35 @@ def rotation_aligning_z(u: np.ndarray) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     w1, w2 = perpendicular_basis(u)
     return np.stack([w1, w2, u / np.sqrt(np.sum(u * u, axis=-1, keepdims=True))], axis=-1)
+
+
+def triangle_min_angle(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
+    """Smallest interior angle (rad) of the triangles ``p1 p2 p3`` (…×3 each → …).
+
+    0 where two corners coincide; near 0 for (nearly) collinear points, where
+    :func:`frame_from_three_points` is ill-defined.
+    """
+    return np.minimum(np.minimum(_angle(p2 - p1, p3 - p1), _angle(p1 - p2, p3 - p2)), _angle(p1 - p3, p2 - p3))
+
+
+def frame_from_three_points(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
+    """Orientation of the frame three points span (…×3 each → …×3×3).
+
+    The frame has its origin at ``p1``, its x axis from ``p1`` toward ``p2``, its z axis along
+    the normal ``(p2 − p1) × (p3 − p1)`` and ``y = z × x``. The columns of the result are these
+    axes in the points' frame, so it maps frame coordinates to the points' frame (with ``p1`` as
+    translation). Collinear points give NaN; check :func:`triangle_min_angle` first.
+    """
+    x_axis = _unit(p2 - p1)
+    z_axis = _unit(np.cross(p2 - p1, p3 - p1))
+    y_axis = np.cross(z_axis, x_axis)
+    return np.stack([x_axis, y_axis, z_axis], axis=-1)
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # atan2 form: accurate near 0 and 180 degrees; 0 if either vector is zero.
+    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.einsum("...i,...i->...", u, v))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
