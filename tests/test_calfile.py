@@ -356,7 +356,7 @@ def test_recalibrate_from_a_calibration(rig, tmp_path, capsys):
     both = tmp_path / "both.csv"
     m = read_measurements(d / "meas.csv")
     more = read_measurements(d / "more.csv")
-    from kincal.io.measurements import Measurements
+    from kincal.measurements import Measurements
 
     write_measurements(both, Measurements(q=np.vstack([m.q, more.q]), position=np.vstack([m.position, more.position]),
                                           quaternion=np.vstack([m.quaternion, more.quaternion])))
@@ -540,8 +540,8 @@ def test_report_rows_have_values(tmp_path):
 
 def test_residual_csv_names_poses(tmp_path):
     from kincal.calibration.calibrate import residual_table
-    from kincal.io.measurements import Measurements
     from kincal.io.residuals import write_residuals
+    from kincal.measurements import Measurements
 
     robot = load_robot("ur5e")
     (m,), _ = simulate_sets(robot, [40], 9)

@@ -11,10 +11,11 @@ import pytest
 
 from kincal.cli import main
 from kincal.io.calfile import load_calibration
-from kincal.io.measurements import Measurements, read_measurements, write_measurements
+from kincal.io.measurements import read_measurements, write_measurements
 from kincal.kinematics.convert import convert, fk_discrepancy
 from kincal.kinematics.models import frame_from_xyz_rpy
 from kincal.kinematics.transforms import exp_so3, matrix_to_quat, quat_to_matrix
+from kincal.measurements import Measurements
 from kincal.robots import builtin_names, load_robot
 
 DEG = np.pi / 180.0

@@ -20,14 +20,14 @@ from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.io.measurements import (
     WRITE_PRECISION,
-    Measurements,
     format_value,
-    import_tracker_export,
     read_joints,
     read_measurements,
     write_measurements,
     write_poses,
 )
+from kincal.io.tracker import import_tracker_export
+from kincal.measurements import Measurements
 from kincal.robots import load_robot
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -526,7 +526,7 @@ def test_calibrate_outlier_warning_names_the_point(tmp_path, capsys):
 
 
 def test_three_smr_names_are_kept(tmp_path):
-    from kincal.io.measurements import read_three_smr
+    from kincal.io.smr import read_three_smr
 
     path = write(tmp_path / "smr.csv", "name;q1;p1x;p1y;p1z;p2x;p2y;p2z;p3x;p3y;p3z\n"
                  "S1;10;0;0;0;100;0;0;30;80;0\nS2;20;0;0;0;0;100;0;-80;10;0\n")

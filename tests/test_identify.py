@@ -22,10 +22,10 @@ from kincal.calibration.identify import (
     residuals,
 )
 from kincal.errors import KincalInputError
-from kincal.io.measurements import Measurements
 from kincal.kinematics.convert import convert
 from kincal.kinematics.models import frame_from_xyz_rpy
 from kincal.kinematics.transforms import exp_so3, log_so3, matrix_to_quat
+from kincal.measurements import Measurements
 from kincal.robots import builtin_names, load_robot
 
 ROBOTS = builtin_names()

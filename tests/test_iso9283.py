@@ -231,7 +231,8 @@ def test_cli_plan_simulate_calibrate_evaluate(tmp_path, capsys):
 
 
 def test_cli_evaluate_without_calibration_takes_base_frame_positions(tmp_path, tx60, plan, sim):
-    from kincal.io.measurements import Measurements, write_measurements
+    from kincal.io.measurements import write_measurements
+    from kincal.measurements import Measurements
 
     # The measured run mapped into the base frame, target at the flange: what a tracker aligned to the
     # robot's base reports. Then the nominal AP is the truth's AP against the nominal arm.

@@ -16,20 +16,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from kincal.errors import KincalError, KincalInputError
 from kincal import fileio
+from kincal.errors import KincalError, KincalInputError
 from kincal.fileio import atomic_write_bytes, atomic_write_text, file_sha256
 from kincal.io.measurements import (
-    Measurements,
-    matrix_to_quat,
-    quat_to_matrix,
     read_joints,
     read_measurements,
-    read_three_smr,
-    read_tracker_export,
     write_measurements,
     write_poses,
 )
+from kincal.io.smr import read_three_smr
+from kincal.io.tracker import read_tracker_export
+from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
+from kincal.measurements import Measurements
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

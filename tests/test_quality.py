@@ -23,9 +23,10 @@ from kincal.calibration.quality import (
 from kincal.cli import main
 from kincal.cli.app import cli
 from kincal.errors import KincalInputError
-from kincal.io.measurements import Measurements, write_measurements
+from kincal.io.measurements import write_measurements
 from kincal.kinematics.convert import to_hayati_mdh
 from kincal.kinematics.transforms import exp_so3, make_T
+from kincal.measurements import Measurements
 from kincal.robots import builtin_names, load_robot
 from kincal.sim.simulate import simulate_sets
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.io.measurements import Measurements
 from kincal.kinematics.transforms import make_T, rotz
+from kincal.measurements import Measurements
 from kincal.robots import load_robot
 from kincal.sim.simulate import Rig, paper_cube, simulate
 

@@ -9,9 +9,9 @@ import pytest
 
 from kincal.calibration.calibrate import calibrate
 from kincal.errors import KincalInputError
-from kincal.io.measurements import Measurements
 from kincal.kinematics.convert import convert
 from kincal.kinematics.transforms import exp_so3, make_T, matrix_to_quat
+from kincal.measurements import Measurements
 from kincal.report import write_calibration_report, write_experiment_report
 from kincal.robots import load_robot
 

@@ -23,8 +23,9 @@ from kincal.calibration.uncertainty import (
 from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.io.calfile import load_calibration, save_calibration
-from kincal.io.measurements import Measurements, write_joints, write_measurements
+from kincal.io.measurements import write_joints, write_measurements
 from kincal.kinematics.transforms import matrix_to_quat
+from kincal.measurements import Measurements
 from kincal.robots import load_robot
 from kincal.sim.simulate import paper_cube, simulate_sets
 

@@ -25,10 +25,10 @@ import numpy as np
 from .. import __version__
 from ..errors import KincalInputError
 from ..fileio import file_sha256
-from ..io.measurements import Measurements
 from ..kinematics.convert import convert, fk_discrepancy, paper_cpa, to_hayati_mdh
 from ..kinematics.models import HayatiMDHModel, KinematicModel
 from ..kinematics.transforms import inv_T
+from ..measurements import Measurements
 from ..robots import Robot
 from .identify import (
     FitResult,

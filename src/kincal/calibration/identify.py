@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KincalError, KincalInputError
-from ..io.measurements import Measurements
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error, skew
+from ..measurements import Measurements
 
 __all__ = [
     "ERROR_MODELS",

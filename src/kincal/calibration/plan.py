@@ -39,9 +39,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import KincalInputError
-from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
+from ..measurements import Measurements
 from ..robots import Robot
 from .calibrate import minimum_poses
 from .identify import Identifiability, Weights, analyze, column_scale, identification_jacobian

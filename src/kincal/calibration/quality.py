@@ -46,10 +46,10 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ..errors import KincalInputError, StrictQualityError
-from ..io.measurements import Measurements
 from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_hayati_mdh
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
+from ..measurements import Measurements
 from .identify import Weights, fit_rig
 
 __all__ = [

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..io.measurements import Measurements
+from ..measurements import Measurements
 from .identify import FitResult, Weights, _normal_equations, _rows, levenberg_marquardt
 
 __all__ = ["Dropped", "Elimination", "critical_t", "backward_elimination"]

@@ -68,7 +68,9 @@ import numpy as np
 
 from kincal.errors import KincalInputError
 from kincal.fileio import atomic_write_bytes
-from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
+from kincal.kinematics.transforms import matrix_to_quat
+
+# Measurements (used here too): re-exported for kincal.cli until the merge
 from kincal.measurements import Measurements, as_joint_types
 
 from .columns import (
@@ -85,26 +87,18 @@ from .columns import (
     simple_columns,
     unit_quaternions,
 )
-from .smr import read_three_smr
+from .smr import read_three_smr  # noqa: F401  re-exported for kincal.cli until the merge
 from .table import Table, gc_paused, parse_groups, read_table
-from .tracker import PointRef, TrackerImport, import_tracker_export, read_tracker_export
+from .tracker import import_tracker_export  # noqa: F401  re-exported for kincal.cli until the merge
 
 __all__ = [
-    "Measurements",
-    "PointRef",
-    "TrackerImport",
     "WRITE_PRECISION",
     "format_value",
-    "import_tracker_export",
     "joint_table_columns",
-    "matrix_to_quat",
     "measurements_from_table",
-    "quat_to_matrix",
     "read_joints",
     "read_measurements",
     "read_targets",
-    "read_three_smr",
-    "read_tracker_export",
     "Targets",
     "write_joints",
     "write_table",

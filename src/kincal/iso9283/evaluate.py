@@ -14,8 +14,8 @@ import numpy as np
 
 from ..errors import KincalInputError
 from ..io.calfile import as_calibration
-from ..io.measurements import Measurements
 from ..kinematics.transforms import inv_T
+from ..measurements import Measurements
 from .metrics import MIN_CYCLES, distance_characteristics, orientation_angles, pose_characteristics
 from .plan import DISTANCE_PAIR
 

@@ -23,9 +23,9 @@ from .. import __version__
 from ..calibration.calibrate import CalibrationResult, calibrate
 from ..calibration.identify import error_statistics, levenberg_marquardt
 from ..errors import KincalInputError
-from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
+from ..measurements import Measurements
 from ..robots import load_robot
 from .simulate import simulate_sets
 from .workspace import experiment_regions, twin_rig

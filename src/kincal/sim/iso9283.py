@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..io.measurements import Measurements
 from ..iso9283.metrics import repeatability_factor
 from ..kinematics.transforms import exp_so3, matrix_to_quat
+from ..measurements import Measurements
 from .simulate import Truth, _seed_sequence, simulate_sets
 
 __all__ = ["IsoSimulation", "measure_iso9283", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",

@@ -44,10 +44,10 @@ from typing import Sequence
 
 import numpy as np
 
-from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.models import KinematicModel, ZRMModel
 from ..kinematics.transforms import exp_so3, inv_T, is_rigid, make_T, matrix_to_quat, rotz, rpy_to_matrix
+from ..measurements import Measurements
 
 __all__ = [
     "GeometricErrors",
