@@ -94,9 +94,9 @@ except ImportError:  # running from a checkout without installing
 import kincal  # noqa: E402
 from kincal.calibration.calibrate import calibrate  # noqa: E402
 from kincal.calibration.identify import Weights, analyze, levenberg_marquardt, register_rig  # noqa: E402
-from kincal.io.measurements import Measurements  # noqa: E402
 from kincal.kinematics.convert import to_zrm  # noqa: E402
 from kincal.kinematics.transforms import exp_so3, make_T, matrix_to_quat, rotx, roty, rotz  # noqa: E402
+from kincal.measurements import Measurements  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
 from kincal.sim.simulate import sample_poses  # noqa: E402
 

@@ -53,7 +53,7 @@ np.savez(path, q=m.q, position=m.position, quaternion=m.quaternion, sigma_p=m.si
 
 _CALIBRATE = """
 import resource, sys, time, numpy as np
-from kincal.io.measurements import Measurements
+from kincal.measurements import Measurements
 from kincal.robots import load_robot
 from kincal.calibration.calibrate import calibrate
 d = np.load(sys.argv[1])

@@ -97,8 +97,8 @@ import kincal  # noqa: E402
 from kincal.calibration.calibrate import calibrate  # noqa: E402
 from kincal.calibration.identify import Weights, analyze, levenberg_marquardt, register_rig  # noqa: E402
 from kincal.io.exports import urdf_text  # noqa: E402
-from kincal.io.measurements import Measurements  # noqa: E402
 from kincal.kinematics.convert import to_craig_mdh, to_zrm  # noqa: E402
+from kincal.measurements import Measurements  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
 from kincal.sim.simulate import simulate_sets  # noqa: E402
 

@@ -55,9 +55,9 @@ import numpy as np  # noqa: E402
 from kincal.calibration.calibrate import calibrate  # noqa: E402
 from kincal.calibration.identify import error_statistics, levenberg_marquardt  # noqa: E402
 from kincal.calibration.plan import candidate_poses, plan_poses  # noqa: E402
-from kincal.io.measurements import Measurements  # noqa: E402
 from kincal.kinematics.convert import convert  # noqa: E402
 from kincal.kinematics.transforms import make_T, matrix_to_quat  # noqa: E402
+from kincal.measurements import Measurements  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
 from kincal.sim.experiment import true_model_at_commanded  # noqa: E402
 from kincal.sim.simulate import Region, measure, paper_cube, simulate_sets  # noqa: E402
