@@ -1,4 +1,4 @@
-"""Pose measurements of a serial robot: data container, readers and writers.
+"""Pose measurements of a serial robot: the native CSV format, its readers and writers.
 
 A calibration data set is a list of robot poses.  For each pose the joint
 values are known from the controller and an external instrument (usually a
@@ -56,6 +56,11 @@ comment lines, the delimiter is a comma and numbers are plain decimals
 
 Every problem with a file raises :class:`~kincal.errors.KincalInputError`
 naming the file, the line and the column, with a hint on how to fix it.
+
+The data set itself is :class:`kincal.measurements.Measurements`. Files are read into
+rows by :mod:`kincal.io.table` and their columns checked by :mod:`kincal.io.columns`;
+tracker exports and three-SMR files have their own readers, :mod:`kincal.io.tracker`
+and :mod:`kincal.io.smr`.
 """
 
 from __future__ import annotations
