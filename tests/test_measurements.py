@@ -16,20 +16,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from kincal.errors import KincalError, KincalInputError
 from kincal import fileio
+from kincal.errors import KincalError, KincalInputError
 from kincal.fileio import atomic_write_bytes, atomic_write_text, file_sha256
 from kincal.io.measurements import (
-    Measurements,
-    matrix_to_quat,
-    quat_to_matrix,
     read_joints,
     read_measurements,
-    read_three_smr,
-    read_tracker_export,
     write_measurements,
     write_poses,
 )
+from kincal.io.smr import read_three_smr
+from kincal.io.tracker import read_tracker_export
+from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
+from kincal.measurements import Measurements
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -968,7 +967,7 @@ _CELLS = st.one_of(
 def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
     from types import SimpleNamespace
 
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     records = [(i + 2, [c.strip() for c in row]) for i, row in enumerate(rows)]
     table = SimpleNamespace(decimal_comma=False, file="m.csv")
@@ -993,7 +992,7 @@ def test_quick_number_path_agrees_with_the_cell_by_cell_one(rows):
 def test_quick_split_agrees_with_csv(line, delimiter):
     import csv
 
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     ref = line.strip().replace("\t", " ") if delimiter == " " else line
     try:
@@ -1006,7 +1005,7 @@ def test_quick_split_agrees_with_csv(line, delimiter):
 
 
 def test_quick_number_path_in_blocks(monkeypatch):
-    from kincal.io import measurements as mio
+    from kincal.io import table as mio
 
     rng = np.random.default_rng(4)
     values = rng.normal(0, 1e3, (10, 3))
