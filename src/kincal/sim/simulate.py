@@ -82,13 +82,6 @@ CHARACTERISTIC_LENGTH_MM = 1000.0
 _TRUTH_FORMAT = "kincal-truth/1"
 
 
-def _generator(rng) -> np.random.Generator:
-    """A Generator from a Generator, a SeedSequence, an int or None."""
-    if isinstance(rng, np.random.Generator):
-        return rng
-    return np.random.default_rng(rng)
-
-
 def _frozen_T(T, name: str) -> np.ndarray:
     a = np.array(T, dtype=float)
     if a.shape != (4, 4) or not np.all(np.isfinite(a)):
@@ -172,7 +165,7 @@ def perturb_model(model: KinematicModel, errors: GeometricErrors = GeometricErro
         Joint zero offsets, rad (revolute) / mm (prismatic), σ = ``errors.joint_offset_rad`` /
         ``errors.joint_offset_mm``. The arm moves to ``q_true = q_commanded + joint_offsets``.
     """
-    rng = _generator(rng)
+    rng = np.random.default_rng(rng)
     zrm = convert(model, "zrm")
     n = zrm.n_joints
     sig = np.zeros(len(zrm.error_names))
@@ -628,7 +621,7 @@ def random_rig(rng=None, *, distance_mm=(2000.0, 4000.0), height_mm=(0.0, 1000.0
     -------
     Rig
     """
-    rng = _generator(rng)
+    rng = np.random.default_rng(rng)
     d = rng.uniform(*distance_mm)
     az = rng.uniform(-np.pi, np.pi)
     h = rng.uniform(*height_mm)
@@ -837,7 +830,7 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
         If fewer than ``n`` configurations pass after ``max_tries`` draws (region out of reach,
         thresholds too strict), or the limits shrunk by the margin are empty.
     """
-    rng = _generator(rng)
+    rng = np.random.default_rng(rng)
     model = robot.model if true_model is None else true_model
     if target is not None:
         model = model.with_frames(tool=model.tool @ _frozen_T(target, "target"))
@@ -1038,7 +1031,7 @@ def measure(truth: Truth, q: np.ndarray, rng=None, orientation: bool = True) -> 
     Measurements
         As in :func:`simulate_sets`: positions in the tracker frame (mm), ``sigma_p`` / ``sigma_r``.
     """
-    return _measure(truth, np.atleast_2d(np.asarray(q, float)), _generator(rng), orientation)
+    return _measure(truth, np.atleast_2d(np.asarray(q, float)), np.random.default_rng(rng), orientation)
 
 
 def _measure(truth: Truth, q: np.ndarray, rng: np.random.Generator, orientation: bool) -> Measurements:
