@@ -231,10 +231,10 @@ def _feasible(robot, pts, rotations, seeds, ref: int):
 
 
 def _well_conditioned(robot, q_controller) -> np.ndarray:
-    from ..sim.simulate import CHARACTERISTIC_LENGTH_MM, _min_singular_value
+    from ..sim.simulate import CHARACTERISTIC_LENGTH_MM, jacobian_min_singular_value
 
-    return _min_singular_value(robot.model, robot.to_model_joints(q_controller),
-                               CHARACTERISTIC_LENGTH_MM) >= MIN_SINGULAR_VALUE
+    return jacobian_min_singular_value(robot.model, robot.to_model_joints(q_controller),
+                                       CHARACTERISTIC_LENGTH_MM) >= MIN_SINGULAR_VALUE
 
 
 def reach_positions(robot, cube: Cube, seed: int = 0) -> dict[str, np.ndarray]:

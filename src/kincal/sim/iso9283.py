@@ -23,7 +23,7 @@ import numpy as np
 from ..io.measurements import Measurements
 from ..iso9283.metrics import repeatability_factor
 from ..kinematics.transforms import exp_so3, matrix_to_quat
-from .simulate import Truth, _seed_sequence, simulate_sets
+from .simulate import Truth, seed_sequence, simulate_sets
 
 __all__ = ["IsoSimulation", "measure_iso9283", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",
            "TRACKER_SHORT_TERM_SIGMA_MM"]
@@ -108,7 +108,7 @@ def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
     # Children 3, 4, … of the seed: the arm, rig and sets of simulate_sets are the first three.
     if run < 0:
         raise ValueError("run must be ≥ 0")
-    rng = np.random.default_rng(np.random.SeedSequence(_seed_sequence(truth.seed).entropy).spawn(4 + run)[3 + run])
+    rng = np.random.default_rng(np.random.SeedSequence(seed_sequence(truth.seed).entropy).spawn(4 + run)[3 + run])
     N = len(q)
     T = truth.true_poses(q)
     sigma_r = rep / repeatability_factor()

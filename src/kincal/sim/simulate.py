@@ -71,6 +71,9 @@ __all__ = [
     "truth_from_dict",
     "STANDARD_GRAVITY",
     "CHARACTERISTIC_LENGTH_MM",
+    "frozen_transform",
+    "jacobian_min_singular_value",
+    "seed_sequence",
 ]
 
 #: Standard acceleration of gravity, m/s² (ISO 80000-3).
@@ -82,7 +85,26 @@ CHARACTERISTIC_LENGTH_MM = 1000.0
 _TRUTH_FORMAT = "kincal-truth/1"
 
 
-def _frozen_T(T, name: str) -> np.ndarray:
+def frozen_transform(T, name: str) -> np.ndarray:
+    """A checked, read-only float copy of a rigid transform.
+
+    Parameters
+    ----------
+    T : (4, 4) array_like
+        Homogeneous transform, mm.
+    name : str
+        What ``T`` is, for the error message.
+
+    Returns
+    -------
+    (4, 4) ndarray
+        Not writeable.
+
+    Raises
+    ------
+    ValueError
+        If ``T`` is not a finite 4×4 array or its rotation block is not orthonormal.
+    """
     a = np.array(T, dtype=float)
     if a.shape != (4, 4) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be a finite 4×4 transform, got shape {a.shape}")
@@ -541,8 +563,8 @@ class Rig:
     repeatability_coverage: float = 3.0
 
     def __post_init__(self):
-        object.__setattr__(self, "tracker_T_base", _frozen_T(self.tracker_T_base, "Rig.tracker_T_base"))
-        object.__setattr__(self, "flange_T_target", _frozen_T(self.flange_T_target, "Rig.flange_T_target"))
+        object.__setattr__(self, "tracker_T_base", frozen_transform(self.tracker_T_base, "Rig.tracker_T_base"))
+        object.__setattr__(self, "flange_T_target", frozen_transform(self.flange_T_target, "Rig.flange_T_target"))
         for name in ("mpe_const_mm", "mpe_per_m_mm", "orientation_mpe_rad"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
@@ -750,7 +772,23 @@ def _wrist_measure(frames: np.ndarray, joint_types) -> np.ndarray | None:
     return np.linalg.norm(np.cross(frames[:, n - 3, :3, 2], frames[:, n - 1, :3, 2]), axis=-1)
 
 
-def _min_singular_value(model: KinematicModel, q: np.ndarray, length_mm: float) -> np.ndarray:
+def jacobian_min_singular_value(model: KinematicModel, q: np.ndarray, length_mm: float) -> np.ndarray:
+    """Smallest singular value of the target's dimensionless joint Jacobian, the conditioning test of
+    :func:`sample_poses`.
+
+    Parameters
+    ----------
+    model : KinematicModel
+    q : (N, n) array
+        Model joint values, rad / mm.
+    length_mm : float
+        Characteristic length, mm (:data:`CHARACTERISTIC_LENGTH_MM`).
+
+    Returns
+    -------
+    (N,) ndarray
+        Dimensionless.
+    """
     # Dimensionless: position rows per length_mm, and a prismatic joint's column per length_mm of
     # travel (a revolute column is already per radian), so a track or a SCARA quill counts as much
     # as a joint turning a 1 m lever.
@@ -833,7 +871,7 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
     rng = np.random.default_rng(rng)
     model = robot.model if true_model is None else true_model
     if target is not None:
-        model = model.with_frames(tool=model.tool @ _frozen_T(target, "target"))
+        model = model.with_frames(tool=model.tool @ frozen_transform(target, "target"))
     lim = np.asarray(robot.limits, float)
     lo, hi = lim[:, 0] + limit_margin, lim[:, 1] - limit_margin
     if np.any(lo >= hi):
@@ -854,7 +892,7 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
             if w is not None:
                 q, qm = q[w >= min_wrist_sin], qm[w >= min_wrist_sin]
         if len(q) and min_singular_value > 0:
-            keep = _min_singular_value(model, qm, CHARACTERISTIC_LENGTH_MM) >= min_singular_value
+            keep = jacobian_min_singular_value(model, qm, CHARACTERISTIC_LENGTH_MM) >= min_singular_value
             q, qm = q[keep], qm[keep]
         if len(q) and accept is not None:
             keep = np.asarray(accept(qm, model.fk(qm)), dtype=bool)
@@ -1031,11 +1069,8 @@ def measure(truth: Truth, q: np.ndarray, rng=None, orientation: bool = True) -> 
     Measurements
         As in :func:`simulate_sets`: positions in the tracker frame (mm), ``sigma_p`` / ``sigma_r``.
     """
-    return _measure(truth, np.atleast_2d(np.asarray(q, float)), np.random.default_rng(rng), orientation)
-
-
-def _measure(truth: Truth, q: np.ndarray, rng: np.random.Generator, orientation: bool) -> Measurements:
-    """Noisy measurements of the commanded configurations ``q``; always draws all noise terms."""
+    q = np.atleast_2d(np.asarray(q, float))
+    rng = np.random.default_rng(rng)
     N = len(q)
     T = truth.true_poses(q)
     p_true = T[:, :3, 3]
@@ -1055,7 +1090,19 @@ def _measure(truth: Truth, q: np.ndarray, rng: np.random.Generator, orientation:
                         joint_types=truth.true_model.joint_types)
 
 
-def _seed_sequence(seed) -> np.random.SeedSequence:
+def seed_sequence(seed) -> np.random.SeedSequence:
+    """The :class:`numpy.random.SeedSequence` a simulation draws from.
+
+    Parameters
+    ----------
+    seed : int, numpy.random.SeedSequence or None
+        None draws fresh entropy.
+
+    Raises
+    ------
+    TypeError
+        For a Generator: the truth records the seed, which a Generator does not give.
+    """
     if isinstance(seed, np.random.SeedSequence):
         return seed
     if isinstance(seed, np.random.Generator):
@@ -1112,7 +1159,7 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
         (tracker and repeatability combined in quadrature), ``sigma_r`` = the probe's σ_r.
     truth : Truth
     """
-    ss = _seed_sequence(seed)
+    ss = seed_sequence(seed)
     arm_ss, rig_ss, sets_ss = ss.spawn(3)
     true_model, offsets = perturb_model(robot.model, errors, np.random.default_rng(arm_ss))
     if rig is None:
@@ -1139,7 +1186,7 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
     for size, reg, child in zip(sizes, regions, sets_ss.spawn(len(sizes))):
         rng = np.random.default_rng(child)
         q = sample_poses(robot, size, rng, region=reg, target=rig.flange_T_target, **sampling)
-        out.append(_measure(truth, q, rng, orientation))
+        out.append(measure(truth, q, rng, orientation))
     return out, truth
 
 
