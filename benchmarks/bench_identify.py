@@ -98,7 +98,7 @@ from kincal.io.measurements import Measurements  # noqa: E402
 from kincal.kinematics.convert import to_zrm  # noqa: E402
 from kincal.kinematics.transforms import exp_so3, make_T, matrix_to_quat, rotx, roty, rotz  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
-from kincal.sim.simulate import sample_poses  # noqa: E402
+from kincal.robots.workspace import sample_poses  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SEED = 20261213

@@ -42,7 +42,8 @@ def _env() -> dict:
 _SIMULATE = """
 import sys, numpy as np
 from kincal.robots import load_robot
-from kincal.sim.simulate import simulate_sets, paper_cube
+from kincal.sim.simulate import simulate_sets
+from kincal.robots.workspace import paper_cube
 import time
 n, path = int(sys.argv[1]), sys.argv[2]
 c = time.process_time()

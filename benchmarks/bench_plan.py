@@ -59,8 +59,10 @@ from kincal.io.measurements import Measurements  # noqa: E402
 from kincal.kinematics.convert import convert  # noqa: E402
 from kincal.kinematics.transforms import make_T, matrix_to_quat  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
+from kincal.robots.workspace import Region, paper_cube  # noqa: E402
 from kincal.sim.experiment import true_model_at_commanded  # noqa: E402
-from kincal.sim.simulate import Region, measure, paper_cube, simulate_sets  # noqa: E402
+from kincal.sim.simulate import simulate_sets  # noqa: E402
+from kincal.sim.truth import measure  # noqa: E402
 
 SIZES = (15, 20, 25, 30, 50)
 TARGET = make_T(None, np.array([0.0, 0.0, 100.0]))

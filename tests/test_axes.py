@@ -13,7 +13,8 @@ from kincal.calibration.quality import complete_count
 from kincal.cli import main
 from kincal.kinematics.convert import convert, fk_discrepancy
 from kincal.robots import load_robot
-from kincal.sim.simulate import sample_poses, simulate_sets, travel_centre
+from kincal.robots.workspace import sample_poses, travel_centre
+from kincal.sim.simulate import simulate_sets
 
 
 def test_complete_count_counts_prismatic_joints_as_two():

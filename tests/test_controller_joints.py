@@ -25,8 +25,10 @@ from kincal.io.measurements import write_measurements
 from kincal.kinematics.convert import convert
 from kincal.kinematics.transforms import quat_to_matrix
 from kincal.robots import JointMap, load_robot, robot_from_dict, robot_to_dict, save_robot
+from kincal.robots.workspace import Region
 from kincal.sim.experiment import _truth_meas, true_model_at_commanded
-from kincal.sim.simulate import Region, simulate_sets, truth_from_dict
+from kincal.sim.simulate import simulate_sets
+from kincal.sim.truth import truth_from_dict
 
 DEG = np.pi / 180.0
 FANUC = "fanuc-r2000ic-165f"

@@ -17,7 +17,8 @@ import pytest
 
 from kincal.cli import main
 from kincal.robots import load_robot
-from kincal.sim.simulate import paper_cube, paper_regions, sample_poses, simulate_sets
+from kincal.robots.workspace import paper_cube, paper_regions, sample_poses
+from kincal.sim.simulate import simulate_sets
 from kincal.sim.workspace import carrier_joints, experiment_regions, experiment_rig
 
 NEW_ARMS = ("franka-panda", "staubli-tx60-track", "adept-cobra600")
@@ -187,7 +188,7 @@ def test_a_paper_method_that_refuses_the_arm_is_reported_not_run(tmp_path):
 
 
 def test_compliance_defaults_that_do_not_fit_the_arm_fail_at_once():
-    from kincal.sim.simulate import Compliance
+    from kincal.sim.gravity import Compliance
 
     with pytest.raises(ValueError, match="franka-panda has 7 joints: default joint stiffness"):
         Compliance.for_robot(load_robot("franka-panda"))

@@ -7,7 +7,7 @@ import pytest
 
 from kincal.kinematics.ik import RELEASED_WEIGHT, redundancy_weights, solve_ik
 from kincal.robots import load_robot
-from kincal.sim.simulate import perturb_model
+from kincal.sim.errors import perturb_model
 
 SCALE = {"R": 1.0, "P": 1e-3}
 

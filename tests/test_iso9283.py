@@ -287,8 +287,9 @@ def test_cli_plan_with_calibration_compensates_the_joints(tmp_path):
 def test_simulated_evaluation_before_and_after_calibration(tx60):
     from kincal.calibration.calibrate import calibrate
     from kincal.iso9283.plan import cube_from_spec
+    from kincal.robots.workspace import paper_cube
     from kincal.sim.iso9283 import simulated_evaluation
-    from kincal.sim.simulate import paper_cube, simulate_sets
+    from kincal.sim.simulate import simulate_sets
 
     (meas,), _ = simulate_sets(tx60, [50], seed=2, region=paper_cube())
     cube = cube_from_spec(tx60, [-185.464, -370.292, 370.281], 200.0)

@@ -4,7 +4,8 @@ import numpy as np
 
 from kincal.calibration.calibrate import calibrate
 from kincal.robots import load_robot
-from kincal.sim.simulate import paper_cube, simulate
+from kincal.robots.workspace import paper_cube
+from kincal.sim.simulate import simulate
 
 
 def test_paper_zrm_redundancy_matches_table_2():

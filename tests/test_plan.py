@@ -13,7 +13,7 @@ from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.kinematics.transforms import make_T
 from kincal.robots import load_robot
-from kincal.sim.simulate import Region
+from kincal.robots.workspace import Region
 
 TX60 = load_robot("staubli-tx60")
 TARGET = make_T(None, np.array([0.0, 0.0, 100.0]))
@@ -204,7 +204,7 @@ def test_plan_position_only_counts_27_parameters():
 
 def test_candidates_reuse_the_simulator_sampler():
     q = candidate_poses(TX60, 50, 5, region=CUBE, flange_T_target=TARGET, limit_margin=0.0)
-    from kincal.sim.simulate import sample_poses
+    from kincal.robots.workspace import sample_poses
 
     assert np.array_equal(q, sample_poses(TX60, 50, 5, region=CUBE, target=TARGET))
 
@@ -266,7 +266,8 @@ def test_cli_plan_accuracy_region(tmp_path, capsys):
 
 
 def test_simulator_measures_given_configurations():
-    from kincal.sim.simulate import measure, simulate_sets
+    from kincal.sim.simulate import simulate_sets
+    from kincal.sim.truth import measure
 
     (cal,), truth = simulate_sets(TX60, (5,), 3)
     q = candidate_poses(TX60, 200, 1, flange_T_target=TARGET)

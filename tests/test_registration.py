@@ -7,7 +7,9 @@ from kincal.calibration.calibrate import calibrate
 from kincal.io.measurements import Measurements
 from kincal.kinematics.transforms import make_T, rotz
 from kincal.robots import load_robot
-from kincal.sim.simulate import Rig, paper_cube, simulate
+from kincal.robots.workspace import paper_cube
+from kincal.sim.rig import Rig
+from kincal.sim.simulate import simulate
 
 
 @pytest.mark.parametrize("yaw_deg", [-180, -135, -60, 0, 45, 100, 179])

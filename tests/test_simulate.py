@@ -10,22 +10,12 @@ import pytest
 from kincal.kinematics.models import ZRMModel
 from kincal.kinematics.transforms import log_so3, make_T, quat_to_matrix, rpy_to_matrix
 from kincal.robots import load_robot
-from kincal.sim.simulate import (
-    Compliance,
-    GeometricErrors,
-    Region,
-    Rig,
-    gravity_deflection,
-    gravity_torques,
-    paper_cube,
-    paper_regions,
-    perturb_model,
-    random_rig,
-    sample_poses,
-    simulate,
-    simulate_sets,
-    truth_from_dict,
-)
+from kincal.robots.workspace import Region, paper_cube, paper_regions, sample_poses
+from kincal.sim.errors import GeometricErrors, perturb_model
+from kincal.sim.gravity import Compliance, gravity_deflection, gravity_torques
+from kincal.sim.rig import Rig, random_rig
+from kincal.sim.simulate import simulate, simulate_sets
+from kincal.sim.truth import truth_from_dict
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,9 @@ from kincal.kinematics.convert import convert
 from kincal.kinematics.transforms import rotation_error
 from kincal.robots import load_robot
 from kincal.sim.experiment import transmission_study
-from kincal.sim.simulate import Transmission, simulate_sets, truth_from_dict
+from kincal.sim.simulate import simulate_sets
+from kincal.sim.transmission import Transmission
+from kincal.sim.truth import truth_from_dict
 
 TX60 = load_robot("staubli-tx60")
 

@@ -26,7 +26,8 @@ from kincal.io.calfile import load_calibration, save_calibration
 from kincal.io.measurements import Measurements, write_joints, write_measurements
 from kincal.kinematics.transforms import matrix_to_quat
 from kincal.robots import load_robot
-from kincal.sim.simulate import paper_cube, simulate_sets
+from kincal.robots.workspace import paper_cube
+from kincal.sim.simulate import simulate_sets
 
 TX60 = load_robot("staubli-tx60")
 

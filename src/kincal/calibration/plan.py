@@ -34,7 +34,6 @@ variance from below, so a plan's distance from it shows what a better search cou
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,11 +42,9 @@ from ..io.measurements import Measurements
 from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
 from ..robots import Robot
+from ..robots.workspace import Region, sample_poses
 from .calibrate import minimum_poses
 from .identify import Identifiability, Weights, analyze, column_scale, identification_jacobian
-
-if TYPE_CHECKING:
-    from ..sim.simulate import Region
 
 __all__ = ["CRITERIA", "TARGET_ACCEPTANCE_DEG", "SHORTLIST", "Tracker", "candidate_poses", "select_poses",
            "Plan", "plan_poses", "design_measurements", "i_optimal_bound"]
@@ -164,8 +161,6 @@ def candidate_poses(robot: Robot, n: int, rng=None, region=None, flange_T_target
     KincalInputError
         Nothing (or too little) of the region is reachable, or nothing there is visible from the tracker.
     """
-    from ..sim.simulate import sample_poses
-
     model = robot.model if flange_T_target is None else robot.model.with_frames(
         tool=robot.model.tool @ flange_T_target)
     accept = None

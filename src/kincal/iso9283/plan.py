@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics.transforms import make_T
+from ..robots.workspace import CHARACTERISTIC_LENGTH_MM, jacobian_min_singular_value, sample_poses
 from .metrics import MIN_CYCLES
 
 __all__ = ["Cube", "Plan", "CORNER_SIGNS", "POSITION_CORNERS", "SEQUENCE", "DISTANCE_PAIR",
@@ -164,8 +165,6 @@ def _raise_unreachable(robot, cube, each):
 
 def _workspace_samples(robot, seed, n=2000):
     """Random well-conditioned configurations: (controller joints (n, dof), base_T_tool (n, 4, 4))."""
-    from ..sim.simulate import sample_poses
-
     q = sample_poses(robot, n, np.random.default_rng(seed))
     return q, robot.model.fk(robot.to_model_joints(q))
 
@@ -231,8 +230,6 @@ def _feasible(robot, pts, rotations, seeds, ref: int):
 
 
 def _well_conditioned(robot, q_controller) -> np.ndarray:
-    from ..sim.simulate import CHARACTERISTIC_LENGTH_MM, jacobian_min_singular_value
-
     return jacobian_min_singular_value(robot.model, robot.to_model_joints(q_controller),
                                        CHARACTERISTIC_LENGTH_MM) >= MIN_SINGULAR_VALUE
 

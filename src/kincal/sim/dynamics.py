@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics.convert import convert
-from .simulate import Compliance
+from .gravity import Compliance
 
 __all__ = ["cad_dynamics"]
 

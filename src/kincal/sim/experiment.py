@@ -172,7 +172,7 @@ def transmission_study(seed: int = 1, robot="staubli-tx60", transmission=None, n
         (amplitude µrad, phase deg per joint).
     """
     from ..calibration.transmission import harmonic_table
-    from .simulate import Transmission
+    from .transmission import Transmission
 
     robot = load_robot(robot) if isinstance(robot, str) else robot
     layout = experiment_regions(robot)  # the arm's boxes and tracker, as run_trial's

@@ -23,7 +23,8 @@ import numpy as np
 from ..io.measurements import Measurements
 from ..iso9283.metrics import repeatability_factor
 from ..kinematics.transforms import exp_so3, matrix_to_quat
-from .simulate import Truth, seed_sequence, simulate_sets
+from .simulate import seed_sequence, simulate_sets
+from .truth import Truth
 
 __all__ = ["IsoSimulation", "measure_iso9283", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",
            "TRACKER_SHORT_TERM_SIGMA_MM"]

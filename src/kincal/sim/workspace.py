@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .simulate import Region, Rig, paper_cube, paper_regions, random_rig, sample_poses
+from ..robots.workspace import Region, paper_cube, paper_regions, sample_poses
+from .rig import Rig, random_rig
 
 __all__ = ["PAPER_ROBOT", "ExperimentRegions", "carrier_joints", "experiment_regions", "experiment_rig", "twin_rig"]
 
