@@ -45,48 +45,16 @@ from typing import Sequence
 import numpy as np
 
 from ..io.measurements import Measurements
-from ..robots.workspace import (  # noqa: F401  (re-exported until the importers are updated)
-    CHARACTERISTIC_LENGTH_MM,
-    Region,
-    frozen_transform,
-    jacobian_min_singular_value,
-    paper_cube,
-    paper_regions,
-    sample_poses,
-    travel_centre,
-)
+
+# Region, paper_cube, paper_regions, sample_poses, Compliance, Transmission: re-exported for kincal.cli until the merge
+from ..robots.workspace import Region, paper_cube, paper_regions, sample_poses, travel_centre  # noqa: F401
 from .errors import GeometricErrors, perturb_model
-from .gravity import STANDARD_GRAVITY, Compliance, gravity_deflection, gravity_torques  # noqa: F401
+from .gravity import Compliance
 from .rig import Rig, random_rig
 from .transmission import Transmission
-from .truth import Truth, measure, truth_from_dict, truth_to_dict  # noqa: F401
+from .truth import Truth, measure
 
-__all__ = [
-    "GeometricErrors",
-    "perturb_model",
-    "Compliance",
-    "gravity_torques",
-    "gravity_deflection",
-    "Transmission",
-    "Rig",
-    "random_rig",
-    "Region",
-    "paper_cube",
-    "paper_regions",
-    "sample_poses",
-    "travel_centre",
-    "measure",
-    "Truth",
-    "simulate",
-    "simulate_sets",
-    "truth_to_dict",
-    "truth_from_dict",
-    "STANDARD_GRAVITY",
-    "CHARACTERISTIC_LENGTH_MM",
-    "frozen_transform",
-    "jacobian_min_singular_value",
-    "seed_sequence",
-]
+__all__ = ["simulate_sets", "simulate", "seed_sequence"]
 
 
 def seed_sequence(seed) -> np.random.SeedSequence:
