@@ -22,12 +22,16 @@ import numpy as np
 from .. import __version__
 from ..calibration.calibrate import CalibrationResult, calibrate
 from ..calibration.identify import error_statistics, levenberg_marquardt
+from ..calibration.transmission import harmonic_table
 from ..errors import KincalInputError
 from ..io.measurements import Measurements
 from ..kinematics.convert import convert
-from ..kinematics.transforms import matrix_to_quat
+from ..kinematics.transforms import is_rigid, matrix_to_quat
 from ..robots import load_robot
+from .compensation import score_compensation
+from .iso9283 import simulated_evaluation
 from .simulate import simulate_sets
+from .transmission import Transmission
 from .workspace import experiment_regions, twin_rig
 
 __all__ = ["PAPER", "METHOD_LABELS", "run_trial", "run_experiment", "summary_table", "transmission_study"]
@@ -121,9 +125,6 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
                                        for k, v in r.items()} for r in rows]
     # Compensation: the test poses' true targets, commanded with the headline calibration's joints.
     head = "zrm-mdh" if "zrm-mdh" in results else methods[-1]
-    from ..kinematics.transforms import is_rigid
-    from .compensation import score_compensation
-
     if is_rigid(results[head].robot_model.base):  # the paper's fitted T0 has no rigid base to compensate in
         # Fewer than six joints (a SCARA) cannot reach a 6-D target: position targets then.
         full_pose = robot.n_joints >= 6
@@ -139,8 +140,6 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
     out["poses"] = {"calibration": _base_points(truth, cal), "test": _base_points(truth, sets[1]),
                     "regions": {n: _base_points(truth, m) for n, m in zip(names, sets[2:])}}
     if iso9283 and "zrm-mdh" in results:
-        from .iso9283 import simulated_evaluation
-
         out["iso9283"] = simulated_evaluation(robot, seed, results["zrm-mdh"], compliance=compliance or None,
                                               rig=truth.rig)
     boxes = {n: regions[n] for n in names} | {"cube": cube}
@@ -171,9 +170,6 @@ def transmission_study(seed: int = 1, robot="staubli-tx60", transmission=None, n
         (:func:`~kincal.calibration.transmission.harmonic_table`); ``true``: the true first harmonic
         (amplitude µrad, phase deg per joint).
     """
-    from ..calibration.transmission import harmonic_table
-    from .transmission import Transmission
-
     robot = load_robot(robot) if isinstance(robot, str) else robot
     layout = experiment_regions(robot)  # the arm's boxes and tracker, as run_trial's
     rig = twin_rig(robot, seed, layout)
@@ -298,8 +294,6 @@ def _executor(scheduler, workers):
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - depends on the optional extra
-        from ..errors import KincalInputError
-
         raise KincalInputError("--scheduler needs dask.distributed", hint="pip install 'kincal[dask]'") from exc
     if isinstance(scheduler, Client):
         client = scheduler
@@ -307,8 +301,6 @@ def _executor(scheduler, workers):
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as exc:
-            from ..errors import KincalInputError
-
             raise KincalInputError(f"cannot reach the dask scheduler {scheduler!r}: {exc}",
                                    hint="check the address (tcp://host:port) and that the scheduler runs") from None
     ex = client.get_executor()

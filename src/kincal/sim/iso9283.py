@@ -20,8 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..calibration.compensate import compensate_joints
+from ..io.calfile import as_calibration
 from ..io.measurements import Measurements
+from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
 from ..iso9283.metrics import repeatability_factor
+from ..iso9283.plan import largest_cube, make_plan
 from ..kinematics.transforms import exp_so3, matrix_to_quat
 from .simulate import seed_sequence, simulate_sets
 from .truth import Truth
@@ -140,11 +144,6 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
     ``rig`` is that calibration's rig when it was not the seed's default (``Truth.rig``).
     """
-    from ..calibration.compensate import compensate_joints
-    from ..io.calfile import as_calibration
-    from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
-    from ..iso9283.plan import largest_cube, make_plan
-
     cal = as_calibration(calibration)
     if cube is None:
         cube = largest_cube(robot, candidates=12, steps=9)  # a quick search: the demo budget is < 2 s

@@ -12,6 +12,7 @@ import numpy as np
 from ..io.measurements import Measurements
 from ..kinematics.models import KinematicModel, ZRMModel
 from ..kinematics.transforms import exp_so3, matrix_to_quat
+from ..robots import robot_from_dict, robot_to_dict
 from .errors import GeometricErrors
 from .gravity import Compliance, gravity_deflection
 from .rig import Rig
@@ -116,8 +117,6 @@ def truth_to_dict(truth: Truth) -> dict:
     degrees, convention ``zrm``); ``joint_offsets`` are in rad (mm for prismatic joints); the rig's
     matrices are nested lists (mm).
     """
-    from ..robots import robot_to_dict
-
     comp = None if truth.compliance is None else asdict(truth.compliance)
     return {
         "format": _TRUTH_FORMAT,
@@ -136,8 +135,6 @@ def truth_to_dict(truth: Truth) -> dict:
 
 def truth_from_dict(d: dict) -> Truth:
     """Inverse of :func:`truth_to_dict` (also accepts the mapping after a JSON round trip)."""
-    from ..robots import robot_from_dict
-
     if d.get("format") != _TRUTH_FORMAT:
         raise ValueError(f"not a kincal truth mapping (format {d.get('format')!r}, expected {_TRUTH_FORMAT!r})")
     true_robot = robot_from_dict(d["robot"], "<truth>")
