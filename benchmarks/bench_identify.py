@@ -14,7 +14,7 @@ on a real arm it would.)
 
 The rig: ``tracker_T_base`` is a seeded random frame 2–3 m from the robot (random yaw, tilt
 < 1°); the target sits about 100 mm from the flange (``flange_T_target`` translation
-(40, −25, 95) mm, rotated about 0.36 rad). Joint values come from :func:`kincal.sim.simulate.sample_poses`
+(40, −25, 95) mm, rotated about 0.36 rad). Joint values come from :func:`kincal.robots.workspace.sample_poses`
 (within the joint limits, away from singularities). Measurement noise is σ 0.01 mm per position axis and
 1e-4 rad per orientation axis. There are two calibration sets, of 50 and of 5,000 poses, and
 one validation set of 500 poses, noise-free, from the truth.

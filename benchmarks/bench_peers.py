@@ -12,7 +12,7 @@ For each arm (``staubli-tx60``, ``kuka-kr6-r900``) one seeded digital twin
 (:func:`kincal.sim.simulate.simulate_sets`: perturbed arm, random tracker 2–4 m away, tracker noise
 and repeatability of the robot's data sheet, no compliance) is measured at 50, 500 and 5,000
 random poses, plus 500 validation poses whose noise-free positions come from the truth
-(:meth:`~kincal.sim.simulate.Truth.true_poses`). Each set is used twice: full pose (position and
+(:meth:`~kincal.sim.truth.Truth.true_poses`). Each set is used twice: full pose (position and
 orientation) and position only (the same positions, orientations dropped). Every tool gets
 exactly these arrays (model joint values, tracker-frame positions in mm) and starts from the same
 nominal geometry and the same registered rig frames (:func:`~kincal.calibration.identify.register_rig`).

@@ -9,7 +9,7 @@ N in {15, 20, 25, 30, 50}:
 * planned: :func:`kincal.calibration.plan.plan_poses` picks N of 20,000 candidates (nominal model,
   target assumed 100 mm along the flange z axis — the rig's real target differs by its random
   scatter, as it would in a cell), measured on the same twin with
-  :func:`kincal.sim.simulate.measure` (same noise model). Variants (:data:`VARIANTS`): O1 and I
+  :func:`kincal.sim.truth.measure` (same noise model). Variants (:data:`VARIANTS`): O1 and I
   with candidates in the same cube; I-wide with candidates anywhere above the floor and the
   accuracy region the cube; I-noise with the orientation rows weighted by the twin's probe σ.
 

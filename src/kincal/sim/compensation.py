@@ -40,7 +40,7 @@ def score_compensation(truth, res, q_commanded: np.ndarray, orientation: bool = 
 
     Parameters
     ----------
-    truth : kincal.sim.simulate.Truth
+    truth : kincal.sim.truth.Truth
     res : CalibrationResult
         Saved to CAL.json and read back, so the compensation sees what a user's would.
     q_commanded : (N, n) array

@@ -1,6 +1,6 @@
 """A robot file's ``dynamics`` section as a CAD model would give it, for the digital twin.
 
-The twin's compliance (:class:`~kincal.sim.simulate.Compliance`) puts each link's mass midway
+The twin's compliance (:class:`~kincal.sim.gravity.Compliance`) puts each link's mass midway
 between its joint point and the next one on the *true* (perturbed) arm. A user's CAD model knows
 the masses but not the calibration errors, so :func:`cad_dynamics` puts the same masses midway
 between the *nominal* joint points: the ``dynamics`` form is then tested with the small lever

@@ -61,7 +61,7 @@ def perturb_model(model: KinematicModel, errors: GeometricErrors = GeometricErro
     about its joint point, so it stays unit), ``b1 … bn`` with σ = ``errors.axis_position_mm``,
     ``b{n+1}`` (the flange) with σ = ``errors.flange_mm``. The base and tool frames are left
     untouched: in a simulated experiment the base-to-tracker and flange-to-target transforms are
-    the rig's (:class:`Rig`), drawn separately.
+    the rig's (:class:`~kincal.sim.rig.Rig`), drawn separately.
 
     Parameters
     ----------

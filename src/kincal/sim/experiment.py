@@ -154,7 +154,7 @@ def transmission_study(seed: int = 1, robot="staubli-tx60", transmission=None, n
 
     Two twins of the same seed — the same arm, rig, poses and noise (the transmission error draws
     no random numbers) — one with ``transmission`` (default
-    :meth:`~kincal.sim.simulate.Transmission.for_robot`: first and second harmonics), one without.
+    :meth:`~kincal.sim.transmission.Transmission.for_robot`: first and second harmonics), one without.
     Each is calibrated geometric-only and with ``transmission=True``; every figure is the mean
     position error on the ``n_val`` held-out poses (mm).
 

@@ -40,7 +40,7 @@ class Compliance:
       frames, on the joint axes; a prismatic joint's point slides with the joint, so the mass
       point is fixed in its link); the last link's mass sits midway between the last joint point
       and the tool point.
-    * The payload is a point mass at the model's tool point (in :func:`simulate`: at the probe,
+    * The payload is a point mass at the model's tool point (in :func:`~kincal.sim.simulate.simulate`: at the probe,
       since the truth appends ``flange_T_target`` to the true model's tool frame).
     * Gravity acts along ``gravity_direction`` in the robot's base frame (default −z: a
       floor-mounted arm).

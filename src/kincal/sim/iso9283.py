@@ -103,7 +103,7 @@ def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
                     tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
                     orientation: bool = True, run: int = 0) -> IsoSimulation:
     """Measure the commanded steps ``q`` on an already built twin ``truth`` of ``robot`` (a
-    :class:`~kincal.sim.simulate.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
+    :class:`~kincal.sim.truth.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
     share it: each ``run`` draws its own scatter and noise from the twin's seed."""
     q = np.atleast_2d(np.asarray(q, float))
     rep = repeatability_mm if repeatability_mm is not None else robot.metadata.get("repeatability_mm")

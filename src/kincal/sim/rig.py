@@ -33,8 +33,9 @@ class Rig:
     * Robot repeatability: an isotropic scatter of the target position with
       σ = ``repeatability_mm / repeatability_coverage``, the ISO 9283 repeatability (TX60:
       ±0.02 mm) taken as a ±3σ bound, σ ≈ 6.7 µm. ``None`` means "the robot's
-      ``metadata["repeatability_mm"]``" (0 if absent), resolved by :func:`simulate`. Orientation
-      repeatability is not modelled (it is far below the probe's orientation noise).
+      ``metadata["repeatability_mm"]``" (0 if absent), resolved by
+      :func:`~kincal.sim.simulate.simulate`. Orientation repeatability is not modelled (it is far
+      below the probe's orientation noise).
 
     Attributes
     ----------
@@ -112,15 +113,16 @@ def random_rig(rng=None, *, distance_mm=(2000.0, 4000.0), height_mm=(0.0, 1000.0
                repeatability_mm: float | None = None, centre_mm=(0.0, 0.0, 0.0), **noise) -> Rig:
     """A random but plausible tracker and probe placement.
 
-    Tracker: stands at a horizontal distance ``U(distance_mm)`` (default 2–4 m, the usual range
-    for a small arm) from ``centre_mm`` (default the base origin; :func:`simulate_sets` passes the
-    middle of the arm's prismatic travel, :func:`travel_centre`, so a tracker watching a robot on
-    a 3 m track stands opposite the middle of the track, not its end), at an azimuth ``U(−π, π)``
-    (any side; occlusion is not modelled), its head ``U(height_mm)`` above that point (default 0–1 m: a tripod
-    head at 1–1.8 m with the robot on a 0.5–0.8 m pedestal, roughly). Its frame has a heading
-    (yaw) ``U(−π, π)``, independent of the azimuth (a tracker's horizontal zero is arbitrary), and
-    is levelled to within a tilt of ``N(0, tilt_deg)`` about its x and y axes (1°: levelled by
-    eye, not with the tracker's level).
+    Tracker: stands at a horizontal distance ``U(distance_mm)`` (default 2–4 m, the usual range for
+    a small arm) from ``centre_mm`` (default the base origin;
+    :func:`~kincal.sim.simulate.simulate_sets` passes the middle of the arm's prismatic travel,
+    :func:`~kincal.robots.workspace.travel_centre`, so a tracker watching a robot on a 3 m track
+    stands opposite the middle of the track, not its end), at an azimuth ``U(−π, π)`` (any side;
+    occlusion is not modelled), its head ``U(height_mm)`` above that point (default 0–1 m: a tripod
+    head at 1–1.8 m with the robot on a 0.5–0.8 m pedestal, roughly). Its frame has a heading (yaw)
+    ``U(−π, π)``, independent of the azimuth (a tracker's horizontal zero is arbitrary), and is
+    levelled to within a tilt of ``N(0, tilt_deg)`` about its x and y axes (1°: levelled by eye, not
+    with the tracker's level).
 
     Probe: ``flange_T_target`` translates ``target_offset_mm`` (100 mm) along the flange z axis
     with a ``N(0, target_scatter_mm)`` (10 mm) scatter on every axis, and is tilted by
@@ -138,7 +140,7 @@ def random_rig(rng=None, *, distance_mm=(2000.0, 4000.0), height_mm=(0.0, 1000.0
     centre_mm : 3 floats
         Point of the base frame the tracker's distance and height are measured from, mm.
     repeatability_mm : float or None
-        Passed to :class:`Rig` (``None``: from the robot's metadata in :func:`simulate`).
+        Passed to :class:`Rig` (``None``: from the robot's metadata in :func:`~kincal.sim.simulate.simulate`).
     **noise
         Other :class:`Rig` noise fields (e.g. ``mpe_const_mm``).
 

@@ -11,7 +11,7 @@ Lengths in mm, angles in rad, masses in kg, torques in N·m (N for prismatic joi
 
 * **base** – the frame the robot model's :meth:`~kincal.kinematics.models.KinematicModel.fk` reports in
   (its *world* frame). For the built-in robots (``base`` = identity) this is the robot's base
-  frame at its foot, z up. Regions (:class:`Region`) and gravity are expressed in it.
+  frame at its foot, z up. Regions (:class:`~kincal.robots.workspace.Region`) and gravity are expressed in it.
 * **tracker** – the laser tracker's measurement frame; ``tracker_T_base`` maps base
   coordinates to tracker coordinates.
 * **target** – the measured probe (T-MAC / SMR) frame; ``flange_T_target`` is its pose in the
@@ -84,10 +84,11 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
                   **sampling) -> tuple[list[Measurements], Truth]:
     """Several measured pose sets of ONE simulated arm and rig (e.g. calibration and test sets).
 
-    The true arm (:func:`perturb_model`) and, unless given, the rig (:func:`random_rig`) are drawn
-    once; then each set gets its own random poses (:func:`sample_poses`, target = the probe) and
-    noise. The paper's experiment is ``sizes=(50, 40)`` in :func:`paper_cube`; its stability test
-    is ``sizes=(50,) * 5`` with ``region=list(paper_regions().values())``.
+    The true arm (:func:`~kincal.sim.errors.perturb_model`) and, unless given, the rig
+    (:func:`~kincal.sim.rig.random_rig`) are drawn once; then each set gets its own random poses
+    (:func:`~kincal.robots.workspace.sample_poses`, target = the probe) and noise. The paper's experiment
+    is ``sizes=(50, 40)`` in :func:`~kincal.robots.workspace.paper_cube`; its stability test is
+    ``sizes=(50,) * 5`` with ``region=list(paper_regions().values())``.
 
     Parameters
     ----------
@@ -104,19 +105,21 @@ def simulate_sets(robot, sizes: Sequence[int] = (50, 40), seed=None,
         Include probe orientations (quaternions, ``sigma_r``); False gives position-only data with
         exactly the same positions.
     compliance : Compliance, True or None
-        Gravity deflection; True means :meth:`Compliance.for_robot` (robot's payload); None: rigid.
+        Gravity deflection; True means :meth:`~kincal.sim.gravity.Compliance.for_robot` (robot's
+        payload); None: rigid.
     errors : GeometricErrors
         σ of the true arm's geometric errors.
     transmission : Transmission, True or None
-        Joint transmission error; True means the defaults of :class:`Transmission`; None: none.
-        It draws no random numbers, so the same seed gives the same arm, poses and noise with and
-        without it.
+        Joint transmission error; True means the defaults of
+        :class:`~kincal.sim.transmission.Transmission`; None: none. It draws no random numbers, so the
+        same seed gives the same arm, poses and noise with and without it.
     rig : Rig, optional
-        Measurement set-up; default a :func:`random_rig` around the :func:`travel_centre`. Its
-        ``repeatability_mm=None`` is resolved from the robot's metadata (0 if absent).
+        Measurement set-up; default a :func:`~kincal.sim.rig.random_rig` around the
+        :func:`~kincal.robots.workspace.travel_centre`. Its ``repeatability_mm=None`` is resolved from
+        the robot's metadata (0 if absent).
     **sampling
-        Passed to :func:`sample_poses` (``min_wrist_sin``, ``min_singular_value``, ``limit_margin``,
-        ``max_tries``).
+        Passed to :func:`~kincal.robots.workspace.sample_poses` (``min_wrist_sin``,
+        ``min_singular_value``, ``limit_margin``, ``max_tries``).
 
     Returns
     -------

@@ -156,7 +156,7 @@ def measure(truth: Truth, q: np.ndarray, rng=None, orientation: bool = True) -> 
     Parameters
     ----------
     truth : Truth
-        The simulated arm and rig (from :func:`simulate_sets`).
+        The simulated arm and rig (from :func:`~kincal.sim.simulate.simulate_sets`).
     q : (N, n) array
         Commanded (controller) joint values, rad / mm.
     rng : numpy.random.Generator, int or None
@@ -167,7 +167,8 @@ def measure(truth: Truth, q: np.ndarray, rng=None, orientation: bool = True) -> 
     Returns
     -------
     Measurements
-        As in :func:`simulate_sets`: positions in the tracker frame (mm), ``sigma_p`` / ``sigma_r``.
+        As in :func:`~kincal.sim.simulate.simulate_sets`: positions in the tracker frame (mm),
+        ``sigma_p`` / ``sigma_r``.
     """
     q = np.atleast_2d(np.asarray(q, float))
     rng = np.random.default_rng(rng)

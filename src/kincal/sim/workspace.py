@@ -1,12 +1,12 @@
 """Where a simulated experiment puts its poses and its tracker, for any arm.
 
 The seed paper's experiment (:mod:`kincal.sim.experiment`) calibrates in a 1000 mm cube and tests
-stability in five 500 mm cubes placed for the Stäubli TX60 (:func:`~kincal.sim.simulate.paper_cube`,
-:func:`~kincal.sim.simulate.paper_regions`). Those boxes miss most of a SCARA's flat workspace and
+stability in five 500 mm cubes placed for the Stäubli TX60 (:func:`~kincal.robots.workspace.paper_cube`,
+:func:`~kincal.robots.workspace.paper_regions`). Those boxes miss most of a SCARA's flat workspace and
 only see one end of an arm on a track, so other arms get boxes of their own, measured from their
 reachable workspace:
 
-* the arm's well-conditioned target positions (:func:`~kincal.sim.simulate.sample_poses` with the
+* the arm's well-conditioned target positions (:func:`~kincal.robots.workspace.sample_poses` with the
   rig's nominal probe, 100 mm along the flange z axis), with any *carrier* (the prismatic joints
   before the first revolute one: a track, a lift) held at the middle of its travel;
 * the targets within ±45° of a working direction about the base z axis: +x, or, on a carrier,
@@ -37,7 +37,7 @@ __all__ = ["PAPER_ROBOT", "ExperimentRegions", "carrier_joints", "experiment_reg
 
 #: The arm the paper's boxes were placed for; it keeps them (and the simulator's default rig).
 PAPER_ROBOT = "staubli-tx60"
-#: Nominal probe offset along the flange z axis, mm (that of :func:`~kincal.sim.simulate.random_rig`).
+#: Nominal probe offset along the flange z axis, mm (that of :func:`~kincal.sim.rig.random_rig`).
 PROBE_OFFSET_MM = 100.0
 #: Half-width of the working sector about the base z axis, rad.
 SECTOR_HALF_WIDTH = np.pi / 4
@@ -164,7 +164,7 @@ def experiment_rig(boxes: ExperimentRegions, rng, *, clearance_mm=(1500.0, 3500.
 
     The tracker head stands ``U(clearance_mm)`` (1.5–3.5 m) beyond the horizontal half-diagonal of
     the calibration box, from its centre, at any azimuth, ``U(height_mm)`` above it
-    (:func:`~kincal.sim.simulate.random_rig` otherwise). The paper's boxes keep the simulator's
+    (:func:`~kincal.sim.rig.random_rig` otherwise). The paper's boxes keep the simulator's
     default rig (``None``), so the paper's arm is simulated as before.
 
     Parameters
