@@ -1,1 +1,2 @@
-"""The digital twin: perturbed arms, tracker noise, pose sampling, the paper's experiment."""
+"""The digital twin: perturbed arms (geometry, gravity, transmission), the tracker rig and its noise,
+the ground truth, the paper's experiment."""
