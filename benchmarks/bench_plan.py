@@ -9,7 +9,7 @@ N in {15, 20, 25, 30, 50}:
 * planned: :func:`kincal.calibration.plan.plan_poses` picks N of 20,000 candidates (nominal model,
   target assumed 100 mm along the flange z axis — the rig's real target differs by its random
   scatter, as it would in a cell), measured on the same twin with
-  :func:`kincal.sim.simulate.measure` (same noise model). Variants (:data:`VARIANTS`): O1 and I
+  :func:`kincal.sim.truth.measure` (same noise model). Variants (:data:`VARIANTS`): O1 and I
   with candidates in the same cube; I-wide with candidates anywhere above the floor and the
   accuracy region the cube; I-noise with the orientation rows weighted by the twin's probe σ.
 
@@ -59,8 +59,10 @@ from kincal.kinematics.convert import convert  # noqa: E402
 from kincal.kinematics.transforms import make_T, matrix_to_quat  # noqa: E402
 from kincal.measurements import Measurements  # noqa: E402
 from kincal.robots import load_robot  # noqa: E402
+from kincal.robots.workspace import Region, paper_cube  # noqa: E402
 from kincal.sim.experiment import true_model_at_commanded  # noqa: E402
-from kincal.sim.simulate import Region, measure, paper_cube, simulate_sets  # noqa: E402
+from kincal.sim.simulate import simulate_sets  # noqa: E402
+from kincal.sim.truth import measure  # noqa: E402
 
 SIZES = (15, 20, 25, 30, 50)
 TARGET = make_T(None, np.array([0.0, 0.0, 100.0]))

@@ -20,10 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compensation.targets import compensate_joints
+from ..io.calfile import as_calibration
+from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
 from ..iso9283.metrics import repeatability_factor
+from ..iso9283.plan import largest_cube, make_plan
 from ..kinematics.transforms import exp_so3, matrix_to_quat
 from ..measurements import Measurements
-from .simulate import Truth, _seed_sequence, simulate_sets
+from .simulate import seed_sequence, simulate_sets
+from .truth import Truth
 
 __all__ = ["IsoSimulation", "measure_iso9283", "simulate_iso9283", "simulated_evaluation", "DEFAULT_REPEATABILITY_MM",
            "TRACKER_SHORT_TERM_SIGMA_MM"]
@@ -98,7 +103,7 @@ def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
                     tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
                     orientation: bool = True, run: int = 0) -> IsoSimulation:
     """Measure the commanded steps ``q`` on an already built twin ``truth`` of ``robot`` (a
-    :class:`~kincal.sim.simulate.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
+    :class:`~kincal.sim.truth.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
     share it: each ``run`` draws its own scatter and noise from the twin's seed."""
     q = np.atleast_2d(np.asarray(q, float))
     rep = repeatability_mm if repeatability_mm is not None else robot.metadata.get("repeatability_mm")
@@ -108,7 +113,7 @@ def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
     # Children 3, 4, … of the seed: the arm, rig and sets of simulate_sets are the first three.
     if run < 0:
         raise ValueError("run must be ≥ 0")
-    rng = np.random.default_rng(np.random.SeedSequence(_seed_sequence(truth.seed).entropy).spawn(4 + run)[3 + run])
+    rng = np.random.default_rng(np.random.SeedSequence(seed_sequence(truth.seed).entropy).spawn(4 + run)[3 + run])
     N = len(q)
     T = truth.true_poses(q)
     sigma_r = rep / repeatability_factor()
@@ -139,11 +144,6 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
     ``rig`` is that calibration's rig when it was not the seed's default (``Truth.rig``).
     """
-    from ..compensation.targets import compensate_joints
-    from ..io.calfile import as_calibration
-    from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
-    from ..iso9283.plan import largest_cube, make_plan
-
     cal = as_calibration(calibration)
     if cube is None:
         cube = largest_cube(robot, candidates=12, steps=9)  # a quick search: the demo budget is < 2 s
