@@ -29,6 +29,7 @@ from ..errors import KincalInputError
 from ..kinematics.ik import IKResult, ik_nearest, joint_scale, pose_error, redundancy_weights, refine_ik, solve_ik
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T, is_rigid, make_T
+from ..units import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "tcp_models",
            "parse_tool"]
@@ -176,7 +177,6 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
         placed on the robot's model.
     """
     from ..io.programs.arm import tool_flange
-    from ..io.values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
     from ..kinematics.models import frame_from_xyz_rpy
 
     text = spec.strip()

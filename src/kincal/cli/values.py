@@ -1,4 +1,4 @@
-"""Command-line numbers: the shared parser (:mod:`kincal.io.values`) and a finite float range for click.
+"""Command-line numbers: the shared parser (:mod:`kincal.units`) and a finite float range for click.
 
 numpy is not imported here: every command module imports this one when ``kincal --help`` starts.
 """
@@ -9,7 +9,7 @@ import math
 
 import click
 
-from ..io.values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
+from ..units import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["LENGTH_LIMIT_MM", "ANGLE_LIMIT_DEG", "FiniteFloatRange", "number_list"]
 

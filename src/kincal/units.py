@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..errors import KincalInputError
+from .errors import KincalInputError
 
 if TYPE_CHECKING:
     import numpy as np
