@@ -29,6 +29,7 @@ from ..errors import KincalInputError
 from ..kinematics.ik import IKResult, ik_nearest, joint_scale, pose_error, redundancy_weights, refine_ik, solve_ik
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T, is_rigid, make_T
+from ..robots.flange import tool_flange
 from ..units import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "tcp_models",
@@ -157,7 +158,7 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
     calibration : kincal.io.calfile.Calibration
     spec : str
         ``x,y,z,roll,pitch,yaw`` (mm, deg; ``Rz·Ry·Rx``): the tool data relative to the
-        controller's flange frame (:func:`kincal.io.programs.arm.tool_flange` of the nominal
+        controller's flange frame (:func:`kincal.robots.flange.tool_flange` of the nominal
         robot: ABB tool0, KUKA $FLANGE, UR tool flange); ``flange``: that frame itself;
         ``target``: the calibrated target ``flange_T_target`` (the point the tracker measured).
     option : str
@@ -176,7 +177,6 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
         Not 6 finite numbers, ``flange`` or ``target``; or the controller's flange frame cannot be
         placed on the robot's model.
     """
-    from ..io.programs.arm import tool_flange
     from ..kinematics.models import frame_from_xyz_rpy
 
     text = spec.strip()

@@ -18,12 +18,12 @@ def _default_tool(spec: str | None, calibration) -> np.ndarray | None:
     import numpy as np
 
     from ..calibration.compensate import parse_tool
-    from ..io.programs import arm
+    from ..robots.flange import tool_flange
 
     if spec is None:
         return None
     try:
-        model_T_ctrl = arm.tool_flange(calibration.nominal_robot)
+        model_T_ctrl = tool_flange(calibration.nominal_robot)
     except ValueError:
         model_T_ctrl = np.eye(4)  # parse_tool names the problem (below) unless the spec needs no flange frame
     return np.linalg.inv(model_T_ctrl) @ parse_tool(calibration, spec)

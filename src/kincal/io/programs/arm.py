@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...kinematics.transforms import roty
 from ...robots import Robot
+from ...robots.flange import controller_flange, tool_flange
 
+# controller_flange and tool_flange are the robot's (kincal.robots.flange); the dialects place tool0 / $FLANGE
+# through this module, so it re-exports them.
 __all__ = ["wrist_centre", "shoulder_x", "elbow_angle", "stretched_joint3", "controller_flange", "tool_flange"]
 
 
@@ -71,51 +73,3 @@ def elbow_angle(robot: Robot, q: np.ndarray) -> np.ndarray:
 def stretched_joint3(robot: Robot) -> float:
     """Controller joint 3 (rad) at which the arm is stretched, the others at zero (KUKA's φ)."""
     return float(-elbow_angle(robot, np.zeros((1, robot.n_joints)))[0])
-
-
-def controller_flange(robot: Robot) -> np.ndarray:
-    """``model_flange_T_controller_flange`` (4, 4) for ABB tool0 and KUKA $FLANGE.
-
-    Both controllers put the flange frame, with every axis at zero, at the flange centre with z
-    out of the flange along the base x axis and x along base -z (ABB tool0; KUKA $FLANGE reads
-    A 0, B 90, C 0 there): the rotation ``Ry(90°)`` in the base frame. The model's own flange frame
-    may differ by a rotation about its axis (the KUKA built-in's frame 6 does), which this returns.
-
-    Raises
-    ------
-    ValueError
-        The model's flange does not point along the base x axis at zero, so the controller's flange
-        frame cannot be placed.
-    """
-    model = robot.model
-    q0 = robot.to_model_joints(np.zeros((1, robot.n_joints)))
-    base_T_flange = np.linalg.inv(model.base) @ model.fk(q0)[0] @ np.linalg.inv(model.tool)
-    R = base_T_flange[:3, :3]
-    R_ctrl = roty(np.pi / 2)
-    if abs(abs(R[:, 2] @ R_ctrl[:, 2]) - 1.0) > 1e-6:
-        raise ValueError("the model's flange does not face along the base x axis with all axes at zero")
-    T = np.eye(4)
-    T[:3, :3] = R.T @ R_ctrl
-    return T
-
-
-# Manufacturers whose controllers define tools in the ABB tool0 / KUKA $FLANGE convention.
-_TOOL0_MAKERS = ("abb", "kuka")
-
-
-def tool_flange(robot: Robot) -> np.ndarray:
-    """``model_flange_T_controller_flange`` (4, 4): the frame the robot's own controller defines tools in.
-
-    By ``robot.manufacturer``: ABB and KUKA → :func:`controller_flange` (tool0 / $FLANGE);
-    every other arm (Universal Robots' tool flange, Stäubli, FANUC, …) → the identity: the robot
-    file's flange frame is taken as the controller's (UR's published DH table defines it so).
-
-    Raises
-    ------
-    ValueError
-        An ABB / KUKA model whose flange does not face along the base x axis at zero.
-    """
-    maker = robot.manufacturer.strip().lower()
-    if any(maker.startswith(m) for m in _TOOL0_MAKERS):
-        return controller_flange(robot)
-    return np.eye(4)
