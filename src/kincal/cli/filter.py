@@ -13,6 +13,38 @@ if TYPE_CHECKING:
     import numpy as np
 
 
+class _DialectChoice(click.Choice):
+    """``click.Choice`` of the registered program dialects (:data:`kincal.io.programs.DIALECTS`).
+
+    Read when click needs them (``--dialect`` given, ``--help``), not when the command is defined:
+    the registry's entries bring numpy and the parsers, which ``kincal`` does not load to start.
+    """
+
+    def __init__(self):
+        super().__init__((), case_sensitive=True)
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        from ..io.programs import DIALECTS
+
+        return tuple(DIALECTS)
+
+    @choices.setter
+    def choices(self, _value) -> None:
+        pass  # click.Choice.__init__ stores its argument; the registry is the only source
+
+
+class _DialectOption(click.Option):
+    """``--dialect``, whose help names each registered dialect with the extensions that imply it."""
+
+    def get_help_record(self, ctx):
+        from ..io.programs import DIALECTS
+
+        implied = ", ".join(f"{'/'.join(d.extensions)} {d.title}" for d in DIALECTS.values())
+        self.help = f"program language (default: from the extension: {implied})"
+        return super().get_help_record(ctx)
+
+
 def _default_tool(spec: str | None, calibration) -> np.ndarray | None:
     """``--tool`` as a TCP in the controller's flange frame (mm), interpreted as ``kincal compensate`` does."""
     import numpy as np
@@ -33,9 +65,7 @@ def _default_tool(spec: str | None, calibration) -> np.ndarray | None:
 @click.argument("cal", type=click.Path(dir_okay=False))
 @click.argument("program", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="the filtered program to write")
-@click.option("--dialect", type=click.Choice(["rapid", "krl", "urscript"]), default=None,
-              help="program language (default: from the extension: .mod/.modx/.prg RAPID, .src/.dat KRL, "
-                   ".script URScript)")
+@click.option("--dialect", cls=_DialectOption, type=_DialectChoice(), default=None)
 @click.option("--tool", "tool_spec", default=None, metavar="X,Y,Z,ROLL,PITCH,YAW|flange|target",
               help="TCP (mm, deg, in the controller's flange frame; 'target': the calibrated target) for moves "
                    "whose tool has no values in the program; default: such moves are refused")
@@ -62,7 +92,7 @@ def filter_cmd(cal, program, output, dialect, tool_spec):
     )
 
     d = dialect_of(program, dialect)
-    comp_path = companion_of(program) if d == "krl" else None
+    comp_path = companion_of(program, d)
     with Outputs(inputs=[cal, program, comp_path]) as out:
         dest = out.file(output, option="-o")
         calibration = load_calibration(cal)

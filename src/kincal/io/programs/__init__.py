@@ -1,9 +1,10 @@
 """Robot programs: find their Cartesian and joint targets and rewrite them compensated.
 
 One module per dialect (:mod:`.rapid`, :mod:`.krl`, :mod:`.urscript`) parses a program into
-:class:`ProgramTarget` objects; :func:`filter_program` (in :mod:`.base`) compensates them with any
-compensator (:class:`IdentityCompensator`, :class:`CalibrationCompensator`) and substitutes the
-new numbers into exactly their spans. Conventions: ``docs/programs.md``.
+:class:`ProgramTarget` objects and describes itself with a :class:`Dialect` entry, registered
+below in :data:`DIALECTS` (:mod:`.registry`); :func:`filter_program` (in :mod:`.base`) compensates
+the targets with any compensator (:class:`IdentityCompensator`, :class:`CalibrationCompensator`) and
+substitutes the new numbers into exactly their spans. Conventions: ``docs/programs.md``.
 
 >>> from kincal.io.calfile import load_calibration               # doctest: +SKIP
 >>> cal = load_calibration("CAL.json")
@@ -20,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import KincalInputError
-from ...robots import Robot
 from ...fileio import read_input
+from ...robots import Robot
+from . import krl, rapid, urscript
 from .base import (
     CARTESIAN,
     JOINT,
@@ -34,35 +36,34 @@ from .base import (
     filter_program,
 )
 from .compensation import CalibrationCompensator
-from .krl import parse_krl
-from .rapid import parse_rapid
-from .urscript import parse_urscript
+from .registry import DIALECTS, Dialect, dialect_for_extension, get_dialect, register_dialect, unregister_dialect
 
 #: Largest program read, bytes: controller programs are at most a few MB.
 MAX_PROGRAM_BYTES = 100_000_000
 
 __all__ = [
-    "CARTESIAN", "JOINT", "DIALECTS", "Span", "ProgramTarget", "ParsedProgram", "CompensatorAnswer",
-    "FilterResult", "IdentityCompensator", "CalibrationCompensator", "filter_program", "dialect_of",
-    "read_program", "parse_program", "parse_program_file", "companion_of",
+    "CARTESIAN", "JOINT", "DIALECTS", "Dialect", "register_dialect", "unregister_dialect", "get_dialect",
+    "Span", "ProgramTarget", "ParsedProgram", "CompensatorAnswer", "FilterResult", "IdentityCompensator",
+    "CalibrationCompensator", "filter_program", "dialect_of", "read_program", "parse_program", "parse_program_file",
+    "companion_of",
 ]
 
-_VENDORS = {"rapid": "ABB", "krl": "KUKA", "urscript": "Universal Robots"}
-DIALECTS = {"rapid": (".mod", ".modx", ".prg", ".sys"), "krl": (".src", ".dat"), "urscript": (".script", ".urp")}
+# The built-in dialects, in the order --dialect lists them. A new dialect: its module, and a line here.
+register_dialect(rapid.DIALECT)
+register_dialect(krl.DIALECT)
+register_dialect(urscript.DIALECT)
 
 
 def dialect_of(path: str | Path, dialect: str | None = None) -> str:
     """The dialect named, or the one the file extension implies (see :data:`DIALECTS`)."""
     if dialect is not None:
-        if dialect not in DIALECTS:
-            raise KincalInputError(f"unknown dialect {dialect!r}", hint=f"use one of {', '.join(DIALECTS)}")
-        return dialect
+        return get_dialect(dialect).name
     ext = Path(path).suffix.lower()
-    for name, exts in DIALECTS.items():
-        if ext in exts:
-            return name
-    raise KincalInputError(f"cannot tell the program dialect from the extension {ext or '(none)'!r}",
-                           file=str(path), hint="pass --dialect rapid|krl|urscript")
+    found = dialect_for_extension(ext)
+    if found is None:
+        raise KincalInputError(f"cannot tell the program dialect from the extension {ext or '(none)'!r}",
+                               file=str(path), hint=f"pass --dialect {'|'.join(DIALECTS)}")
+    return found.name
 
 
 def read_program(path: str | Path) -> tuple[str, str]:
@@ -92,17 +93,14 @@ def read_program(path: str | Path) -> tuple[str, str]:
         return raw.decode("latin-1"), "latin-1"
 
 
-def companion_of(path: str | Path) -> Path | None:
-    """The other file of a KRL module (prog.src ↔ prog.dat) when it exists next to ``path``."""
-    p = Path(path)
-    ext = p.suffix.lower()
-    if ext not in (".src", ".dat"):
-        return None
-    for suffix in ((".dat", ".DAT") if ext == ".src" else (".src", ".SRC")):
-        c = p.with_suffix(suffix)
-        if c.is_file():
-            return c
-    return None
+def companion_of(path: str | Path, dialect: str | None = None) -> Path | None:
+    """The file read with ``path`` (a KRL module's prog.src ↔ prog.dat) when it exists next to it.
+
+    ``dialect`` defaults to the one the extension implies; None when that dialect's programs are one
+    file or the extension implies none (see :attr:`Dialect.companions`).
+    """
+    d = get_dialect(dialect) if dialect is not None else dialect_for_extension(Path(path).suffix)
+    return d.companion_of(path) if d is not None else None
 
 
 def parse_program(text: str, dialect: str, robot: Robot, file: str = "<program>", *,
@@ -112,26 +110,24 @@ def parse_program(text: str, dialect: str, robot: Robot, file: str = "<program>"
     ``default_tool`` (4, 4, mm) is the TCP, in the controller's flange frame, of moves whose tool
     the program names without values; ``companion`` is a KRL module's other file ``(text, name)``.
     """
-    vendor = _VENDORS.get(dialect)
+    d = DIALECTS.get(dialect)
+    vendor = d.vendor if d is not None else None
     if vendor and robot.manufacturer and vendor.lower() not in robot.manufacturer.lower():
         raise KincalInputError(f"a {dialect} program is for {vendor} arms, the calibration is of {robot.name} "
                                f"({robot.manufacturer})", file=file, hint="use the calibration of this program's robot")
     if robot.n_joints != 6:
         raise KincalInputError(f"robot {robot.name} has {robot.n_joints} joints; program filtering handles "
                                "6-axis arms")
-    if dialect == "rapid":
-        return parse_rapid(text, robot, file, default_tool)
-    if dialect == "krl":
-        return parse_krl(text, robot, file, companion, default_tool)
-    if dialect == "urscript":
-        return parse_urscript(text, robot, file, default_tool)
-    raise KincalInputError(f"unknown dialect {dialect!r}", hint=f"use one of {', '.join(DIALECTS)}")
+    d = get_dialect(dialect)  # an unknown name is refused here, after the robot checks, as it always was
+    # Only a dialect whose programs have companion files takes one (see Dialect.parse).
+    extra = {"companion": companion} if d.companions else {}
+    return d.parse(text, robot, file, default_tool=default_tool, **extra)
 
 
 def parse_program_file(path: str | Path, robot: Robot, dialect: str | None = None, *,
                        default_tool: np.ndarray | None = None) -> ParsedProgram:
     """:func:`parse_program` of a file (its KRL companion read alongside)."""
     d = dialect_of(path, dialect)
-    comp = companion_of(path) if d == "krl" else None
+    comp = companion_of(path, d)
     companion = (read_program(comp)[0], str(comp)) if comp is not None else None
     return parse_program(read_program(path)[0], d, robot, str(path), companion=companion, default_tool=default_tool)

@@ -29,9 +29,10 @@ from ...kinematics.transforms import make_T, matrix_to_rpy, rpy_to_matrix
 from ...robots import Robot
 from . import arm
 from .base import CARTESIAN, JOINT, ParsedProgram, ProgramTarget, Span, format_number, line_of
+from .registry import Dialect
 from .syntax import NUMBER, mask, matching, split_top
 
-__all__ = ["parse_krl", "status_turn", "abc_to_matrix", "matrix_to_abc"]
+__all__ = ["DIALECT", "parse_krl", "status_turn", "abc_to_matrix", "matrix_to_abc"]
 
 _MM, _DEG = 3, 6
 _ZERO_TOL = 1e-6  # rad: a joint this close to 0 matches either turn bit
@@ -510,3 +511,8 @@ def _eval_frame(text, masked, rhs: str, start: int, data: dict, values: dict):
         except ValueError:
             pass
     return None, f"the frame expression {r!r} cannot be evaluated"
+
+
+#: The registry entry: a module is a .src and a .dat, each read with the other (either case on disk).
+DIALECT = Dialect(name="krl", title="KRL", vendor="KUKA", extensions=(".src", ".dat"), parse=parse_krl,
+                  companions={".src": (".dat", ".DAT"), ".dat": (".src", ".SRC")})

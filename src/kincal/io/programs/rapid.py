@@ -25,9 +25,10 @@ from ...kinematics.transforms import make_T, matrix_to_quat, quat_to_matrix
 from ...robots import Robot
 from . import arm
 from .base import CARTESIAN, JOINT, ParsedProgram, ProgramTarget, format_number, line_of
+from .registry import Dialect
 from .syntax import Leaf, mask, parse_aggregate, split_top
 
-__all__ = ["parse_rapid", "confdata", "MOVES"]
+__all__ = ["DIALECT", "parse_rapid", "confdata", "MOVES"]
 
 # Instruction -> (argument positions of robtargets / jointtargets, position of Tool), counting
 # positional arguments only (a leading switch such as \Conc is not positional).
@@ -384,3 +385,8 @@ def parse_rapid(text: str, robot: Robot, file: str = "<program>", default_tool: 
 
     targets.sort(key=lambda t: t.line)
     return ParsedProgram("rapid", targets, flagged, list(dict.fromkeys(warnings)), writer)
+
+
+#: The registry entry (.sys: system modules, the same language).
+DIALECT = Dialect(name="rapid", title="RAPID", vendor="ABB", extensions=(".mod", ".modx", ".prg"),
+                  extra_extensions=(".sys",), parse=parse_rapid)

@@ -23,9 +23,10 @@ from ...errors import KincalInputError
 from ...kinematics.transforms import exp_so3, log_so3, make_T
 from ...robots import Robot
 from .base import CARTESIAN, JOINT, ParsedProgram, ProgramTarget, format_number, line_of
+from .registry import Dialect
 from .syntax import Leaf, mask, matching, split_top
 
-__all__ = ["parse_urscript", "pose_to_T", "T_to_pose", "DEFAULT_SEED_DEG"]
+__all__ = ["DIALECT", "parse_urscript", "pose_to_T", "T_to_pose", "DEFAULT_SEED_DEG"]
 
 # UR's usual upright working posture (elbow up, tool pointing down), away from the stretched zero.
 DEFAULT_SEED_DEG = (0.0, -90.0, 90.0, -90.0, -90.0, 0.0)
@@ -202,3 +203,8 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
 
     targets.sort(key=lambda t: t.uses[0])
     return ParsedProgram("urscript", targets, flagged, warnings, writer, sequential=True)
+
+
+#: The registry entry (.urp: a PolyScope program, refused by ``read_program`` with a hint to export a .script).
+DIALECT = Dialect(name="urscript", title="URScript", vendor="Universal Robots", extensions=(".script",),
+                  extra_extensions=(".urp",), parse=parse_urscript)
