@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...calibration.compensate import compensate, compensate_joints, tcp_models
+from ...kinematics.ik import branch_seeds, solve_ik
 from .base import CompensatorAnswer
 
 __all__ = ["CalibrationCompensator", "NO_BRANCH"]
@@ -51,8 +53,6 @@ class CalibrationCompensator:
         wrist flips of the row's seeds (the dialect's guesses from the configuration data) and of a
         few fixed postures, all rows in one batch.
         """
-        from ...kinematics.ik import branch_seeds, solve_ik
-
         robot = self.calibration.nominal_robot
         lim, n = robot.limits, robot.n_joints
         mid = np.where(np.isfinite(lim).all(axis=1), lim.mean(axis=1), 0.0)
@@ -79,9 +79,6 @@ class CalibrationCompensator:
         return out
 
     def cartesian(self, base_T_tool, flange_T_tool, resolve, seed) -> CompensatorAnswer:
-        from ...calibration.compensate import compensate, tcp_models
-        from ...kinematics.ik import solve_ik
-
         T = np.asarray(base_T_tool, float)
         N = len(T)
         robot = self.calibration.nominal_robot
@@ -121,8 +118,6 @@ class CalibrationCompensator:
         return CompensatorAnswer(pose, q, status)
 
     def joints(self, q_program, flange_T_tool) -> CompensatorAnswer:
-        from ...calibration.compensate import compensate_joints
-
         qp = np.asarray(q_program, float)
         q, status = np.full_like(qp, np.nan), np.array(["pending"] * len(qp), dtype=object)
         for rows in _groups(np.asarray(flange_T_tool)):
