@@ -7,6 +7,7 @@ on hand-worked arm poses; the byte checks use plain regular expressions.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import re
 import tempfile
@@ -22,15 +23,25 @@ from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.io.programs import (
     CARTESIAN,
+    DIALECTS,
     JOINT,
     CompensatorAnswer,
+    Dialect,
     IdentityCompensator,
+    ParsedProgram,
+    ProgramTarget,
+    Span,
     arm,
+    companion_of,
+    dialect_of,
     filter_program,
     parse_program,
     parse_program_file,
     read_program,
+    register_dialect,
+    unregister_dialect,
 )
+from kincal.io.programs.base import format_number, line_of
 from kincal.io.programs.krl import matrix_to_abc, status_turn
 from kincal.io.programs.rapid import confdata
 from kincal.io.programs.urscript import T_to_pose
@@ -124,12 +135,9 @@ def test_only_target_numbers_change(name):
 def _parse_text(text, name):
     robot = load_robot(SAMPLES[name])
     p = DATA / name
-    comp = {".src": ".dat", ".dat": ".src"}.get(p.suffix)
-    companion = None
-    if comp and p.with_suffix(comp).exists():
-        companion = (read_program(p.with_suffix(comp))[0], str(p.with_suffix(comp)))
-    dialect = {".mod": "rapid", ".src": "krl", ".dat": "krl", ".script": "urscript"}[p.suffix]
-    return parse_program(text, dialect, robot, str(p), companion=companion)
+    comp = companion_of(p)
+    companion = (read_program(comp)[0], str(comp)) if comp is not None else None
+    return parse_program(text, dialect_of(p), robot, str(p), companion=companion)
 
 
 # -- numbers -----------------------------------------------------------------------------------------
@@ -699,3 +707,73 @@ def test_damaged_programs_give_one_line_errors_not_tracebacks(name):
             refused += 1
             assert "\n" not in str(exc) and str(exc).startswith(name)
     assert 0 < refused < 150
+
+
+# -- the dialect registry ----------------------------------------------------------------------------
+
+def _toy_dialect(seen: list) -> Dialect:
+    """A tiny language kincal does not ship: one joint target per line, ``J a1 ... a6`` (deg)."""
+
+    def parse(text, robot, file, *, companion=None, default_tool=None):
+        seen.append(companion)
+        targets = []
+        for m in re.finditer(r"(?m)^J .*$", text):
+            nums = re.finditer(r"[-+]?\d+(?:\.\d+)?", m.group())
+            spans = {f"j{k + 1}": Span(m.start() + n.start(), m.start() + n.end(), n.group())
+                     for k, n in enumerate(nums)}
+            targets.append(ProgramTarget(JOINT, None, line_of(text, m.start()), spans,
+                                         joints=np.deg2rad([s.value for s in spans.values()])))
+
+        def writer(t, pose, q):
+            return {k: format_number(np.rad2deg(v), t.spans[k].text, 6) for k, v in zip(t.spans, q)}
+
+        return ParsedProgram("toy", targets, writer=writer)
+
+    return Dialect(name="toy", title="Toy", vendor=None, extensions=(".toy",), parse=parse,
+                   companions={".toy": (".toyd",)})
+
+
+@needs_compensation
+def test_a_new_dialect_is_one_registry_entry(cal_files, tmp_path, capsys):
+    """Registered from outside kincal.io.programs, a dialect is guessed from its extension, finds its
+    companion file, is listed by `kincal filter --dialect` and --help, and filters like the built-in ones."""
+    seen: list = []
+    prog = tmp_path / "cell.TOY"
+    prog.write_text("; toy program\nJ 10 -20 30 20 45 -90\nJ 0.5 -60 80 0 30 0\n")
+    (tmp_path / "cell.toyd").write_text("tools: none\n")
+    cal = str(cal_files["ur5e"][0])
+    register_dialect(_toy_dialect(seen))
+    try:
+        assert list(DIALECTS) == ["rapid", "krl", "urscript", "toy"]
+        assert dialect_of(prog) == "toy" and companion_of(prog) == tmp_path / "cell.toyd"
+        assert main(["filter", "--help"]) == 0
+        help_text = " ".join(capsys.readouterr().out.split())
+        assert "--dialect [rapid|krl|urscript|toy]" in help_text and ", .script URScript, .toy Toy)" in help_text
+        out = tmp_path / "out.toy"
+        assert main(["filter", cal, str(prog), "-o", str(out)]) == 0
+        assert "joint targets: 2 found, 2 compensated" in capsys.readouterr().out
+        assert seen == [("tools: none\n", str(tmp_path / "cell.toyd"))]
+        old, new = prog.read_text(), out.read_text()
+        assert new != old and _NUMBER.sub("#", new) == _NUMBER.sub("#", old)
+        plain = tmp_path / "cell.txt"
+        plain.write_text(old)
+        assert main(["filter", cal, str(plain), "--dialect", "toy", "-o", str(tmp_path / "out.txt")]) == 0
+        assert (tmp_path / "out.txt").read_text() == new
+    finally:
+        unregister_dialect("toy")
+    capsys.readouterr()
+    assert list(DIALECTS) == ["rapid", "krl", "urscript"]
+    with pytest.raises(KincalInputError, match=r"pass --dialect rapid\|krl\|urscript$"):
+        dialect_of(prog)
+    assert main(["filter", cal, str(plain), "--dialect", "toy", "-o", str(tmp_path / "out2.txt")]) == 2
+    assert "'toy' is not one of 'rapid', 'krl', 'urscript'" in capsys.readouterr().err
+
+
+def test_register_dialect_refuses_a_taken_name_or_extension():
+    toy = _toy_dialect([])
+    for bad, why in (({"name": "rapid"}, "'rapid' is already registered"),
+                     ({"extra_extensions": (".src",)}, "'.src' already implies 'krl'"),
+                     ({"extensions": (".Toy",)}, "must be lower case")):
+        with pytest.raises(ValueError, match=why):
+            register_dialect(dataclasses.replace(toy, **bad))
+    assert list(DIALECTS) == ["rapid", "krl", "urscript"]
