@@ -35,14 +35,19 @@ class _DialectChoice(click.Choice):
 
 
 class _DialectOption(click.Option):
-    """``--dialect``, whose help names each registered dialect with the extensions that imply it."""
+    """``--dialect``, whose help names each registered dialect with the extensions that imply it (read as
+    :class:`_DialectChoice` reads the names)."""
 
-    def get_help_record(self, ctx):
+    @property
+    def help(self) -> str:
         from ..io.programs import DIALECTS
 
         implied = ", ".join(f"{'/'.join(d.extensions)} {d.title}" for d in DIALECTS.values())
-        self.help = f"program language (default: from the extension: {implied})"
-        return super().get_help_record(ctx)
+        return f"program language (default: from the extension: {implied})"
+
+    @help.setter
+    def help(self, _value) -> None:
+        pass  # click.Parameter.__init__ stores the help= argument; the registry is the only source
 
 
 def _default_tool(spec: str | None, calibration) -> np.ndarray | None:
