@@ -1,0 +1,275 @@
+"""Reading a CAL.json: bounded parse, the complete check and the :class:`Calibration` it builds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ...errors import KincalInputError
+from ...fileio import json_loads, read_input
+from ...kinematics.models import CONVENTIONS
+from ...kinematics.transforms import inv_T, is_rigid
+from ._blocks import (
+    _check_covariance,
+    _check_cross_validation,
+    _check_discrepancy,
+    _check_elimination,
+    _check_frames,
+    _check_parameters,
+    _check_summaries,
+    _compliance_from_block,
+    _fk_gap,
+    _model_from_block,
+    _robot_in,
+    _sample_q,
+    _transmission_from_block,
+)
+from ._check import _Check, _kind
+from ._model import _TOL_MM, _TOL_RAD, FORMAT, Calibration
+from ._write import _dumps, calibration_to_dict
+
+__all__ = ["as_calibration", "calibration_from_dict", "calibration_if_file", "is_calibration_file", "load_calibration",
+           "looks_like_calibration"]
+
+
+def as_calibration(calibration) -> Calibration:
+    """A :class:`Calibration` for a ``CalibrationResult`` — exactly what saving it as CAL.json and
+    loading that back gives (the same JSON text, validated), without the file — or the
+    :class:`Calibration` itself."""
+    if isinstance(calibration, Calibration):
+        return calibration
+    return calibration_from_dict(json.loads(_dumps(calibration_to_dict(calibration))))
+
+
+_REQUIRED = ("format", "method", "robot", "convention", "position_only", "model", "tracker_T_base", "robot_file",
+             "nominal_robot_file", "identified_model", "frames", "parameters", "analysis", "fit",
+             "conversion_discrepancy", "fit_stats", "validation", "options", "provenance", "warnings",
+             "covariance", "cross_validation", "compliance")
+# Optional keys: written by ``convert``; ``transmission`` since kincal wrote it (older files lack it).
+_OPTIONAL = ("converted_from", "converged", "transmission")
+
+
+def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
+    """Check a parsed CAL.json mapping completely and build its :class:`Calibration`.
+
+    Raises
+    ------
+    KincalInputError
+        Naming ``source`` and the key: a missing key, a wrong type or shape, a non-finite number, a
+        non-rigid frame, or a derived value that disagrees with its source.
+    """
+    from ...calibration.calibrate import METHODS
+
+    c = _Check(source)
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        c.fail("format" if isinstance(d, dict) else None, f"not a kincal calibration file (format {FORMAT})",
+               hint="pass a CAL.json written by kincal calibrate")
+    unknown = sorted(set(d) - set(_REQUIRED) - set(_OPTIONAL))
+    if unknown:
+        import difflib
+
+        close = difflib.get_close_matches(unknown[0], _REQUIRED + _OPTIONAL, n=1, cutoff=0.6)
+        c.fail(unknown[0], "unknown key (kincal would ignore it)",
+               hint=f"did you mean '{close[0]}'?" if close else "remove it")
+    for k in _REQUIRED:
+        c.get(d, k)
+    method = c.string(d["method"], "method", METHODS)
+    convention = c.string(d["convention"], "convention", tuple(CONVENTIONS))
+    nominal = _robot_in(c, d["nominal_robot_file"], "nominal_robot_file")
+    if c.string(d["robot"], "robot") != nominal.name:
+        c.fail("robot", f"says {d['robot']!r} but nominal_robot_file is {nominal.name!r}",
+               hint="'robot' is derived from nominal_robot_file.name; edit that instead")
+    options = c.mapping(d["options"], "options")
+    error_model = c.string(*c.get(options, "error_model", "options"), ("pose", "position", "paper12"))
+    if c.string(*c.get(options, "method", "options")) != method:
+        c.fail("options.method", f"is {options['method']!r} but method is {method!r}")
+    fixed, fkey = c.get(options, "fixed", "options")
+    for i, x in enumerate(c.listof(fixed, fkey)):
+        c.string(x, f"{fkey}[{i}]")
+    c.integer(*c.get(options, "n_poses", "options"))
+    c.string(*c.get(options, "loss", "options"), ("linear", "huber", "soft_l1", "cauchy"))
+    c.number(*c.get(options, "rank_tol", "options"))
+    position_only = c.boolean(d["position_only"], "position_only")
+    if position_only != (error_model == "position"):
+        c.fail("position_only", f"is {str(position_only).lower()} but options.error_model is {error_model!r}",
+               hint="position_only is derived from the error model the calibration used")
+
+    tracker_T_base = c.matrix(d["tracker_T_base"], "tracker_T_base")
+    # Only the paper's CPA conversion (eq 18) leaves a fitted, non-rigid base.
+    model = _model_from_block(c, d["model"], "model", convention, nominal.model.joint_types,
+                              rigid_base=method != "paper-zrm-mdh")
+    robot_model = model.with_frames(base=inv_T(tracker_T_base) @ model.base)
+    q = _sample_q(nominal)
+
+    robot = None
+    rigid = is_rigid(robot_model.base)
+    if d["robot_file"] is None:
+        if rigid:
+            c.fail("robot_file", "is null although the calibrated base is rigid",
+                   hint="restore the file kincal wrote (robot_file is derived from model and tracker_T_base)")
+    else:
+        if not rigid:
+            c.fail("robot_file", "present although the model's base is not rigid (the paper's fitted T0)")
+        robot = _robot_in(c, d["robot_file"], "robot_file")
+        if robot.model.convention != convention:
+            c.fail("robot_file.convention", f"is {robot.model.convention!r} but the calibration's model is "
+                                            f"{convention!r}", hint="use kincal convert to change the convention")
+        if robot.model.joint_types != model.joint_types:
+            c.fail("robot_file.joints", "joint types differ from the model's")
+        dp, dr = _fk_gap(robot.model, robot_model, q)
+        if dp > _TOL_MM or dr > _TOL_RAD:
+            c.fail("robot_file", f"disagrees with model and tracker_T_base by {dp:.3g} mm, {dr:.3g} rad",
+                   hint="robot_file is derived from model.params, model.base_matrix/tool_matrix and tracker_T_base; "
+                        "edit those, not robot_file")
+
+    identified = model
+    if d["identified_model"] is not None:
+        im = c.mapping(d["identified_model"], "identified_model")
+        iconv = c.string(*c.get(im, "convention", "identified_model"), tuple(CONVENTIONS))
+        identified = _model_from_block(c, {k: v for k, v in im.items() if k != "convention"}, "identified_model",
+                                       iconv, nominal.model.joint_types, rigid_base=True)
+    _check_discrepancy(c, d, identified, model, nominal)
+    compliance = None
+    form, fkey = c.get(options, "compliance", "options")
+    if form is not None:
+        c.string(form, fkey, ("dynamics", "lumped"))
+    block_form = d["compliance"].get("form") if isinstance(d["compliance"], dict) else None
+    if form != block_form:
+        c.fail(fkey, f"is {form!r} but the compliance block's form is {block_form!r}",
+               hint="options.compliance names the form of the compliance block (null for a rigid calibration)")
+    blocks = {}
+    if d["compliance"] is not None:
+        blocks["compliance"] = _compliance_from_block(c, d["compliance"], model)
+    tflag, tkey = options.get("transmission", False), "options.transmission"
+    c.boolean(tflag, tkey)
+    tblock = d.get("transmission")
+    if tflag != (tblock is not None):
+        state = "absent" if tblock is None else "present"
+        c.fail(tkey, f"is {str(tflag).lower()} but the transmission block is {state}",
+               hint="options.transmission says whether the transmission block exists")
+    if tblock is not None:
+        blocks["transmission"] = _transmission_from_block(c, tblock, model)
+    joint_errors = None
+    if blocks:
+        from ...calibration.joint_errors import JointErrorModel
+
+        joint_errors = JointErrorModel.from_zero_pose_terms(model, blocks, fk_T_frame=tracker_T_base)
+        identified = joint_errors.with_geometry(identified)
+        if "compliance" in blocks:
+            compliance = joint_errors
+    _check_frames(c, d["frames"], tracker_T_base, model.tool, position_only)
+    _check_parameters(c, d["parameters"], identified, position_only, nominal)
+    _check_elimination(c, d)
+    _check_summaries(c, d, identified)
+    if "converted_from" in d:
+        c.string(d["converted_from"], "converted_from", tuple(CONVENTIONS))
+    if "converged" in d:
+        c.boolean(d["converged"], "converged")
+    for i, w in enumerate(c.listof(d["warnings"], "warnings")):
+        if not isinstance(w, dict) or set(w) != {"code", "message"} or not all(isinstance(v, str) for v in w.values()):
+            c.fail(f"warnings[{i}]", f"expected {{\"code\": text, \"message\": text}}, got {_kind(w)}")
+    if d["covariance"] is not None:
+        _check_covariance(c, d["covariance"], identified)
+    if d["cross_validation"] is not None:
+        _check_cross_validation(c, d["cross_validation"], position_only)
+    return Calibration(method=method, robot=robot, nominal_robot=nominal, tracker_T_base=tracker_T_base,
+                       measurement_model=model, position_only=position_only, data=d, source=source,
+                       identified_model=identified, compliance=compliance, joint_errors=joint_errors)
+
+
+#: Largest CAL.json read: kincal writes summaries only (about 30 kB), so anything near this is not one.
+MAX_BYTES = 10_000_000
+
+
+def _duplicate_key(label: str, key: str) -> KincalInputError:
+    return KincalInputError("appears twice in the same object (the second would silently win)", file=label,
+                            key=key, hint="keep one")
+
+
+def _parse(p: Path, label: str):
+    """Parse a CAL.json, refusing oversized, deeply nested or duplicate-key documents in one line."""
+    try:
+        size = p.stat().st_size
+    except OSError:
+        size = 0  # missing or unreadable: read_input names the problem
+    if size > MAX_BYTES:
+        raise KincalInputError(f"file is {size} bytes, larger than the {MAX_BYTES} bytes a CAL.json has",
+                               file=label, hint="CAL.json holds summaries only; re-run kincal calibrate "
+                                                "(per-pose errors go to --residuals)")
+    # Bounded: a device or pipe reports size 0 and could be read forever.
+    raw = read_input(p, MAX_BYTES, "a CAL.json", label=label)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise KincalInputError(f"not UTF-8 text (byte {exc.start})", file=label) from None
+    try:
+        d, twice = json_loads(text)
+    except RecursionError:
+        raise KincalInputError("nested far too deeply to be a CAL.json", file=label) from None
+    except json.JSONDecodeError as exc:
+        raise KincalInputError(f"not valid JSON: {exc.msg}", file=label, row=exc.lineno,
+                               hint="the file is truncated or was edited; restore it or re-run kincal "
+                                    "calibrate") from None
+    if twice is not None:
+        raise _duplicate_key(label, twice)
+    return d
+
+
+def load_calibration(path: str | Path) -> Calibration:
+    """Read and check a ``CAL.json`` (see :func:`calibration_from_dict`).
+
+    Everything needed is embedded in the file: no robot file or built-in name it mentions is read.
+
+    Raises
+    ------
+    KincalInputError
+        The file is missing, not JSON, not a kincal calibration, or fails a check (the key is named).
+    """
+    return calibration_from_dict(_parse(Path(path), str(path)), str(path))
+
+
+def looks_like_calibration(data) -> bool:
+    """Whether a parsed file is meant as a CAL.json (its format, or its signature keys if the format was lost)."""
+    return isinstance(data, dict) and (str(data.get("format", "")).startswith("kincal-calibration/")
+                                       or "nominal_robot_file" in data or "tracker_T_base" in data)
+
+
+def calibration_if_file(path: str | Path) -> Calibration | None:
+    """The calibration in ``path`` when it is a CAL.json (an existing ``.json`` with the CAL.json
+    ``format`` key), else ``None`` — one read and one parse for both the test and the load.
+
+    Raises
+    ------
+    KincalInputError
+        It is a CAL.json but fails a check (a duplicate key included).
+    """
+    found = _sniff(path)
+    if found is None:
+        return None
+    d, twice = found
+    if twice is not None:
+        raise _duplicate_key(str(path), twice)
+    return calibration_from_dict(d, str(path))
+
+
+def is_calibration_file(path: str | Path) -> bool:
+    """Whether ``path`` is an existing ``.json`` file in the CAL.json format (its ``format`` key).
+
+    Never raises: anything unreadable is "not a calibration" (the robot-file reader then says why).
+    """
+    return _sniff(path) is not None
+
+
+def _sniff(path: str | Path):
+    """``(mapping, first duplicate key or None)`` of ``path`` when it is an existing ``.json`` with
+    the CAL.json ``format`` key, else None; never raises (one read, one parse)."""
+    p = Path(path)
+    try:
+        if p.suffix.lower() != ".json" or not p.is_file() or p.stat().st_size > MAX_BYTES:
+            return None
+        d, twice = json_loads(p.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    return (d, twice) if isinstance(d, dict) and d.get("format") == FORMAT else None
+
+
