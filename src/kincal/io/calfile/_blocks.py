@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...calibration.uncertainty import FORMAT as COV_FORMAT
 from ...errors import KincalInputError
+from ...kinematics.convert import spread_samples
 from ...kinematics.models import KinematicModel, model_class
 from ...kinematics.transforms import is_rigid, rotation_error
 from ...robots import Robot, robot_from_dict
@@ -86,8 +88,6 @@ def _check_unit_axes(c: _Check, convention, names, vals, pkey):
 
 
 def _sample_q(robot: Robot, n: int = 16) -> np.ndarray:
-    from ...kinematics.convert import spread_samples
-
     return spread_samples(robot.limits[:, 0], robot.limits[:, 1], n)
 
 
@@ -133,6 +133,7 @@ def _stats(c: _Check, v, key):
 def _transmission_from_block(c: _Check, block, model: KinematicModel) -> dict:
     """The ``transmission`` block checked key by key; returns it in the form
     :meth:`~kincal.calibration.transmission.TransmissionTerm.from_zero_pose_terms` takes."""
+    # Here, not at the top: only a file with a transmission block needs the term (start-up of the rest).
     from ...calibration.transmission import TransmissionTerm, amplitude_phase
 
     c.mapping(block, "transmission")
@@ -174,6 +175,7 @@ def _transmission_from_block(c: _Check, block, model: KinematicModel) -> dict:
 def _compliance_from_block(c: _Check, block, model: KinematicModel) -> dict:
     """The ``compliance`` block checked key by key; returns it in the form
     :meth:`~kincal.calibration.compliance.GravityTerm.from_zero_pose_terms` takes."""
+    # Here, not at the top: only a file with a compliance block needs the term (start-up of the rest).
     from ...calibration.compliance import FORMS, ComplianceModel, lumped_bodies
 
     c.mapping(block, "compliance")
@@ -251,8 +253,6 @@ def _check_elimination(c: _Check, d: dict) -> None:
 
 def _check_covariance(c: _Check, block, identified: KinematicModel) -> None:
     """The covariance belongs to the identified model: its names, a finite symmetric PSD matrix."""
-    from ...calibration.uncertainty import FORMAT as COV_FORMAT
-
     c.mapping(block, "covariance")
     c.string(*c.get(block, "format", "covariance"), (COV_FORMAT,))
     conv, ckey = c.get(block, "convention", "covariance")
@@ -344,6 +344,8 @@ def _check_frames(c: _Check, frames, tracker_T_base, flange_T_target, position_o
 
 
 def _check_parameters(c: _Check, rows, identified: KinematicModel, position_only: bool, nominal: Robot):
+    # Here, not at the top: the pipeline's import (identify, quality, measurement CSVs) would otherwise load
+    # for every `kincal show NAME` / `fk NAME`, which import this package only to sniff for a CAL.json.
     from ...calibration.calibrate import UNDETERMINED_BY_POSITIONS, starting_model
 
     c.listof(rows, "parameters")

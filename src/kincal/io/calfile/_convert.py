@@ -7,8 +7,9 @@ from pathlib import Path
 
 from ...errors import KincalInputError
 from ...fileio import atomic_write_text
+from ...kinematics.convert import convert, fk_discrepancy
 from ...kinematics.models import KinematicModel
-from ...robots import robot_to_dict
+from ...robots import robot_to_dict, save_robot
 from ._model import Calibration
 from ._read import calibration_from_dict
 from ._write import _dumps, _frames, _model_block
@@ -30,8 +31,6 @@ def convert_calibration(cal: Calibration, to: str, samples: int = 5000) -> tuple
     KincalInputError
         The calibration has no rigid base (the paper's fitted T0) and hence no exact equivalent.
     """
-    from ...kinematics.convert import convert, fk_discrepancy
-
     robot = cal.require_robot("be converted exactly to another convention")
     new_robot_model = convert(robot.model, to)
     new_model = new_robot_model.with_frames(base=cal.tracker_T_base @ new_robot_model.base)
@@ -72,8 +71,6 @@ def save_converted_calibration(cal: Calibration, to: str, path: str | Path,
     KincalInputError
         Any other extension, or a calibration without a rigid base.
     """
-    from ...robots import save_robot
-
     ext = Path(path).suffix.lower()
     if ext not in (".json", ".yaml", ".yml"):
         raise KincalInputError(f"unknown output type {ext or '(no extension)'!r}", file=str(path),

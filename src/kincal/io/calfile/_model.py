@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import KincalInputError
 from ...kinematics.models import KinematicModel
 from ...kinematics.transforms import inv_T
 from ...robots import Robot
@@ -88,8 +89,6 @@ class Calibration:
         model = self.measurement_model if self.joint_errors is None else self.joint_errors
         if payload_kg is not None:
             if self.compliance is None:
-                from ...errors import KincalInputError
-
                 raise KincalInputError("--payload: this calibration has no compliance parameters", file=self.source,
                                        key="compliance", hint="calibrate with --compliance, or drop --payload")
             model = model.with_payload(payload_kg)
@@ -101,8 +100,6 @@ class Calibration:
         """The calibrated robot (base frame), or the input error saying that without a rigid base
         (the paper's fitted T0) this calibration cannot ``what`` (e.g. "be compensated")."""
         if self.robot is None:
-            from ...errors import KincalInputError
-
             raise KincalInputError(f"this calibration ({self.method}) has no rigid robot base (the paper's fitted "
                                    f"T0), so it cannot {what}", file=self.source,
                                    hint="calibrate with --method zrm-mdh (or zrm, hayati-mdh, poe) for a rigid "

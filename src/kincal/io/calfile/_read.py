@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ...calibration.joint_errors import JointErrorModel
 from ...errors import KincalInputError
 from ...fileio import json_loads, read_input
 from ...kinematics.models import CONVENTIONS
@@ -58,6 +59,7 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
         Naming ``source`` and the key: a missing key, a wrong type or shape, a non-finite number, a
         non-rigid frame, or a derived value that disagrees with its source.
     """
+    # Here, not at the top: see _check_parameters (the pipeline's import is not needed to sniff a file).
     from ...calibration.calibrate import METHODS
 
     c = _Check(source)
@@ -151,8 +153,6 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
         blocks["transmission"] = _transmission_from_block(c, tblock, model)
     joint_errors = None
     if blocks:
-        from ...calibration.joint_errors import JointErrorModel
-
         joint_errors = JointErrorModel.from_zero_pose_terms(model, blocks, fk_T_frame=tracker_T_base)
         identified = joint_errors.with_geometry(identified)
         if "compliance" in blocks:

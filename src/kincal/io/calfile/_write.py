@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ...calibration.joint_errors import JointErrorModel
+from ...calibration.uncertainty import ParameterCovariance, covariance_to_dict
 from ...fileio import atomic_write_text
 from ...kinematics.models import HayatiMDHModel, KinematicModel, frame_to_xyz_rpy
 from ...kinematics.transforms import inv_T, is_rigid
@@ -72,8 +75,6 @@ def _joint_error_block(res, kind: str) -> dict | None:
     """``compliance`` / ``transmission``: the identified joint-error term, convention-free, in the
     robot's base frame (see :meth:`~kincal.calibration.joint_errors.JointErrorModel.zero_pose_terms`),
     with the model-choice figures."""
-    from ...calibration.joint_errors import JointErrorModel
-
     if not isinstance(res.model, JointErrorModel) or kind not in res.model.kinds:
         return None
     out = res.model.zero_pose_terms(inv_T(res.tracker_T_base))[kind]
@@ -95,8 +96,6 @@ def calibration_to_dict(res) -> dict:
     rows = res.parameter_rows()
     if compliance is not None or transmission is not None:
         # The model blocks hold the rigid geometry; each joint error is its own block.
-        from dataclasses import replace
-
         res = replace(res, model=res.model.geometry, identified_model=res.identified_model.geometry)
     robot_model = res.robot_model
     robot_file = None
@@ -143,8 +142,6 @@ def calibration_to_dict(res) -> dict:
 def _uncertainty_blocks(res) -> dict:
     """``covariance`` (of the identified model's free coordinates; null if not finite) and
     ``cross_validation`` (null unless ``calibrate --cv``) — see :mod:`kincal.calibration.uncertainty`."""
-    from ...calibration.uncertainty import ParameterCovariance, covariance_to_dict
-
     cov = ParameterCovariance.from_fit(res.fit)
     return {"covariance": None if cov is None else covariance_to_dict(cov),
             "cross_validation": getattr(res, "cross_validation", None) or None}
