@@ -612,3 +612,28 @@ def test_calfile_without_transmission_keys(data):
     assert cal.joint_errors is None
     q = np.zeros((1, cal.measurement_model.n_joints))
     np.testing.assert_array_equal(cal.deflecting_model().fk(q), cal.measurement_model.fk(q))
+
+
+def _with_smallest_eigenvalue(C: np.ndarray, relative: float) -> list:
+    """``C`` with its smallest eigenvalue set to ``relative`` × its largest (symmetric, JSON-ready)."""
+    lam, V = np.linalg.eigh(C)
+    lam[0] = relative * lam[-1]
+    out = V @ np.diag(lam) @ V.T
+    return ((out + out.T) / 2).tolist()
+
+
+def test_covariance_psd_check_has_a_relative_tolerance(data):
+    """Rounding of σ0² (JᵀWJ)⁻¹ leaves eigenvalues of about −n·ε·λmax (a real file: −0.019 against
+    8.6e13): accepted; a clearly negative variance is still refused with the key."""
+    C = np.array(data["covariance"]["matrix"])
+    for relative in (-2.2e-16, -1e-13):  # the real file's ratio, and 100 n·ε
+        d = copy.deepcopy(data)
+        d["covariance"]["matrix"] = _with_smallest_eigenvalue(C, relative)
+        assert np.linalg.eigvalsh(np.array(d["covariance"]["matrix"])).min() < 0  # what the check used to refuse
+        cal = calibration_from_dict(json.loads(json.dumps(d)), "cal.json")
+        assert cal.data["covariance"]["matrix"] == d["covariance"]["matrix"]
+    d = copy.deepcopy(data)
+    d["covariance"]["matrix"] = _with_smallest_eigenvalue(C, -1e-9)
+    with pytest.raises(KincalInputError, match="positive semi-definite") as exc:
+        calibration_from_dict(json.loads(json.dumps(d)), "cal.json")
+    assert exc.value.key == "covariance.matrix" and exc.value.file == "cal.json"

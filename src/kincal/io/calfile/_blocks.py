@@ -14,7 +14,7 @@ from ._check import GEOMETRY_LIMIT, _Check
 from ._model import _OBSERVABILITY, _STAT_AXES, _STAT_SCALARS, _STATUSES, _TOL_MM, _VALUE_OF, MAX_OUTLIER_LINES
 from ._write import _frames
 
-__all__: list[str] = []
+__all__ = ["COVARIANCE_PSD_RTOL"]
 
 
 def _robot_in(c: _Check, data, key: str) -> Robot:
@@ -251,6 +251,22 @@ def _check_elimination(c: _Check, d: dict) -> None:
                      "'insignificant'", hint="the two are written together; restore the file kincal wrote")
 
 
+#: Eigenvalues of a covariance down to −COVARIANCE_PSD_RTOL × its largest |eigenvalue| count as zero.
+#: σ0² (JᵀWJ)⁻¹ of a real fit spans many decades (mm², rad², a weakly determined coordinate: 1e13);
+#: its rounding leaves eigenvalues of about −n·ε·λmax (a real file: −0.019 against 8.6e13, 2e-16
+#: relative), not a reason to refuse it. 1e-12 is far above that rounding (n·ε ≈ 1e-14 for 45
+#: coordinates) and far below a negative variance a hand edit makes.
+COVARIANCE_PSD_RTOL = 1e-12
+
+
+def _semi_definite(C: np.ndarray) -> bool:
+    """Whether symmetric ``C`` is positive semi-definite up to :data:`COVARIANCE_PSD_RTOL` (relative)."""
+    if not len(C):
+        return True
+    lam = np.linalg.eigvalsh(C)
+    return bool(lam.min() >= -COVARIANCE_PSD_RTOL * np.abs(lam).max())
+
+
 def _check_covariance(c: _Check, block, identified: KinematicModel) -> None:
     """The covariance belongs to the identified model: its names, a finite symmetric PSD matrix."""
     c.mapping(block, "covariance")
@@ -264,7 +280,7 @@ def _check_covariance(c: _Check, block, identified: KinematicModel) -> None:
     rows, mkey = c.get(block, "matrix", "covariance")
     c.listof(rows, mkey, len(free))
     C = np.array([c.vector(r, f"{mkey}[{i}]", len(free)) for i, r in enumerate(rows)]).reshape(len(free), len(free))
-    if not np.allclose(C, C.T, rtol=1e-9, atol=0) or (len(free) and np.linalg.eigvalsh(C).min() < 0):
+    if not np.allclose(C, C.T, rtol=1e-9, atol=0) or not _semi_definite(C):
         c.fail(mkey, "not a symmetric positive semi-definite matrix")
     units, ukey = c.get(block, "units", "covariance")
     c.listof(units, ukey, len(free))
