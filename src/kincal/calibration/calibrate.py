@@ -31,13 +31,14 @@ from ..kinematics.models import HayatiMDHModel, KinematicModel
 from ..kinematics.transforms import inv_T
 from ..robots import Robot
 from .identify import (
+    ERROR_MODEL_REGISTRY,
     FitResult,
     Identifiability,
     Weights,
-    _rows,
     analyze,
     error_statistics,
     fit_rig,
+    get_error_model,
     levenberg_marquardt,
 )
 from .joint_errors import JointErrorModel
@@ -99,7 +100,7 @@ class CalibrationResult:
         ident = self.identified_model
         nom = convert(self.nominal, ident.convention) if self.nominal.convention != ident.convention else self.nominal
         std = dict(zip(self.fit.free, self.fit.std))
-        position_only = self.analysis.error_model == "position"
+        position_only = not get_error_model(self.analysis.error_model).orientation
         insignificant = set(self.elimination.dropped_names) if self.elimination is not None else set()
         rows = []
         for name, unit, (kind, v0, v1) in zip(ident.error_names, ident.error_units, coordinate_values(nom, ident)):
@@ -213,21 +214,18 @@ def _check_joint_count(robot: Robot, meas: Measurements, what: str = "the measur
                                f"{robot.n_joints} joints", file=meas.source, hint="check the --robot option")
 
 
-#: Independent equations one pose gives: 6 with orientation (``paper12``'s 12 rows hold 6), 3 without.
-_EQUATIONS_PER_POSE = {"pose": 6, "position": 3, "paper12": 6}
-
-
 def minimum_poses(n_parameters: int, error_model: str) -> int:
     """Fewest poses whose equations outnumber ``n_parameters`` (one redundant equation for σ0).
 
-    A pose gives 6 independent equations with orientation (``pose``, ``paper12``), 3 without.
+    A pose gives :attr:`~kincal.calibration.identify.ErrorModel.equations` independent equations:
+    6 with orientation (``pose``, ``paper12``), 3 without.
     """
-    k = _EQUATIONS_PER_POSE[error_model]
+    k = ERROR_MODEL_REGISTRY[error_model].equations
     return (n_parameters + 1 + k - 1) // k
 
 
 def _check_data(meas: Measurements, error_model: str, analysis: Identifiability):
-    k = _EQUATIONS_PER_POSE[error_model]
+    k = ERROR_MODEL_REGISTRY[error_model].equations
     if meas.n_poses < minimum_poses(len(analysis.kept), error_model):
         raise KincalInputError(f"{meas.n_poses} poses give {meas.n_poses * k} equations for "
                                f"{len(analysis.kept)} identifiable parameters", file=meas.source,
@@ -411,7 +409,7 @@ def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model
     an = analyze(reduced, meas, weights, error_model, free={n for n in free if n in names},
                  rank_tol=res.options["rank_tol"])
     fit0 = levenberg_marquardt(reduced, meas, an.kept, weights, error_model, max_iter=max_iter, loss=loss)
-    L = meas.n_poses * _rows(error_model, meas)
+    L = meas.n_poses * get_error_model(error_model, meas).rows
     with_t = information_criteria(res.fit.cost, L, len(res.fit.free))
     without = information_criteria(fit0.cost, L, len(fit0.free))
     return {"n_parameters": int(len(res.fit.free) - len(fit0.free)),

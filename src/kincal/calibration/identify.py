@@ -12,6 +12,9 @@ Residuals per pose, in the measurement frame:
 * ``paper12``: the seed paper's eq (4): ΔP and the differences of the rotation matrix columns
   Δn, Δo, Δa (the latter scaled by 1/σ_r) — 12 rows.
 
+Each is an :class:`ErrorModel` in :data:`ERROR_MODEL_REGISTRY` (its rows, equations, rotation
+residual and Jacobian); another is one such description and one ``register`` call.
+
 Columns of the identification Jacobian are the model's error coordinates. Each is scaled to
 unit norm before the rank decision, which therefore does not depend on units. Redundant
 coordinates are found by a QR factorisation in priority order (rig frames first, then the
@@ -22,6 +25,7 @@ on the scaled matrix).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,9 +34,14 @@ from ..errors import KincalError, KincalInputError
 from ..io.measurements import Measurements
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error, skew
+from .registry import Registry
 
 __all__ = [
     "ERROR_MODELS",
+    "ERROR_MODEL_REGISTRY",
+    "ErrorModel",
+    "get_error_model",
+    "LOSSES",
     "Weights",
     "residuals",
     "identification_jacobian",
@@ -48,7 +57,61 @@ __all__ = [
     "ConvergenceError",
 ]
 
-ERROR_MODELS = ("pose", "position", "paper12")
+@dataclass(frozen=True)
+class ErrorModel:
+    """One way of turning a measured pose into residual rows (the module docstring lists the built-in ones).
+
+    Every error model starts with the 3 position rows ``(p_meas − p_model) / σ_p``; the rest are
+    rotation rows divided by σ_r.
+
+    Attributes
+    ----------
+    name : str
+        What ``error_model=`` and ``--error-model`` take.
+    rows : int
+        Residual rows per pose (3 position rows, then ``rows − 3`` rotation rows).
+    equations : int
+        Independent equations one pose gives (``paper12``'s 12 rows hold 6): what
+        :func:`~kincal.calibration.calibrate.minimum_poses` counts.
+    rotation_residual : callable or None
+        ``(R_meas, R_model) -> (N, rows − 3)``, the unweighted rotation rows from the measured and
+        predicted rotations (N, 3, 3); None for position rows only.
+    rotation_jacobian : callable or None
+        ``(model, q, Jr) -> list of (N, 3, m)``: the prediction Jacobian of the rotation rows, in
+        groups of 3 rows, from ``Jr`` (N, 3, m), the rotation-vector rows already weighted by 1/σ_r.
+    """
+
+    name: str
+    rows: int
+    equations: int
+    rotation_residual: Callable | None = None
+    rotation_jacobian: Callable | None = None
+
+    @property
+    def orientation(self) -> bool:
+        """Whether the residuals use the measured orientation (the ``qw, qx, qy, qz`` columns)."""
+        return self.rotation_residual is not None
+
+
+def _matrix_columns(Rm: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``paper12``'s rotation rows: Δn, Δo, Δa, the differences of the rotation matrices' columns."""
+    return (Rm - R).transpose(0, 2, 1).reshape(-1, 9)
+
+
+def _matrix_column_rows(model: KinematicModel, q: np.ndarray, Jr: np.ndarray) -> list[np.ndarray]:
+    # d(column c of R) = δθ × R[:, c] = −[R[:, c]]× δθ
+    R = model.fk(q)[:, :3, :3]
+    return [-skew(R[:, :, c]) @ Jr for c in range(3)]
+
+
+#: The error models by name, in the order :data:`ERROR_MODELS` lists them.
+ERROR_MODEL_REGISTRY: Registry[ErrorModel] = Registry("error model")
+ERROR_MODEL_REGISTRY.register(ErrorModel("pose", 6, 6, rotation_error, lambda model, q, Jr: [Jr]))
+ERROR_MODEL_REGISTRY.register(ErrorModel("position", 3, 3))
+ERROR_MODEL_REGISTRY.register(ErrorModel("paper12", 12, 6, _matrix_columns, _matrix_column_rows))
+
+#: Names of the registered error models (a live view of :data:`ERROR_MODEL_REGISTRY`).
+ERROR_MODELS = ERROR_MODEL_REGISTRY.names
 
 
 class ConvergenceError(KincalError):
@@ -75,31 +138,49 @@ class Weights:
         return cls(sp, sr)
 
 
-def _rows(error_model: str, meas: Measurements) -> int:
-    if error_model not in ERROR_MODELS:
-        raise KincalInputError(f"unknown error model {error_model!r}", hint=f"use one of {', '.join(ERROR_MODELS)}")
-    if error_model != "position" and not meas.full_pose:
-        raise KincalInputError(f"error model {error_model!r} needs orientation columns qw,qx,qy,qz",
+def get_error_model(name: str, meas: Measurements | None = None) -> ErrorModel:
+    """The registered error model ``name``, checked against the data ``meas`` when given.
+
+    Raises
+    ------
+    KincalInputError
+        An unknown name, or an error model with orientation rows on position-only data.
+    """
+    em = ERROR_MODEL_REGISTRY.get(name) if isinstance(name, str) else None
+    if em is None:
+        raise KincalInputError(f"unknown error model {name!r}", hint=f"use one of {', '.join(ERROR_MODELS)}")
+    if meas is not None and em.orientation and not meas.full_pose:
+        raise KincalInputError(f"error model {name!r} needs orientation columns qw,qx,qy,qz",
                                file=meas.source, hint="use --error-model position for position-only data")
-    return {"pose": 6, "position": 3, "paper12": 12}[error_model]
+    return em
+
+
+def _error_model(em: ErrorModel | str | int) -> ErrorModel:
+    """``em`` itself, the error model of that name, or the first registered one with ``em`` rows per pose
+    (the private block functions below have always been called with a row count)."""
+    if isinstance(em, ErrorModel):
+        return em
+    if isinstance(em, str):
+        return get_error_model(em)
+    for e in ERROR_MODEL_REGISTRY.values():
+        if e.rows == em:
+            return e
+    raise ValueError(f"no registered error model has {em!r} rows per pose")
 
 
 def residuals(model: KinematicModel, meas: Measurements, weights: Weights, error_model: str = "pose") -> np.ndarray:
     """Weighted residuals (N, k): measured minus predicted, in units of σ."""
-    k = _rows(error_model, meas)
-    return _residuals(model, meas, weights, k, None if k == 3 else quat_to_matrix(meas.quaternion))
+    em = get_error_model(error_model, meas)
+    return _residuals(model, meas, weights, em, quat_to_matrix(meas.quaternion) if em.orientation else None)
 
 
-def _residuals(model: KinematicModel, meas: Measurements, weights: Weights, k: int, Rm: np.ndarray | None):
-    """:func:`residuals` with ``k`` rows per pose and the measured rotations ``Rm`` (N, 3, 3) given."""
+def _residuals(model: KinematicModel, meas: Measurements, weights: Weights, em: ErrorModel, Rm: np.ndarray | None):
+    """:func:`residuals` of the error model ``em`` with the measured rotations ``Rm`` (N, 3, 3) given."""
     T = model.fk(meas.q)
     rp = (meas.position - T[:, :3, 3]) / weights.sigma_p[:, None]
-    if k == 3:
+    if not em.orientation:
         return rp
-    if k == 6:
-        rr = rotation_error(Rm, T[:, :3, :3]) / weights.sigma_r[:, None]
-    else:
-        rr = (Rm - T[:, :3, :3]).transpose(0, 2, 1).reshape(-1, 9) / weights.sigma_r[:, None]
+    rr = em.rotation_residual(Rm, T[:, :3, :3]) / weights.sigma_r[:, None]
     return np.concatenate([rp, rr], axis=1)
 
 
@@ -110,8 +191,8 @@ def identification_jacobian(model: KinematicModel, meas: Measurements, weights: 
     The residual Jacobian is its negative. This is the whole (N, k, m) array; the fitting and
     analysis functions use it block by block (:data:`POSE_BLOCK` poses at a time) instead.
     """
-    k = _rows(error_model, meas)
-    return _weighted_jacobian(model, meas.q, weights.sigma_p, weights.sigma_r, k)
+    em = get_error_model(error_model, meas)
+    return _weighted_jacobian(model, meas.q, weights.sigma_p, weights.sigma_r, em)
 
 
 #: Poses per Jacobian block in :func:`analyze` and :func:`levenberg_marquardt`: memory stays at a
@@ -124,42 +205,41 @@ def _pose_blocks(n: int) -> list[slice]:
     return [slice(s, min(s + POSE_BLOCK, n)) for s in range(0, n, POSE_BLOCK)]
 
 
-def _weighted_rows(model: KinematicModel, q: np.ndarray, sigma_p: np.ndarray, sigma_r: np.ndarray, k: int,
-                   cols=None, sqrt_w: np.ndarray | None = None) -> list[np.ndarray]:
+def _weighted_rows(model: KinematicModel, q: np.ndarray, sigma_p: np.ndarray, sigma_r: np.ndarray,
+                   em: ErrorModel | str | int, cols=None, sqrt_w: np.ndarray | None = None) -> list[np.ndarray]:
     """Row groups of the weighted identification Jacobian of the poses ``q``: (N, 3, m) arrays, one per
     group of 3 residual columns in :func:`residuals`' order (position; rotation; or the paper's
     three rotation-matrix columns), only the error coordinates ``cols`` (default all) and each row
     already multiplied by ``sqrt_w / σ``. Row order does not matter to ``JᵀJ``, ``Jᵀr`` or a QR's
     R factor, so the groups are never interleaved into one (N, k, m) copy."""
+    em = _error_model(em)
     Jp, Jr = model.jacobian_rows(q, cols)
     sp = 1.0 / sigma_p if sqrt_w is None else sqrt_w / sigma_p
     Jp *= sp[:, None, None]
-    if k == 3:
+    if not em.orientation:
         return [Jp]
     sr = 1.0 / sigma_r if sqrt_w is None else sqrt_w / sigma_r
     Jr *= sr[:, None, None]
-    if k == 6:
-        return [Jp, Jr]
-    # d(column c of R) = δθ × R[:, c] = −[R[:, c]]× δθ
-    R = model.fk(q)[:, :3, :3]
-    return [Jp] + [-skew(R[:, :, c]) @ Jr for c in range(3)]
+    return [Jp] + em.rotation_jacobian(model, q, Jr)
 
 
 def _weighted_jacobian(model: KinematicModel, q: np.ndarray, sigma_p: np.ndarray, sigma_r: np.ndarray,
-                       k: int) -> np.ndarray:
-    return np.concatenate(_weighted_rows(model, q, sigma_p, sigma_r, k), axis=1)
+                       em: ErrorModel | str | int) -> np.ndarray:
+    return np.concatenate(_weighted_rows(model, q, sigma_p, sigma_r, em), axis=1)
 
 
-def _normal_equations(model: KinematicModel, meas: Measurements, weights: Weights, k: int, cols: np.ndarray,
-                      w: np.ndarray, r: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+def _normal_equations(model: KinematicModel, meas: Measurements, weights: Weights, em: ErrorModel | str | int,
+                      cols: np.ndarray, w: np.ndarray, r: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
     """``JᵀWJ`` and ``JᵀWr`` of the residual Jacobian ``J`` (free columns ``cols``), accumulated
-    over pose blocks; ``w`` (N,) pose weights, ``r`` (N, k) weighted residuals or None."""
+    over pose blocks; ``em`` the error model (or its name or rows per pose), ``w`` (N,) pose
+    weights, ``r`` (N, k) weighted residuals or None."""
+    em = _error_model(em)
     m = len(cols)
     JtJ = np.zeros((m, m))
     g = None if r is None else np.zeros(m)
     for b in _pose_blocks(meas.n_poses):
         sw = np.sqrt(w[b])
-        groups = _weighted_rows(model, meas.q[b], weights.sigma_p[b], weights.sigma_r[b], k, cols, sw)
+        groups = _weighted_rows(model, meas.q[b], weights.sigma_p[b], weights.sigma_r[b], em, cols, sw)
         for j, Jw in enumerate(groups):
             Jw = Jw.reshape(-1, m)
             JtJ += Jw.T @ Jw
@@ -168,15 +248,17 @@ def _normal_equations(model: KinematicModel, meas: Measurements, weights: Weight
     return JtJ, g
 
 
-def _scaled_r_factor(model: KinematicModel, meas: Measurements, weights: Weights, k: int,
+def _scaled_r_factor(model: KinematicModel, meas: Measurements, weights: Weights, em: ErrorModel | str | int,
                      order: list[int]) -> np.ndarray:
     """R of a QR of the weighted identification Jacobian (columns in ``order``), pose block by pose
     block (a tall-skinny QR): ``AᵀA = RᵀR``, so column norms, Gram–Schmidt residuals and singular
-    values of R are those of A, without A ever being held whole."""
+    values of R are those of A, without A ever being held whole. ``em``: the error model (or its
+    name or rows per pose)."""
+    em = _error_model(em)
     m = len(order)
     R = np.zeros((0, m))
     for b in _pose_blocks(meas.n_poses):
-        groups = _weighted_rows(model, meas.q[b], weights.sigma_p[b], weights.sigma_r[b], k, order)
+        groups = _weighted_rows(model, meas.q[b], weights.sigma_p[b], weights.sigma_r[b], em, order)
         rows = groups[0].reshape(-1, m) if len(groups) == 1 else np.vstack([G.reshape(-1, m) for G in groups])
         # LAPACK's QR of m ≈ 45 columns is level-2 work (one pass over the rows per column): on
         # _QR_ROWS rows at a time the matrix stays in cache (2.4x faster at 8192 poses, measured).
@@ -303,8 +385,8 @@ def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None =
     free = set(names) if free is None else set(free)
     order = (_priority(names, free, model.joint_types) if priority is None
              else [names.index(n) for n in priority if n in free])
-    k = _rows(error_model, meas)
-    A = _scaled_r_factor(model, meas, weights, k, order)  # stands in for the (N·k, m) matrix
+    em = get_error_model(error_model, meas)
+    A = _scaled_r_factor(model, meas, weights, em, order)  # stands in for the (N·k, m) matrix
     norms, zero = column_scale(A)  # a column's norm in R is its norm in the full matrix
     As = A / norms
     As[:, zero] = 0.0
@@ -326,7 +408,7 @@ def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None =
     s_all = np.linalg.svd(As, compute_uv=False)
     rank = int(np.sum(s_all > rank_tol * max(s_all.max(), 1e-300)))
     s = np.linalg.svd(As[:, kept_idx], compute_uv=False) if kept_idx else np.zeros(1)
-    L = meas.n_poses * k
+    L = meas.n_poses * em.rows
     smin, smax = s.min(), s.max()
     obs = observability_indices(s, L)
     kept = tuple(names[order[j]] for j in kept_idx)
@@ -371,6 +453,9 @@ _ROBUST = {
     "soft_l1": lambda z: 1.0 / np.sqrt(1.0 + z * z),
 }
 
+
+#: Names of the robust losses of :func:`levenberg_marquardt`.
+LOSSES = tuple(_ROBUST)
 
 _SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
 
@@ -443,11 +528,12 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
     m = len(free)
     N = meas.n_poses
 
-    k = _rows(error_model, meas)
-    Rm = None if k == 3 else quat_to_matrix(meas.quaternion)  # once, not at every trial
+    em = get_error_model(error_model, meas)
+    k = em.rows
+    Rm = quat_to_matrix(meas.quaternion) if em.orientation else None  # once, not at every trial
 
     def evaluate(mdl):
-        r = _residuals(mdl, meas, weights, k, Rm)
+        r = _residuals(mdl, meas, weights, em, Rm)
         return r, np.sum(r * r, axis=1)
 
     def pose_w(per_pose):
@@ -465,7 +551,7 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
     converged, message, steps = False, f"stopped: maximum number of iterations ({max_iter}) reached", 0
     final_JtJ = None
     for _ in range(max_iter):
-        JtJ, g = _normal_equations(model, meas, weights, k, cols, w, r)
+        JtJ, g = _normal_equations(model, meas, weights, em, cols, w, r)
         D = np.maximum(np.diag(JtJ), 1e-12 * max(np.diag(JtJ).max(), 1e-300))
         share = _gauss_newton_share(JtJ, D, g, cost)
         if share < tol:
@@ -508,7 +594,7 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
             converged, message = True, f"converged in {steps} iterations"
             break
     # Covariance from the final linearisation.
-    JtJ = _normal_equations(model, meas, weights, k, cols, w, None)[0] if final_JtJ is None else final_JtJ
+    JtJ = _normal_equations(model, meas, weights, em, cols, w, None)[0] if final_JtJ is None else final_JtJ
     dof = max(N * k - m, 1)
     sigma0 = float(np.sqrt(cost / dof))
     try:
@@ -576,7 +662,7 @@ def fit_rig(model: KinematicModel, meas: Measurements, weights: Weights | None =
     """
     registered = register_rig(model, meas)
     rig = {n for n in registered.error_names if n.startswith(("base.", "tool."))}
-    if error_model == "position":
+    if not get_error_model(error_model).orientation:
         rig -= {"tool.rx", "tool.ry", "tool.rz"}
     fitted = levenberg_marquardt(registered, meas, rig, weights, error_model, max_iter=max_iter).model
     return registered, fitted

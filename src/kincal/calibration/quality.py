@@ -50,7 +50,7 @@ from ..io.measurements import Measurements
 from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_hayati_mdh
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
-from .identify import Weights, fit_rig
+from .identify import ERROR_MODEL_REGISTRY, Weights, fit_rig
 
 __all__ = [
     "QualityWarning",
@@ -124,7 +124,9 @@ class Thresholds:
 def complete_count(joint_types, error_model: str) -> int:
     """Parameters of a complete, minimal model: N = 4R + 2P + 6 (3 fewer for position-only data)."""
     jt = tuple(joint_types)
-    return 4 * jt.count("R") + 2 * jt.count("P") + 6 - (3 if error_model == "position" else 0)
+    # Without orientation rows the target's orientation in the flange (3 coordinates) is not determined.
+    undetermined = 0 if ERROR_MODEL_REGISTRY[error_model].orientation else 3
+    return 4 * jt.count("R") + 2 * jt.count("P") + 6 - undetermined
 
 
 def arm_reach(model: KinematicModel, limits: np.ndarray | None = None, n: int = 1000) -> float:
@@ -302,7 +304,7 @@ def _noise_text(meas: Measurements, weights, error_model: str) -> str:
         return f"{column} {val} {unit} {src}"
 
     text = describe(weights.sigma_p, "sigma_p", "mm", ".3g")
-    if error_model != "position":
+    if ERROR_MODEL_REGISTRY[error_model].orientation:
         text += ", " + describe(weights.sigma_r, "sigma_r", "rad", ".2g")
     return text
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..io.measurements import Measurements
-from .identify import FitResult, Weights, _normal_equations, _rows, levenberg_marquardt
+from .identify import FitResult, Weights, _normal_equations, get_error_model, levenberg_marquardt
 
 __all__ = ["Dropped", "Elimination", "critical_t", "backward_elimination"]
 
@@ -151,8 +151,8 @@ def backward_elimination(model, meas: Measurements, fit: FitResult, candidates, 
     """
     cand = set(candidates)
     family = tuple(n for n in fit.free if n in cand)
-    k = _rows(error_model, meas)
-    L = meas.n_poses * k
+    em = get_error_model(error_model, meas)
+    L = meas.n_poses * em.rows
     names = model.error_names
     dropped: list[Dropped] = []
     t_crit = critical_t(len(family), L - len(fit.free), alpha)
@@ -163,7 +163,7 @@ def backward_elimination(model, meas: Measurements, fit: FitResult, candidates, 
             break
         cols = np.array([names.index(n) for n in fit.free], dtype=int)
         w = fit.pose_weights if fit.pose_weights is not None else np.ones(meas.n_poses)
-        JtJ, _ = _normal_equations(fit.model, meas, weights, k, cols, w, None)
+        JtJ, _ = _normal_equations(fit.model, meas, weights, em, cols, w, None)
         new, t_crit = _linear_pass(fit, JtJ, L, idx, len(family), alpha, rounds + 1)
         if not new:
             break

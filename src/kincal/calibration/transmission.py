@@ -187,12 +187,12 @@ def unsupported_harmonics(model, meas, weights, error_model: str, kept, limit_ur
     kept : sequence of str
         The free coordinates the QR kept.
     """
-    from .identify import _rows, _scaled_r_factor
+    from .identify import _scaled_r_factor, get_error_model
 
     names = list(model.error_names)
     harmonic = set(model.names_of("transmission"))
     cols = [n for n in kept]
-    R = _scaled_r_factor(model, meas, weights, _rows(error_model, meas), [names.index(n) for n in cols])
+    R = _scaled_r_factor(model, meas, weights, get_error_model(error_model, meas), [names.index(n) for n in cols])
     dropped = []
     while True:
         live = [i for i, n in enumerate(cols) if n not in dropped]
