@@ -30,6 +30,7 @@ from ..kinematics.convert import convert, fk_discrepancy, paper_cpa, to_hayati_m
 from ..kinematics.models import HayatiMDHModel, KinematicModel
 from ..kinematics.transforms import inv_T
 from ..robots import Robot
+from .compliance import _compliance_choice, _compliance_warnings, _eliminate_lumped
 from .identify import (
     ERROR_MODEL_REGISTRY,
     FitResult,
@@ -43,6 +44,7 @@ from .identify import (
 )
 from .joint_errors import JointErrorModel
 from .quality import QualityWarning, check_fit
+from .transmission import _transmission_warnings
 
 if TYPE_CHECKING:  # the lumped compliance's elimination only: imported where it runs
     from .selection import Elimination
@@ -384,20 +386,6 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     return res
 
 
-def _eliminate_lumped(model, meas: Measurements, fit: FitResult, weights: Weights, error_model: str, max_iter: int,
-                      loss: str, alpha: float) -> tuple[FitResult, Elimination]:
-    """The lumped form's mass·lever products that are not significant go back to zero (:mod:`.selection`).
-
-    Its ~30 coefficients a 6R arm keeps after the QR are a family most of whose members are zero
-    or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
-    validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
-    """
-    from .selection import backward_elimination
-
-    return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
-                                max_iter=max_iter, loss=loss)
-
-
 def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model: str, max_iter: int, loss: str,
                  free: set[str]) -> dict:
     """BIC / AIC of the fit against the same fit with the ``reduced`` model (one joint-error term
@@ -418,17 +406,6 @@ def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model
             "cost": float(res.fit.cost), "cost_without": float(fit0.cost)}
 
 
-def _compliance_choice(res, choice: dict) -> dict:
-    """The compliance model choice under its CAL.json names (``…_rigid``: without compliance)."""
-    el = res.elimination
-    return {"form": res.options["compliance"], "n_compliance": choice["n_parameters"],
-            "compliance_kept": choice["kept"],
-            "compliance_dropped": list(el.dropped_names) if el is not None else [],
-            "compliance_alpha": el.alpha if el is not None else None,
-            "bic": choice["bic"], "bic_rigid": choice["bic_without"], "aic": choice["aic"],
-            "aic_rigid": choice["aic_without"], "cost": choice["cost"], "cost_rigid": choice["cost_without"]}
-
-
 def compliance_cv_check(res, cv_with: dict, cv_without: dict) -> None:
     """Add the k-fold verdict (same folds with and without compliance) to ``res``'s model choice and warnings."""
     joint_error_cv_check(res, "compliance", cv_with, cv_without)
@@ -447,50 +424,7 @@ def joint_error_cv_check(res, kind: str, cv_with: dict, cv_without: dict) -> Non
     res.warnings.extend(w for w in _TERM_WARNINGS[kind](mc) if w.code == f"{kind}-cv")
 
 
-def _transmission_warnings(choice: dict) -> list[QualityWarning]:
-    out = []
-    if choice["bic"] >= choice["bic_without"]:
-        out.append(QualityWarning(
-            "transmission-not-supported",
-            f"the {choice['n_parameters']} identifiable transmission harmonics do not pay for themselves on these "
-            f"data: BIC {choice['bic']:.1f} with them, {choice['bic_without']:.1f} without (lower is better) — the "
-            "gear eccentricity is below the noise here; calibrate without --transmission"))
-    cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_without")
-    if cv is not None and cv0 is not None and cv >= cv0:
-        out.append(QualityWarning(
-            "transmission-cv",
-            f"cross-validation: {cv:.4f} mm mean held-out error with the transmission harmonics, {cv0:.4f} mm "
-            "without — the extra parameters do not predict new poses better; calibrate without --transmission"))
-    return out
-
-
 _TERM_WARNINGS = {"transmission": _transmission_warnings}
-
-
-def _compliance_warnings(choice: dict) -> list[QualityWarning]:
-    out = []
-    dropped = choice.get("compliance_dropped") or []
-    if choice["n_compliance"] == 0 and dropped:
-        out.append(QualityWarning(
-            "compliance-not-supported",
-            f"none of the {len(dropped)} compliance parameters ({choice['form']} form) is significant on these data "
-            f"(backward elimination, Bonferroni-corrected t-test at {choice.get('compliance_alpha') or 0.05:.0%}): "
-            "all were dropped and the model is the rigid one — the arm's sag is below the noise here; calibrate "
-            "without --compliance"))
-    elif choice["bic"] >= choice["bic_rigid"]:
-        out.append(QualityWarning(
-            "compliance-not-supported",
-            f"the {choice['n_compliance']} compliance parameters ({choice['form']} form) do not pay for themselves "
-            f"on these data: BIC {choice['bic']:.1f} with them, {choice['bic_rigid']:.1f} without (lower is better) — "
-            "the arm's sag is below the noise here; calibrate without --compliance"))
-    cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_rigid")
-    # Equal within rounding (every fold dropped every coefficient: the same rigid fits) is not better.
-    if cv is not None and cv0 is not None and cv >= cv0 * (1.0 - 1e-9):
-        out.append(QualityWarning(
-            "compliance-cv",
-            f"cross-validation: {cv:.4f} mm mean held-out error with compliance, {cv0:.4f} mm without — the extra "
-            "parameters do not predict new poses better; calibrate without --compliance"))
-    return out
 
 
 def validate(res: CalibrationResult, meas: Measurements) -> dict:

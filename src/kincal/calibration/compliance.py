@@ -43,14 +43,19 @@ the identification does to the frames.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
+from .identify import FitResult, Weights
 from .joint_errors import JointErrorModel
+from .quality import QualityWarning
+
+if TYPE_CHECKING:
+    from .selection import Elimination
 
 __all__ = ["FORMS", "STANDARD_GRAVITY", "GravityBodies", "GravityTerm", "ComplianceModel", "bodies_from_dynamics",
            "lumped_bodies", "parse_mass", "information_criteria"]
@@ -448,3 +453,54 @@ def wrap_for_identification(robot, form: str, model: KinematicModel, tracker_T_w
     """``model`` (fk in the tracker frame) with a zero-compliance deflection of ``form`` for ``robot``
     (see :func:`gravity_term`)."""
     return ComplianceModel(model, gravity_term(robot, form, model, tracker_T_world, payload_kg).bodies)
+
+
+def _eliminate_lumped(model, meas, fit: FitResult, weights: Weights, error_model: str, max_iter: int,
+                      loss: str, alpha: float) -> tuple[FitResult, Elimination]:
+    """The lumped form's mass·lever products that are not significant go back to zero (:mod:`.selection`).
+
+    Its ~30 coefficients a 6R arm keeps after the QR are a family most of whose members are zero
+    or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
+    validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
+    """
+    from .selection import backward_elimination
+
+    return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
+                                max_iter=max_iter, loss=loss)
+
+
+def _compliance_choice(res, choice: dict) -> dict:
+    """The compliance model choice under its CAL.json names (``…_rigid``: without compliance)."""
+    el = res.elimination
+    return {"form": res.options["compliance"], "n_compliance": choice["n_parameters"],
+            "compliance_kept": choice["kept"],
+            "compliance_dropped": list(el.dropped_names) if el is not None else [],
+            "compliance_alpha": el.alpha if el is not None else None,
+            "bic": choice["bic"], "bic_rigid": choice["bic_without"], "aic": choice["aic"],
+            "aic_rigid": choice["aic_without"], "cost": choice["cost"], "cost_rigid": choice["cost_without"]}
+
+
+def _compliance_warnings(choice: dict) -> list[QualityWarning]:
+    out = []
+    dropped = choice.get("compliance_dropped") or []
+    if choice["n_compliance"] == 0 and dropped:
+        out.append(QualityWarning(
+            "compliance-not-supported",
+            f"none of the {len(dropped)} compliance parameters ({choice['form']} form) is significant on these data "
+            f"(backward elimination, Bonferroni-corrected t-test at {choice.get('compliance_alpha') or 0.05:.0%}): "
+            "all were dropped and the model is the rigid one — the arm's sag is below the noise here; calibrate "
+            "without --compliance"))
+    elif choice["bic"] >= choice["bic_rigid"]:
+        out.append(QualityWarning(
+            "compliance-not-supported",
+            f"the {choice['n_compliance']} compliance parameters ({choice['form']} form) do not pay for themselves "
+            f"on these data: BIC {choice['bic']:.1f} with them, {choice['bic_rigid']:.1f} without (lower is better) — "
+            "the arm's sag is below the noise here; calibrate without --compliance"))
+    cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_rigid")
+    # Equal within rounding (every fold dropped every coefficient: the same rigid fits) is not better.
+    if cv is not None and cv0 is not None and cv >= cv0 * (1.0 - 1e-9):
+        out.append(QualityWarning(
+            "compliance-cv",
+            f"cross-validation: {cv:.4f} mm mean held-out error with compliance, {cv0:.4f} mm without — the extra "
+            "parameters do not predict new poses better; calibrate without --compliance"))
+    return out

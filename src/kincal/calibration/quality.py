@@ -309,26 +309,6 @@ def _noise_text(meas: Measurements, weights, error_model: str) -> str:
     return text
 
 
-def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
-    """An identified transmission harmonic larger than any gear's: the term is absorbing something else."""
-    model = res.identified_model
-    t = model.term("transmission") if hasattr(model, "term") else None
-    if t is None:
-        return []
-    from .transmission import amplitude_phase
-
-    A, _ = amplitude_phase(t[1])
-    big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
-    if not big:
-        return []
-    text = ", ".join(f"joint {j}: {a:.0f} µrad" for j, a in big)
-    return [QualityWarning("transmission-implausible",
-                           f"identified transmission harmonics larger than a gear's eccentricity ({text}; limit "
-                           f"{th.transmission_rad * 1e6:.0f} µrad) — they absorb another error (units, a wrong "
-                           "--robot or controller map, an outlier); check those, or --fix that joint's tr*.sin / "
-                           "tr*.cos")]
-
-
 def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | None = None) -> list[QualityWarning]:
     """All quality warnings of the calibration ``res`` fitted to ``meas`` (empty: nothing found).
 
@@ -409,6 +389,8 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     # from the data; when it fits within a real arm's error there is nothing to find.
     if rms_nominal > th.length_limit(reach):
         out.extend(_diagnose(robot, meas, weights, error_model, rms_nominal, th.length_limit(reach)))
+
+    from .transmission import _transmission_checks  # transmission imports this module
 
     out.extend(_transmission_checks(res, th))
     expected = complete_count(robot.model.joint_types, error_model)

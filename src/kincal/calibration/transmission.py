@@ -40,6 +40,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..kinematics.models import KinematicModel
+from .quality import QualityWarning, Thresholds
 
 __all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase", "harmonic_table",
            "unsupported_harmonics", "SUPPORT_LIMIT_URAD"]
@@ -203,3 +204,40 @@ def unsupported_harmonics(model, meas, weights, error_model: str, kept, limit_ur
         if not cand:
             return dropped
         dropped.append(max(cand)[1])
+
+
+def _transmission_warnings(choice: dict) -> list[QualityWarning]:
+    out = []
+    if choice["bic"] >= choice["bic_without"]:
+        out.append(QualityWarning(
+            "transmission-not-supported",
+            f"the {choice['n_parameters']} identifiable transmission harmonics do not pay for themselves on these "
+            f"data: BIC {choice['bic']:.1f} with them, {choice['bic_without']:.1f} without (lower is better) — the "
+            "gear eccentricity is below the noise here; calibrate without --transmission"))
+    cv, cv0 = choice.get("cv_pos_mean"), choice.get("cv_pos_mean_without")
+    if cv is not None and cv0 is not None and cv >= cv0:
+        out.append(QualityWarning(
+            "transmission-cv",
+            f"cross-validation: {cv:.4f} mm mean held-out error with the transmission harmonics, {cv0:.4f} mm "
+            "without — the extra parameters do not predict new poses better; calibrate without --transmission"))
+    return out
+
+
+def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
+    """An identified transmission harmonic larger than any gear's: the term is absorbing something else."""
+    model = res.identified_model
+    t = model.term("transmission") if hasattr(model, "term") else None
+    if t is None:
+        return []
+    from .transmission import amplitude_phase
+
+    A, _ = amplitude_phase(t[1])
+    big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
+    if not big:
+        return []
+    text = ", ".join(f"joint {j}: {a:.0f} µrad" for j, a in big)
+    return [QualityWarning("transmission-implausible",
+                           f"identified transmission harmonics larger than a gear's eccentricity ({text}; limit "
+                           f"{th.transmission_rad * 1e6:.0f} µrad) — they absorb another error (units, a wrong "
+                           "--robot or controller map, an outlier); check those, or --fix that joint's tr*.sin / "
+                           "tr*.cos")]
