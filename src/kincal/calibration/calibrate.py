@@ -11,6 +11,10 @@ Methods
                    closed-form registration (no base / tool refinement).
 ``paper-mdh``      the paper's MDH baseline literally: MDH table only, rig frames fixed.
 ``paper-zrm-mdh``  ``paper-zrm`` then the paper's CPA conversion with a fitted T0 (eq 18).
+
+Each is a :class:`~kincal.calibration.methods.Method` in
+:data:`~kincal.calibration.methods.METHOD_REGISTRY`; the joint-error terms the pipeline can add
+are :data:`~kincal.calibration.joint_errors.JOINT_ERROR_REGISTRY`'s.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from __future__ import annotations
 import datetime as _dt
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -26,11 +30,11 @@ from .. import __version__
 from ..errors import KincalInputError
 from ..fileio import file_sha256
 from ..io.measurements import Measurements
-from ..kinematics.convert import convert, fk_discrepancy, paper_cpa, to_hayati_mdh
+from ..kinematics.convert import convert, fk_discrepancy
 from ..kinematics.models import HayatiMDHModel, KinematicModel
-from ..kinematics.transforms import inv_T
+from ..kinematics.transforms import inv_T, is_rigid, log_se3, perpendicular_basis
 from ..robots import Robot
-from .compliance import _compliance_choice, _compliance_warnings, _eliminate_lumped
+from .compliance import information_criteria
 from .identify import (
     ERROR_MODEL_REGISTRY,
     FitResult,
@@ -42,19 +46,13 @@ from .identify import (
     get_error_model,
     levenberg_marquardt,
 )
-from .joint_errors import JointErrorModel
+from .joint_errors import JOINT_ERROR_REGISTRY, JointErrorModel
+from .methods import METHOD_REGISTRY, METHODS, Method
 from .quality import QualityWarning, check_fit
-from .transmission import _transmission_warnings
-
-if TYPE_CHECKING:  # the lumped compliance's elimination only: imported where it runs
-    from .selection import Elimination
+from .selection import Elimination
 
 __all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
            "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
-
-METHODS = ("zrm", "hayati-mdh", "zrm-mdh", "poe", "dh", "paper-zrm", "paper-mdh", "paper-zrm-mdh")
-_IDENT_CONVENTION = {"zrm": "zrm", "hayati-mdh": "hayati-mdh", "zrm-mdh": "zrm", "poe": "poe", "dh": "dh",
-                     "paper-zrm": "zrm", "paper-mdh": "hayati-mdh", "paper-zrm-mdh": "zrm"}
 
 
 @dataclass
@@ -153,8 +151,6 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
     if isinstance(model, JointErrorModel):
         return coordinate_values(nominal, model.geometry) + [
             (kind, 0.0, float(v)) for kind, v in zip(model.joint_error_kinds, model.theta)]
-    from ..kinematics.transforms import is_rigid, log_se3, perpendicular_basis
-
     p0, p1 = dict(zip(nominal.param_names, nominal.params)), dict(zip(model.param_names, model.params))
     frames = {"base": (nominal.base, model.base), "tool": (nominal.tool, model.tool)}
     if model.convention == "poe":
@@ -189,13 +185,13 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
     return out
 
 
-def _free_set(method: str, model: KinematicModel, fixed: set[str]) -> set[str]:
+def _free_set(method: Method, model: KinematicModel, fixed: set[str]) -> set[str]:
     names = set(model.error_names)
     bad = sorted(fixed - names)
     if bad:
         raise KincalInputError(f"cannot fix {bad[0]!r}: no such error coordinate in the {model.convention} model",
                                hint=f"choose from {', '.join(model.error_names)}")
-    if method.startswith("paper"):
+    if method.paper:
         names = {n for n in names if not n.startswith(("base.", "tool.", "b1."))}
     return names - fixed
 
@@ -250,7 +246,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
               validation: Measurements | None = None, rank_tol: float = 1e-7, max_iter: int = 100,
               input_file: str | None = None, compliance: str | None = None,
               payload_kg: float | None = None, model_choice: bool = True,
-              transmission: bool = False, compliance_alpha: float | None = 0.05) -> CalibrationResult:
+              transmission: bool = False, compliance_alpha: float | None = 0.05,
+              **term_options: Any) -> CalibrationResult:
     """Calibrate ``robot`` from ``meas`` with ``method`` (see the module docstring).
 
     Parameters
@@ -283,6 +280,10 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
         ``lumped`` form: family-wise level of the backward elimination of insignificant
         coefficients (:mod:`.selection`; ``result.elimination``); None keeps every coefficient
         the QR keeps.
+    **term_options
+        The keywords of further registered joint-error terms (their
+        :attr:`~kincal.calibration.joint_errors.JointErrorKind.off` keys), e.g. ``scale=True``
+        for a term whose ``option`` is ``scale``.
 
     Raises
     ------
@@ -296,60 +297,55 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     """
     if method not in METHODS:
         raise KincalInputError(f"unknown method {method!r}", hint=f"use one of {', '.join(METHODS)}")
-    if compliance_alpha is not None and not 0.0 < compliance_alpha < 1.0:
-        raise KincalInputError(f"compliance_alpha {compliance_alpha!r}: a significance level must lie in (0, 1)",
-                               key="compliance_alpha", hint="use e.g. 0.05, or None to keep every coefficient")
+    spec = METHOD_REGISTRY[method]
+    options = _term_options(term_options, compliance=compliance, payload_kg=payload_kg, transmission=transmission,
+                            compliance_alpha=compliance_alpha)
+    for kind in JOINT_ERROR_REGISTRY.values():
+        if kind.check_options is not None:
+            kind.check_options(options)
     _check_joint_count(robot, meas)
     meas = robot.model_measurements(meas)  # controller readings → the model's joint variables
     error_model = error_model or ("pose" if meas.full_pose else "position")
     weights = weights or Weights.from_measurements(meas)
-    conv = _IDENT_CONVENTION[method]
-    start = starting_model(robot.model, conv)
+    start = starting_model(robot.model, spec.convention)
     # "Before": nominal geometry with the best rig frames — the fair baseline.
     nominal, before = fit_rig(start, meas, weights, error_model, max_iter=max_iter)
     before_rigid = before
-    wrapped = bool(compliance or transmission)
+    tracker_T_world = before.base @ inv_T(start.base)
+    terms = tuple(t for t in (kind.build(robot, before, tracker_T_world, options)
+                              for kind in JOINT_ERROR_REGISTRY.values()) if t is not None)
+    wrapped = bool(terms)
     if wrapped:
-        terms = []
-        if compliance:
-            from .compliance import gravity_term
-
-            terms.append(gravity_term(robot, compliance, before, before.base @ inv_T(start.base), payload_kg))
-        if transmission:
-            from .transmission import transmission_term
-
-            terms.append(transmission_term(before))
-        before = JointErrorModel(before, tuple(terms))
+        before = JointErrorModel(before, terms)
     before_wrapped = before
-    free = _free_set(method, before, set(fixed or ()))
-    analysis = analyze(before, meas, weights, error_model, free=free, rank_tol=rank_tol,
-                       priority=_paper_priority(before) if method.startswith("paper") else None)
-    weak = []
-    if transmission:  # harmonics the QR keeps but these poses cannot determine: fixed at 0 as well
-        from .transmission import unsupported_harmonics
-
-        weak = unsupported_harmonics(before, meas, weights, error_model, analysis.kept)
-        if weak:
-            analysis = analyze(before, meas, weights, error_model, free=free - set(weak), rank_tol=rank_tol,
-                               priority=_paper_priority(before) if method.startswith("paper") else None)
-            analysis = replace(analysis, names=analysis.names + tuple(weak),
-                               redundant=analysis.redundant + tuple(weak))
+    free = _free_set(spec, before, set(fixed or ()))
+    priority = _paper_priority(before) if spec.paper else None
+    analysis = analyze(before, meas, weights, error_model, free=free, rank_tol=rank_tol, priority=priority)
+    # Coordinates the QR keeps but these poses cannot determine (e.g. transmission harmonics over a
+    # short joint travel): fixed at 0 as well.
+    unsupported = {t.kind: list(JOINT_ERROR_REGISTRY[t.kind].unsupported(before, meas, weights, error_model,
+                                                                         analysis.kept))
+                   for t in terms if JOINT_ERROR_REGISTRY[t.kind].unsupported is not None}
+    weak = [n for names in unsupported.values() for n in names]
+    if weak:
+        analysis = analyze(before, meas, weights, error_model, free=free - set(weak), rank_tol=rank_tol,
+                           priority=priority)
+        analysis = replace(analysis, names=analysis.names + tuple(weak), redundant=analysis.redundant + tuple(weak))
     _check_data(meas, error_model, analysis)
     # Every method starts from the best rig fit; the paper's variants keep those rig frames frozen
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
     fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss)
     elimination = None
-    if compliance and before.bodies.form == "lumped" and compliance_alpha is not None:
-        fit, elimination = _eliminate_lumped(before, meas, fit, weights, error_model, max_iter, loss, compliance_alpha)
+    for t in terms:
+        refine = JOINT_ERROR_REGISTRY[t.kind].refine
+        step = None if refine is None else refine(before, meas, fit, weights, error_model, max_iter, loss, options)
+        if step is not None:
+            fit, elimination = step
     identified = fit.model
     geometry = identified.geometry if wrapped else identified
     model, disc = identified, None
-    if method in ("zrm-mdh", "paper-zrm-mdh"):
-        if method == "zrm-mdh":
-            ref = to_hayati_mdh(robot.model) if not isinstance(robot.model, HayatiMDHModel) else robot.model
-            model = to_hayati_mdh(geometry, reference=ref)
-        else:
-            model = paper_cpa(geometry, meas.q)
+    if spec.convert is not None:
+        model = spec.convert(geometry, robot, meas)
         disc = fk_discrepancy(geometry, model, limits=robot.limits)
         if wrapped:
             model = identified.with_geometry(model)
@@ -363,11 +359,12 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     if validation is not None:
         res.validation = validate(res, validation)
     res.options = {"method": method, "error_model": error_model, "loss": loss, "rank_tol": rank_tol,
-                   "fixed": sorted(fixed or ()), "n_poses": meas.n_poses,
-                   "compliance": identified.bodies.form if compliance else None,
-                   "transmission": bool(transmission)}
-    if transmission:
-        res.options["transmission_unsupported"] = list(weak)
+                   "fixed": sorted(fixed or ()), "n_poses": meas.n_poses}
+    for kind in JOINT_ERROR_REGISTRY.values():
+        t = identified.term(kind.kind) if wrapped else None
+        res.options[kind.option] = kind.recorded(None if t is None else t[0])
+    for kind, names in unsupported.items():
+        res.options[f"{kind}_unsupported"] = names
     res.provenance = {"kincal_version": __version__, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
                       "input_file": input_file or meas.source,
                       "input_sha256": file_sha256(input_file or meas.source) if (input_file or meas.source)
@@ -375,15 +372,25 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
                       "robot": robot.name}
     res.warnings = check_fit(res, meas, weights)
     if wrapped and model_choice:
-        for kind in before_wrapped.kinds:
-            choice = _term_choice(res, before_wrapped.without(kind), meas, weights, error_model, max_iter, loss, free)
-            if kind == "compliance":
-                res.options["model_choice"] = _compliance_choice(res, choice)
-                res.warnings.extend(_compliance_warnings(res.options["model_choice"]))
-            else:
-                res.options[f"{kind}_choice"] = choice
-                res.warnings.extend(_TERM_WARNINGS[kind](choice))
+        for t in before_wrapped.terms:
+            kind = JOINT_ERROR_REGISTRY[t.kind]
+            choice = _term_choice(res, before_wrapped.without(t.kind), meas, weights, error_model, max_iter, loss,
+                                  free)
+            choice = choice if kind.choice_record is None else kind.choice_record(res, choice)
+            res.options[kind.choice_key] = choice
+            if kind.warnings is not None:
+                res.warnings.extend(kind.warnings(choice))
     return res
+
+
+def _term_options(extra: dict, **builtin) -> dict:
+    """The joint-error terms' ``calibrate`` keywords: the built-in ones and those of further
+    registered terms (any other keyword is refused as Python refuses an unknown one)."""
+    known = {key for kind in JOINT_ERROR_REGISTRY.values() for key in kind.off}
+    for key in extra:
+        if key not in known or key in builtin:
+            raise TypeError(f"calibrate() got an unexpected keyword argument {key!r}")
+    return builtin | extra
 
 
 def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model: str, max_iter: int, loss: str,
@@ -391,8 +398,6 @@ def _term_choice(res, reduced, meas: Measurements, weights: Weights, error_model
     """BIC / AIC of the fit against the same fit with the ``reduced`` model (one joint-error term
     fewer; same data, weights, free geometry). Keys ``n_parameters`` (extra free coordinates),
     ``kept`` (their names), ``bic``/``aic``/``cost`` and the same ``…_without``."""
-    from .compliance import information_criteria
-
     names = set(reduced.error_names)
     an = analyze(reduced, meas, weights, error_model, free={n for n in free if n in names},
                  rank_tol=res.options["rank_tol"])
@@ -414,17 +419,11 @@ def compliance_cv_check(res, cv_with: dict, cv_without: dict) -> None:
 def joint_error_cv_check(res, kind: str, cv_with: dict, cv_without: dict) -> None:
     """Add the k-fold verdict (the same folds with and without the ``kind`` term) to ``res``'s model
     choice and warnings."""
-    if kind == "compliance":
-        mc = res.options["model_choice"]
-        mc["cv_pos_mean"], mc["cv_pos_mean_rigid"] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
-        res.warnings.extend(w for w in _compliance_warnings(mc) if w.code == "compliance-cv")
-        return
-    mc = res.options[f"{kind}_choice"]
-    mc["cv_pos_mean"], mc["cv_pos_mean_without"] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
-    res.warnings.extend(w for w in _TERM_WARNINGS[kind](mc) if w.code == f"{kind}-cv")
-
-
-_TERM_WARNINGS = {"transmission": _transmission_warnings}
+    spec = JOINT_ERROR_REGISTRY[kind]
+    mc = res.options[spec.choice_key]
+    mc["cv_pos_mean"], mc[spec.cv_without_key] = cv_with["total"]["pos_mean"], cv_without["total"]["pos_mean"]
+    if spec.warnings is not None:
+        res.warnings.extend(w for w in spec.warnings(mc) if w.code == f"{kind}-cv")
 
 
 def validate(res: CalibrationResult, meas: Measurements) -> dict:

@@ -42,8 +42,9 @@ the identification does to the frames.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -51,16 +52,16 @@ from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from .identify import FitResult, Weights
-from .joint_errors import JointErrorModel
+from .joint_errors import JOINT_ERROR_REGISTRY, JointErrorKind, JointErrorModel
 from .quality import QualityWarning
+from .selection import Elimination, backward_elimination
 
-if TYPE_CHECKING:
-    from .selection import Elimination
-
-__all__ = ["FORMS", "STANDARD_GRAVITY", "GravityBodies", "GravityTerm", "ComplianceModel", "bodies_from_dynamics",
-           "lumped_bodies", "parse_mass", "information_criteria"]
+__all__ = ["FORMS", "FORM_CHOICES", "STANDARD_GRAVITY", "GravityBodies", "GravityTerm", "ComplianceModel",
+           "bodies_from_dynamics", "lumped_bodies", "parse_mass", "information_criteria"]
 
 FORMS = ("dynamics", "lumped")
+#: What ``compliance=`` / ``--compliance-form`` take: a form, or ``auto`` (see :func:`resolve_form`).
+FORM_CHOICES = ("auto", *FORMS)
 
 #: Standard acceleration of gravity, m/s².
 STANDARD_GRAVITY = 9.80665
@@ -423,9 +424,9 @@ def information_criteria(cost: float, n_equations: int, n_parameters: int) -> di
 
 def resolve_form(form: str, robot) -> str:
     """``auto`` → ``dynamics`` when the robot file has link masses, else ``lumped``."""
-    if form not in FORMS + ("auto",):
+    if form not in FORM_CHOICES:
         raise KincalInputError(f"unknown compliance form {form!r}", key="--compliance-form",
-                               hint=f"use one of auto, {', '.join(FORMS)}")
+                               hint=f"use one of {', '.join(FORM_CHOICES)}")
     if form == "auto":
         dyn = getattr(robot, "dynamics", None) or {}
         return "dynamics" if dyn.get("links") else "lumped"
@@ -463,8 +464,6 @@ def _eliminate_lumped(model, meas, fit: FitResult, weights: Weights, error_model
     or below the noise on a real arm; left free, their noise over-fits the geometry (+6 … +19 %
     validation error on a rigid twin). The ``dynamics`` form's few physical compliances are kept.
     """
-    from .selection import backward_elimination
-
     return backward_elimination(model, meas, fit, model.compliance_names, weights, error_model, alpha=alpha,
                                 max_iter=max_iter, loss=loss)
 
@@ -504,3 +503,31 @@ def _compliance_warnings(choice: dict) -> list[QualityWarning]:
             f"cross-validation: {cv:.4f} mm mean held-out error with compliance, {cv0:.4f} mm without — the extra "
             "parameters do not predict new poses better; calibrate without --compliance"))
     return out
+
+
+def _check_options(options: Mapping) -> None:
+    alpha = options.get("compliance_alpha")
+    if alpha is not None and not 0.0 < alpha < 1.0:
+        raise KincalInputError(f"compliance_alpha {alpha!r}: a significance level must lie in (0, 1)",
+                               key="compliance_alpha", hint="use e.g. 0.05, or None to keep every coefficient")
+
+
+def _build(robot, model: KinematicModel, tracker_T_world: np.ndarray, options: Mapping) -> GravityTerm | None:
+    form = options.get("compliance")
+    return gravity_term(robot, form, model, tracker_T_world, options.get("payload_kg")) if form else None
+
+
+def _refine(model, meas, fit: FitResult, weights: Weights, error_model: str, max_iter: int, loss: str,
+            options: Mapping) -> tuple[FitResult, Elimination] | None:
+    alpha = options.get("compliance_alpha")
+    if model.bodies.form != "lumped" or alpha is None:
+        return None
+    return _eliminate_lumped(model, meas, fit, weights, error_model, max_iter, loss, alpha)
+
+
+JOINT_ERROR_REGISTRY.register(JointErrorKind(
+    kind=GravityTerm.kind, term_type=GravityTerm, option="compliance",
+    off={"compliance": None, "payload_kg": None, "compliance_alpha": None},
+    build=_build, recorded=lambda term: None if term is None else term.bodies.form,
+    warnings=_compliance_warnings, choice_key="model_choice", choice_record=_compliance_choice,
+    cv_without_key="cv_pos_mean_rigid", check_options=_check_options, refine=_refine))

@@ -22,33 +22,117 @@ classmethod ``from_zero_pose_terms(geometry, block, fk_T_frame)`` → ``(term, t
 
 The basis is evaluated at the controller-side joints ``q`` (not at ``q + Δq``): the errors are
 small (µrad), so the difference is second order, and it keeps the model linear in ``θ``.
+
+What the pipeline does with a kind of term — the ``calibrate`` keywords that ask for it, its
+model-choice record and warnings, the coordinates the data cannot support, its plausibility
+checks — is a :class:`JointErrorKind` in :data:`JOINT_ERROR_REGISTRY`. A new term is one module
+(the term class and its ``JointErrorKind``, registered there) imported by ``kincal.calibration``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
+from .registry import Registry
 
-__all__ = ["JointErrorModel", "TERM_KINDS", "term_type"]
+__all__ = ["JointErrorModel", "JointErrorKind", "JOINT_ERROR_REGISTRY", "TERM_KINDS", "term_type"]
 
-#: The kinds of joint-error term, in the order a model carries them (and CAL.json stores them).
-TERM_KINDS = ("compliance", "transmission")
+
+@dataclass(frozen=True)
+class JointErrorKind:
+    """What the calibration pipeline needs to know about one kind of joint-error term.
+
+    A term module defines its term class and registers one of these in
+    :data:`JOINT_ERROR_REGISTRY`; :func:`~kincal.calibration.calibrate.calibrate`, the model
+    choice, the cross-validation verdict and :func:`~kincal.calibration.quality.check_fit` take
+    everything term-specific from it.
+
+    Attributes
+    ----------
+    kind : str
+        The term class's ``kind``: the key of its CAL.json block (``zero_pose_terms``), the
+        ``value_of`` of its coordinates (:func:`~kincal.calibration.calibrate.coordinate_values`)
+        and the prefix of its cross-validation warning's code (``{kind}-cv``).
+    term_type : type
+        The term class; ``term_type.from_zero_pose_terms(geometry, block, fk_T_frame)`` reads a block.
+    option : str
+        The :func:`~kincal.calibration.calibrate.calibrate` keyword that asks for the term, and
+        the key under which the result's ``options`` record it.
+    off : mapping
+        Every ``calibrate`` keyword the term reads, with the value that leaves the term out (the
+        same calibration without it, for the cross-validated model choice).
+    build : callable
+        ``(robot, model, tracker_T_world, options) -> term or None``: the term the ``calibrate``
+        keywords ``options`` ask for on ``model`` (the rigid arm with its fitted rig frames, fk in
+        the tracker frame; ``tracker_T_world`` maps the robot file's world frame to it), or None.
+    recorded : callable
+        ``term or None -> value`` recorded under :attr:`option` in the result's ``options``.
+    warnings : callable or None
+        ``choice -> list of QualityWarning``: the model-choice verdicts on the choice record (BIC;
+        cross-validation once it holds ``cv_pos_mean`` and :attr:`cv_without_key`).
+    choice_key : str
+        Key of the model-choice record in the result's ``options`` (default ``{kind}_choice``).
+    choice_record : callable or None
+        ``(result, choice) -> dict``: the generic choice (``n_parameters``, ``kept``, ``bic``,
+        ``bic_without``, …) under the term's own names (default: as it is).
+    cv_without_key : str
+        Key of the held-out mean error without the term in the choice record.
+    check_options : callable or None
+        ``options -> None``, raising :class:`~kincal.errors.KincalInputError` on a bad keyword
+        value before any work is done.
+    unsupported : callable or None
+        ``(model, meas, weights, error_model, kept) -> list of str``: coordinates the QR kept but
+        the poses cannot support; they are fixed at 0 like redundant ones and recorded under
+        ``{kind}_unsupported`` in the result's ``options``.
+    refine : callable or None
+        ``(model, meas, fit, weights, error_model, max_iter, loss, options) -> (fit, elimination)
+        or None``: a pass after the fit (the lumped compliance's backward elimination).
+    checks : callable or None
+        ``(result, thresholds) -> list of QualityWarning``: plausibility of the identified term.
+    """
+
+    kind: str
+    term_type: type
+    option: str
+    off: Mapping[str, object]
+    build: Callable
+    recorded: Callable
+    warnings: Callable | None = None
+    choice_key: str = ""
+    choice_record: Callable | None = None
+    cv_without_key: str = "cv_pos_mean_without"
+    check_options: Callable | None = None
+    unsupported: Callable | None = None
+    refine: Callable | None = None
+    checks: Callable | None = None
+
+    def __post_init__(self):
+        if not self.choice_key:
+            object.__setattr__(self, "choice_key", f"{self.kind}_choice")
+        if self.option not in self.off:
+            raise ValueError(f"joint-error term {self.kind!r}: its option {self.option!r} must be one of its off keys")
+
+
+#: The joint-error terms by kind, in the order a model carries them (and CAL.json stores them). The
+#: built-in ones register themselves in their modules (:mod:`.compliance`, :mod:`.transmission`),
+#: which ``kincal.calibration`` imports.
+JOINT_ERROR_REGISTRY: Registry[JointErrorKind] = Registry("joint-error term", key="kind")
+
+#: The kinds of joint-error term (a live view of :data:`JOINT_ERROR_REGISTRY`).
+TERM_KINDS = JOINT_ERROR_REGISTRY.names
 
 
 def term_type(kind: str):
-    """The term class of ``kind`` (imported here so the term modules can import this one)."""
-    if kind == "compliance":
-        from .compliance import GravityTerm
-
-        return GravityTerm
-    if kind == "transmission":
-        from .transmission import TransmissionTerm
-
-        return TransmissionTerm
-    raise ValueError(f"unknown joint-error kind {kind!r}; expected one of {', '.join(TERM_KINDS)}")
+    """The term class of ``kind``."""
+    spec = JOINT_ERROR_REGISTRY.get(kind)
+    if spec is None:
+        raise ValueError(f"unknown joint-error kind {kind!r}; expected one of {', '.join(TERM_KINDS)}")
+    return spec.term_type
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,8 +312,6 @@ class JointErrorModel:
         """The ``dynamics`` compliance with another payload mass (kg) at the same centre of mass."""
         t = self.term("compliance")
         if t is None:
-            from ..errors import KincalInputError
-
             raise KincalInputError("--payload: this model has no compliance parameters", key="--payload",
                                    hint="calibrate with --compliance, or drop --payload")
         return self.with_term("compliance", t[0].with_payload(payload_kg), t[1])

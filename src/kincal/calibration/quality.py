@@ -51,6 +51,8 @@ from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_haya
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from .identify import ERROR_MODEL_REGISTRY, Weights, fit_rig
+from .joint_errors import JOINT_ERROR_REGISTRY
+from .methods import METHOD_REGISTRY
 
 __all__ = [
     "QualityWarning",
@@ -390,9 +392,10 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     if rms_nominal > th.length_limit(reach):
         out.extend(_diagnose(robot, meas, weights, error_model, rms_nominal, th.length_limit(reach)))
 
-    from .transmission import _transmission_checks  # transmission imports this module
-
-    out.extend(_transmission_checks(res, th))
+    for kind in getattr(res.identified_model, "kinds", ()):  # the joint-error terms' own checks
+        check = JOINT_ERROR_REGISTRY[kind].checks
+        if check is not None:
+            out.extend(check(res, th))
     expected = complete_count(robot.model.joint_types, error_model)
     # Joint-error coordinates (compliance, transmission) do not make an incomplete geometry complete.
     extra = set(getattr(res.identified_model, "joint_error_names", ()))
@@ -427,19 +430,19 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
 
 
 def _incomplete_reason(res, expected: int) -> str:
-    method, an = res.method, res.analysis
-    if method.startswith("paper"):
+    method, an = METHOD_REGISTRY[res.method], res.analysis
+    if method.paper:
         return "the paper's variant identifies the geometry only, with the rig frames fixed"
     n_fixed = len(res.options.get("fixed") or ())
     if n_fixed and expected - an.rank <= n_fixed:
         return f"{n_fixed} coordinate(s) fixed by --fix"
-    if method == "dh":
+    if method.convention == "dh":
         return "standard DH cannot represent errors of (nearly) parallel axes — use zrm, hayati-mdh or poe"
     model = res.robot.model
     u = model.joint_axes()[1]
     prismatic_parallel = [i + 1 for i in range(model.n_joints - 1) if model.joint_types[i] == "P"
                           and np.arccos(min(1.0, abs(u[i] @ u[i + 1]))) < PARALLEL_THRESHOLD_RAD]
-    if method in ("hayati-mdh", "paper-mdh") and prismatic_parallel:
+    if method.convention == "hayati-mdh" and prismatic_parallel:
         j = prismatic_parallel[0]
         return (f"joint {j} is prismatic and parallel to joint {j + 1}: Hayati MDH has no β for a prismatic joint, "
                 "so it cannot represent that pair's tilt — use zrm, zrm-mdh or poe")

@@ -40,6 +40,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..kinematics.models import KinematicModel
+from .identify import _scaled_r_factor, get_error_model
+from .joint_errors import JOINT_ERROR_REGISTRY, JointErrorKind
 from .quality import QualityWarning, Thresholds
 
 __all__ = ["TransmissionTerm", "transmission_term", "harmonic_names", "amplitude_phase", "harmonic_table",
@@ -188,8 +190,6 @@ def unsupported_harmonics(model, meas, weights, error_model: str, kept, limit_ur
     kept : sequence of str
         The free coordinates the QR kept.
     """
-    from .identify import _scaled_r_factor, get_error_model
-
     names = list(model.error_names)
     harmonic = set(model.names_of("transmission"))
     cols = [n for n in kept]
@@ -229,8 +229,6 @@ def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
     t = model.term("transmission") if hasattr(model, "term") else None
     if t is None:
         return []
-    from .transmission import amplitude_phase
-
     A, _ = amplitude_phase(t[1])
     big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
     if not big:
@@ -241,3 +239,13 @@ def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
                            f"{th.transmission_rad * 1e6:.0f} µrad) — they absorb another error (units, a wrong "
                            "--robot or controller map, an outlier); check those, or --fix that joint's tr*.sin / "
                            "tr*.cos")]
+
+
+def _build(robot, model: KinematicModel, tracker_T_world: np.ndarray, options) -> TransmissionTerm | None:
+    return transmission_term(model) if options.get("transmission") else None
+
+
+JOINT_ERROR_REGISTRY.register(JointErrorKind(
+    kind=TransmissionTerm.kind, term_type=TransmissionTerm, option="transmission", off={"transmission": False},
+    build=_build, recorded=lambda term: term is not None, warnings=_transmission_warnings,
+    unsupported=unsupported_harmonics, checks=_transmission_checks))

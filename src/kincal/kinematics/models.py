@@ -56,6 +56,7 @@ __all__ = [
     "ZRMModel",
     "POEModel",
     "CONVENTIONS",
+    "register_convention",
     "model_class",
     "frame_from_xyz_rpy",
     "frame_to_xyz_rpy",
@@ -629,9 +630,27 @@ class POEModel(KinematicModel):
         return replace(self, axis=axis, point=point, M=self.M @ exp_se3(delta[k:k + 6]), **fields)
 
 
-CONVENTIONS: dict[str, type[KinematicModel]] = {
-    c.convention: c for c in (DHModel, CraigMDHModel, HayatiMDHModel, ZRMModel, POEModel)
-}
+#: The model classes by convention name: the registry of conventions (:func:`register_convention`).
+CONVENTIONS: dict[str, type[KinematicModel]] = {}
+
+
+def register_convention(cls: type[KinematicModel]) -> type[KinematicModel]:
+    """Add the model class ``cls`` to :data:`CONVENTIONS` under its ``convention``; returns it.
+
+    Raises
+    ------
+    ValueError
+        A class is registered under that name already.
+    """
+    if cls.convention in CONVENTIONS:
+        raise ValueError(f"convention {cls.convention!r} is registered already")
+    CONVENTIONS[cls.convention] = cls
+    return cls
+
+
+for _cls in (DHModel, CraigMDHModel, HayatiMDHModel, ZRMModel, POEModel):
+    register_convention(_cls)
+del _cls
 
 
 def model_class(convention: str) -> type[KinematicModel]:
