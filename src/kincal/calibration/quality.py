@@ -50,7 +50,9 @@ from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_haya
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
-from .identify import Weights, fit_rig
+from .identify import ERROR_MODEL_REGISTRY, Weights, fit_rig
+from .joint_errors import JOINT_ERROR_REGISTRY
+from .methods import METHOD_REGISTRY
 
 __all__ = [
     "QualityWarning",
@@ -124,7 +126,9 @@ class Thresholds:
 def complete_count(joint_types, error_model: str) -> int:
     """Parameters of a complete, minimal model: N = 4R + 2P + 6 (3 fewer for position-only data)."""
     jt = tuple(joint_types)
-    return 4 * jt.count("R") + 2 * jt.count("P") + 6 - (3 if error_model == "position" else 0)
+    # Without orientation rows the target's orientation in the flange (3 coordinates) is not determined.
+    undetermined = 0 if ERROR_MODEL_REGISTRY[error_model].orientation else 3
+    return 4 * jt.count("R") + 2 * jt.count("P") + 6 - undetermined
 
 
 def arm_reach(model: KinematicModel, limits: np.ndarray | None = None, n: int = 1000) -> float:
@@ -302,29 +306,9 @@ def _noise_text(meas: Measurements, weights, error_model: str) -> str:
         return f"{column} {val} {unit} {src}"
 
     text = describe(weights.sigma_p, "sigma_p", "mm", ".3g")
-    if error_model != "position":
+    if ERROR_MODEL_REGISTRY[error_model].orientation:
         text += ", " + describe(weights.sigma_r, "sigma_r", "rad", ".2g")
     return text
-
-
-def _transmission_checks(res, th: Thresholds) -> list[QualityWarning]:
-    """An identified transmission harmonic larger than any gear's: the term is absorbing something else."""
-    model = res.identified_model
-    t = model.term("transmission") if hasattr(model, "term") else None
-    if t is None:
-        return []
-    from .transmission import amplitude_phase
-
-    A, _ = amplitude_phase(t[1])
-    big = [(j + 1, a) for j, a in zip(t[0].joints, A) if a * 1e-6 > th.transmission_rad]
-    if not big:
-        return []
-    text = ", ".join(f"joint {j}: {a:.0f} µrad" for j, a in big)
-    return [QualityWarning("transmission-implausible",
-                           f"identified transmission harmonics larger than a gear's eccentricity ({text}; limit "
-                           f"{th.transmission_rad * 1e6:.0f} µrad) — they absorb another error (units, a wrong "
-                           "--robot or controller map, an outlier); check those, or --fix that joint's tr*.sin / "
-                           "tr*.cos")]
 
 
 def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | None = None) -> list[QualityWarning]:
@@ -408,7 +392,10 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     if rms_nominal > th.length_limit(reach):
         out.extend(_diagnose(robot, meas, weights, error_model, rms_nominal, th.length_limit(reach)))
 
-    out.extend(_transmission_checks(res, th))
+    for kind in getattr(res.identified_model, "kinds", ()):  # the joint-error terms' own checks
+        check = JOINT_ERROR_REGISTRY[kind].checks
+        if check is not None:
+            out.extend(check(res, th))
     expected = complete_count(robot.model.joint_types, error_model)
     # Joint-error coordinates (compliance, transmission) do not make an incomplete geometry complete.
     extra = set(getattr(res.identified_model, "joint_error_names", ()))
@@ -443,19 +430,19 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
 
 
 def _incomplete_reason(res, expected: int) -> str:
-    method, an = res.method, res.analysis
-    if method.startswith("paper"):
+    method, an = METHOD_REGISTRY[res.method], res.analysis
+    if method.paper:
         return "the paper's variant identifies the geometry only, with the rig frames fixed"
     n_fixed = len(res.options.get("fixed") or ())
     if n_fixed and expected - an.rank <= n_fixed:
         return f"{n_fixed} coordinate(s) fixed by --fix"
-    if method == "dh":
+    if method.convention == "dh":
         return "standard DH cannot represent errors of (nearly) parallel axes — use zrm, hayati-mdh or poe"
     model = res.robot.model
     u = model.joint_axes()[1]
     prismatic_parallel = [i + 1 for i in range(model.n_joints - 1) if model.joint_types[i] == "P"
                           and np.arccos(min(1.0, abs(u[i] @ u[i + 1]))) < PARALLEL_THRESHOLD_RAD]
-    if method in ("hayati-mdh", "paper-mdh") and prismatic_parallel:
+    if method.convention == "hayati-mdh" and prismatic_parallel:
         j = prismatic_parallel[0]
         return (f"joint {j} is prismatic and parallel to joint {j + 1}: Hayati MDH has no β for a prismatic joint, "
                 "so it cannot represent that pair's tilt — use zrm, zrm-mdh or poe")

@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..kinematics.convert import convert
 from ..kinematics.models import KinematicModel
-from ..kinematics.transforms import inv_T
+from ..kinematics.transforms import inv_T, is_rigid, log_se3, perpendicular_basis
 from ..robots import Robot
-from .identify import FitResult, Identifiability
+from .identify import FitResult, Identifiability, get_error_model
 from .joint_errors import JointErrorModel
 from .quality import QualityWarning
+from .selection import Elimination
 
-if TYPE_CHECKING:  # the lumped compliance's elimination only: imported where it runs
-    from .selection import Elimination
 
 __all__ = ["UNDETERMINED_BY_POSITIONS", "CalibrationResult", "coordinate_values"]
 
@@ -66,7 +64,7 @@ class CalibrationResult:
         ident = self.identified_model
         nom = convert(self.nominal, ident.convention) if self.nominal.convention != ident.convention else self.nominal
         std = dict(zip(self.fit.free, self.fit.std))
-        position_only = self.analysis.error_model == "position"
+        position_only = not get_error_model(self.analysis.error_model).orientation
         insignificant = set(self.elimination.dropped_names) if self.elimination is not None else set()
         rows = []
         for name, unit, (kind, v0, v1) in zip(ident.error_names, ident.error_units, coordinate_values(nom, ident)):
@@ -117,8 +115,6 @@ def coordinate_values(nominal: KinematicModel, model: KinematicModel) -> list[tu
     if isinstance(model, JointErrorModel):
         return coordinate_values(nominal, model.geometry) + [
             (kind, 0.0, float(v)) for kind, v in zip(model.joint_error_kinds, model.theta)]
-    from ..kinematics.transforms import is_rigid, log_se3, perpendicular_basis
-
     p0, p1 = dict(zip(nominal.param_names, nominal.params)), dict(zip(model.param_names, model.params))
     frames = {"base": (nominal.base, model.base), "tool": (nominal.tool, model.tool)}
     if model.convention == "poe":
