@@ -15,7 +15,6 @@ from .joint_errors import JointErrorModel
 from .quality import QualityWarning
 from .selection import Elimination
 
-
 __all__ = ["UNDETERMINED_BY_POSITIONS", "CalibrationResult", "coordinate_values"]
 
 

@@ -52,8 +52,8 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
     """
     import numpy as np
 
-    from ..compensation.targets import compensate, compensate_joints, parse_tool
     from ..calibration.compliance import parse_mass
+    from ..compensation.targets import compensate, compensate_joints, parse_tool
     from ..io.calfile import load_calibration
     from ..io.measurements import joint_table_columns, read_targets, write_table
     from ..kinematics.transforms import inv_T, make_T, matrix_to_quat, quat_to_matrix

@@ -5,8 +5,15 @@ filters use it). :mod:`~kincal.compensation.targets` holds the solver; ``docs/co
 gives the frames.
 """
 
-from .targets import (Compensation, compensate, compensate_joints, compensation_robots, flange_alignment, parse_tool,
-                      tcp_models)
+from .targets import (
+                      Compensation,
+                      compensate,
+                      compensate_joints,
+                      compensation_robots,
+                      flange_alignment,
+                      parse_tool,
+                      tcp_models,
+)
 
 __all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "parse_tool",
            "tcp_models"]

@@ -33,11 +33,11 @@ import numpy as np
 import yaml
 
 from ..errors import KincalInputError
+from ..fileio import atomic_write_text
 from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, convert
 from ..kinematics.models import DHModel, HayatiMDHModel, KinematicModel, _elem, frame_to_xyz_rpy
 from ..kinematics.transforms import make_T, rotation_error, rpy_to_matrix
 from ..robots import Robot, save_robot
-from ..fileio import atomic_write_text
 from .measurements import format_value
 
 __all__ = [

@@ -9,9 +9,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..measurements import Measurements
 from ..kinematics.models import KinematicModel, ZRMModel
 from ..kinematics.transforms import exp_so3, matrix_to_quat
+from ..measurements import Measurements
 from ..robots import robot_from_dict, robot_to_dict
 from .errors import GeometricErrors
 from .gravity import Compliance, gravity_deflection
