@@ -630,7 +630,7 @@ def test_sigterm_during_work_leaves_nothing(ws, capsys, monkeypatch):
 
 
 def test_written_files_are_complete_or_absent_when_a_writer_fails(ws, capsys, monkeypatch):
-    import kincal.report.html as html
+    import kincal.report.calibration as html
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")

@@ -303,7 +303,7 @@ def test_simulated_evaluation_before_and_after_calibration(tx60):
 
 
 def test_position_only_run_has_no_orientation_characteristics(tx60, plan, tmp_path):
-    from kincal.report.html import build_iso9283_report
+    from kincal.report import build_iso9283_report
 
     s = simulate_iso9283(tx60, plan.q, seed=1, orientation=False)
     rig = s.truth.rig

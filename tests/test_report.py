@@ -66,7 +66,7 @@ _MINIMAL = {"methods": [{"key": "before"}, {"key": "zrm", "test": {"pos_mean": 0
 
 
 def test_report_folder_is_replaced_atomically(tmp_path, monkeypatch):
-    import kincal.report.html as report
+    import kincal.report.experiment as report
 
     out = tmp_path / "report"
     write_experiment_report(dict(_MINIMAL, title="first"), out)

@@ -1,11 +1,22 @@
-"""HTML reports with figures."""
+"""Self-contained HTML reports: one calibration, the paper-experiment comparison, or an ISO 9283 evaluation.
 
-from .html import (
-    build_calibration_report,
-    build_experiment_report,
-    write_calibration_report,
-    write_experiment_report,
-)
+Each report is a folder with ``index.html`` (inline CSS, no scripts, no network) and the PNG
+figures it shows. The folder is built under a temporary name beside ``out_dir`` and renamed
+into place only when complete, so a failed run leaves nothing partial; an earlier kincal report
+at ``out_dir`` is replaced, any other non-empty directory there is left alone (error).
 
-__all__ = ["build_calibration_report", "build_experiment_report", "write_calibration_report",
-           "write_experiment_report"]
+Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figure`` with
+``FigureCanvasAgg``), so writing a report neither needs a display nor changes the pyplot
+backend of the calling program. Lengths are shown in mm, angles in mrad (tables of model
+parameters keep rad for the values themselves and give changes in mrad).
+
+:func:`write_experiment_report` takes a plain ``dict`` (documented on the function), so the
+code that runs the experiment and this package depend on nothing but that layout.
+"""
+
+from .calibration import build_calibration_report, write_calibration_report
+from .experiment import build_experiment_report, write_experiment_report
+from .iso9283 import build_iso9283_report, iso9283_section
+
+__all__ = ["build_calibration_report", "build_experiment_report", "build_iso9283_report", "iso9283_section",
+           "write_calibration_report", "write_experiment_report"]

@@ -1,0 +1,181 @@
+"""The matplotlib figures the reports share: per-pose errors, grouped bars, error distributions.
+
+Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figure`` with
+``FigureCanvasAgg``), so writing a report neither needs a display nor changes the pyplot
+backend of the calling program. Lengths are shown in mm, angles in mrad. Every helper writes
+one PNG into the report folder and returns its file name.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__: list[str] = []
+
+_DPI = 120
+_BEFORE = "#8c8c8c"
+_AFTER = "#1f77b4"
+_AXES = ("x", "y", "z")
+_AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
+_PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+            "#bcbd22", "#7f7f7f")
+
+
+def _figure(width: float, height: float):
+    """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, folder: Path, name: str) -> str:
+    fig.savefig(folder / name, dpi=_DPI, format="png")
+    return name
+
+
+def _integer_ticks(ax) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _arr(x, shape_tail=None) -> np.ndarray | None:
+    if x is None:
+        return None
+    a = np.asarray(x, dtype=float)
+    if a.size == 0:
+        return None
+    if shape_tail is not None and (a.ndim != 2 or a.shape[1] != shape_tail):
+        return None
+    return a
+
+
+def _per_pose_figure(folder: Path, name: str, title: str, unit: str, before_norm, after_norm,
+                     after_err=None, before_label: str = "before", after_label: str = "after",
+                     set_label: str = "pose", symbol: str | None = None) -> str:
+    """Per-pose comprehensive error before/after (top) and the after-calibration components (bottom)."""
+    b = _arr(before_norm)
+    a = _arr(after_norm)
+    e = _arr(after_err, 3)
+    symbol = symbol or ("δ" if unit == "mrad" else "Δ")
+    rows = 2 if (a is not None) else 1
+    fig = _figure(10.0, 3.2 * rows + 0.6)
+    axs = fig.subplots(rows, 1, squeeze=False)[:, 0]
+    ax = axs[0]
+    n = max(len(b) if b is not None else 0, len(a) if a is not None else 0)
+    idx = np.arange(1, n + 1)
+    if n <= 60:
+        w = 0.4
+        if b is not None:
+            ax.bar(idx[:len(b)] - w / 2, b, w, color=_BEFORE, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+        if a is not None:
+            ax.bar(idx[:len(a)] + w / 2, a, w, color=_AFTER, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
+    else:
+        if b is not None:
+            ax.plot(idx[:len(b)], b, "-", color=_BEFORE, lw=1.2, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+        if a is not None:
+            ax.plot(idx[:len(a)], a, "-", color=_AFTER, lw=1.2, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
+    ax.set_title(title)
+    ax.set_xlabel(f"{set_label} number")
+    ax.set_ylabel(f"comprehensive error ({unit})")
+    ax.set_xlim(0.3, n + 0.7)
+    _integer_ticks(ax)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)
+    if rows == 2:
+        ax = axs[1]
+        m = "o" if n <= 80 else None
+        if e is not None:
+            for k in range(3):
+                ax.plot(idx[:len(e)], e[:, k], marker=m, ms=3, lw=1.0, color=_AXIS_COLORS[k],
+                        label=f"{symbol}{_AXES[k]}")
+        ax.plot(idx[:len(a)], a, marker=m, ms=3, lw=1.6, color="black", label=f"|{symbol}| comprehensive")
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.set_title(f"{after_label}: error components per {set_label} (own scale)")
+        ax.set_xlabel(f"{set_label} number")
+        ax.set_ylabel(f"error after calibration ({unit})")
+        ax.set_xlim(0.3, n + 0.7)
+        _integer_ticks(ax)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)
+    return _save(fig, folder, name)
+
+
+def _grouped_bars(ax, categories, series, unit: str, markers=(), annotate: bool | None = None):
+    """``series``: (label, values, errs|None, colour); ``markers``: (label, values) drawn as ◆ on bars.
+
+    ``markers[i]`` belongs to ``series[i]`` when given as a list aligned with ``series`` (None to skip).
+    """
+    ncat, nser = len(categories), max(len(series), 1)
+    if annotate is None:
+        annotate = nser <= 3  # more labels than that only clutter; the tables hold the numbers
+    x = np.arange(ncat)
+    w = 0.8 / nser
+    tops = []
+    marker_drawn = False
+    for i, (label, vals, errs, colour) in enumerate(series):
+        vals = np.array([np.nan if v is None else v for v in vals], dtype=float)
+        pos = x - 0.4 + w * (i + 0.5)
+        ek = None
+        if errs is not None:
+            ek = np.array([0.0 if (v is None or not np.isfinite(v)) else v for v in errs], dtype=float)
+        ax.bar(pos, np.nan_to_num(vals), w * 0.92, yerr=ek, capsize=3 if ek is not None else 0, color=colour,
+               label=label, error_kw={"lw": 1.0})
+        top = np.nan_to_num(vals) + (0 if ek is None else ek)
+        tops.append(top)
+        if annotate:
+            for p, v, t in zip(pos, vals, top):
+                if np.isfinite(v):
+                    ax.annotate(f"{v:.3g}", (p, t), xytext=(0, 2), textcoords="offset points", ha="center",
+                                va="bottom", fontsize=8 if nser <= 2 else 7)
+        if i < len(markers) and markers[i] is not None:
+            mv = np.array([np.nan if v is None else v for v in markers[i]], dtype=float)
+            if np.any(np.isfinite(mv)):
+                ax.plot(pos, mv, "D", color="black", mfc="white", ms=6, mew=1.3, ls="none",
+                        label="paper (published)" if not marker_drawn else None, zorder=5)
+                tops.append(np.nan_to_num(mv))
+                marker_drawn = True
+    ax.set_xticks(x)
+    ax.set_xticklabels(categories)
+    ax.set_ylabel(f"mean error ({unit})")
+    ax.grid(axis="y", alpha=0.3)
+    if tops:
+        top = float(np.nanmax(np.concatenate([np.atleast_1d(t) for t in tops])))
+        if top > 0:
+            ax.set_ylim(0, top * (1.15 if annotate else 1.08))
+
+
+def _distribution_figure(folder: Path, name: str, title: str, unit: str, before, after) -> str:
+    b, a = _arr(before), _arr(after)
+    fig = _figure(10.0, 3.8)
+    ax1, ax2 = fig.subplots(1, 2)
+    data = [(v, lab, c) for v, lab, c in ((b, "before", _BEFORE), (a, "after", _AFTER)) if v is not None]
+    allv = np.concatenate([v for v, _, _ in data])
+    pos = allv[allv > 0]
+    lo, hi = (pos.min(), pos.max()) if pos.size else (1e-3, 1.0)
+    if hi <= lo:
+        hi = lo * 10
+    bins = np.geomspace(lo * 0.9, hi * 1.1, 30)
+    for v, lab, c in data:
+        ax1.hist(np.maximum(v, lo * 0.9), bins=bins, color=c, alpha=0.75, label=f"{lab} (n={len(v)})")
+        s = np.sort(v)
+        ax2.step(np.maximum(s, lo * 0.9), np.arange(1, len(s) + 1) / len(s), where="post", color=c, lw=1.8,
+                 label=f"{lab}: median {np.median(v):.3g}, 95 % {np.percentile(v, 95):.3g} {unit}")
+    for ax in (ax1, ax2):
+        ax.set_xscale("log")
+        ax.set_xlabel(f"comprehensive error ({unit}, log scale)")
+        ax.grid(alpha=0.3)
+    ax1.set_ylabel("number of poses")
+    ax1.set_title("histogram")
+    ax1.legend(fontsize=9)
+    ax2.set_ylabel("fraction of poses ≤ error")
+    ax2.set_ylim(0, 1.02)
+    ax2.set_title("cumulative distribution")
+    ax2.legend(fontsize=8, loc="lower right")
+    fig.suptitle(title)
+    return _save(fig, folder, name)
