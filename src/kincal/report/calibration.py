@@ -11,6 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..calibration.calibrate import validate
+from ..calibration.transmission import harmonic_table
+from ..kinematics.convert import convert, to_hayati_mdh
+from ..kinematics.models import HayatiMDHModel, frame_to_xyz_rpy
 from .figures import (
     _AFTER,
     _AXES,
@@ -120,8 +124,6 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
 
 def _transmission_html(res) -> list[str]:
     """The identified transmission harmonics per joint and the model-choice figures (empty without)."""
-    from ..calibration.transmission import harmonic_table
-
     model = res.model
     if not hasattr(model, "term") or model.term("transmission") is None:
         return []
@@ -148,9 +150,6 @@ _TOOL_ORIENTATION = ("tool.roll", "tool.pitch", "tool.yaw")
 
 def _output_model_table(res) -> str:
     """The converted (controller) model's parameters next to the nominal robot in that convention."""
-    from ..kinematics.convert import convert, to_hayati_mdh
-    from ..kinematics.models import HayatiMDHModel
-
     out_model = res.robot_model
     out_model = getattr(out_model, "geometry", out_model)  # a JointErrorModel's rigid table
     try:
@@ -191,8 +190,6 @@ def _outlier_text(rows, shown: int = 100) -> str:
 
 def _frames_html(res) -> str:
     """Rig frames as xyz (mm) and roll-pitch-yaw (deg); the target's orientation only when determined."""
-    from ..kinematics.models import frame_to_xyz_rpy
-
     known = res.analysis.error_model != "position"
     rows = []
     for name, T, ok in (("tracker_T_base", res.tracker_T_base, True), ("flange_T_target", res.model.tool, known)):
@@ -292,8 +289,6 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
 
 
 def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) -> None:
-    from ..calibration.calibrate import validate
-
     validation = res.validation
     if validation_meas is not None:
         validation = validate(res, validation_meas)

@@ -23,6 +23,10 @@ _PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#
             "#bcbd22", "#7f7f7f")
 
 
+# matplotlib is imported where a figure is drawn, not with the module: its import takes ~20 times as long
+# as the rest of kincal.report's, and a program that imports kincal.report need not draw anything.
+
+
 def _figure(width: float, height: float):
     """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg

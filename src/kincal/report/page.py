@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..io.outputs import Outputs
 
 __all__: list[str] = []
 
@@ -24,8 +25,6 @@ __all__: list[str] = []
 
 def _publish(out_dir, build) -> Path:
     """Build a report folder through :class:`~kincal.io.outputs.Outputs`; returns ``out_dir/index.html``."""
-    from ..io.outputs import Outputs
-
     with Outputs() as out:
         build(out.folder(out_dir, option="report folder"))
     return Path(out_dir).expanduser().absolute() / "index.html"
