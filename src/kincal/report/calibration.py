@@ -442,11 +442,24 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
 
 
 def build_calibration_report(res, folder, validation_meas=None, accuracy_map=None) -> None:
-    """Write the calibration report's files into an existing, empty ``folder`` (e.g. a staging folder
-    of :class:`~kincal.io.outputs.Outputs`); see :func:`write_calibration_report`.
+    """Write the calibration report's files into an existing, empty ``folder``.
 
-    ``accuracy_map``: optional predicted accuracy to show (``kincal.calibration.uncertainty.accuracy_map``'s
-    dict, with ``label`` and optionally ``predicted_validation_mm`` / ``measured_validation_mm``).
+    For a caller that stages its outputs itself (e.g. in a folder of
+    :class:`kincal.io.outputs.Outputs`); :func:`write_calibration_report` stages and publishes.
+
+    Parameters
+    ----------
+    res : CalibrationResult
+        The result of :func:`kincal.calibration.calibrate.calibrate`.
+    folder : str or path-like
+        Existing, empty folder; receives ``index.html`` and the PNG figures.
+    validation_meas : Measurements, optional
+        Held-out poses to validate on (controller joint readings, rad / mm, as for ``calibrate``);
+        overrides ``res.validation`` for the report.
+    accuracy_map : dict, optional
+        Predicted accuracy to show: :func:`kincal.calibration.uncertainty.accuracy_map`'s dict
+        (``position_mm`` in the robot base frame, ``sigma_pos_mm``), plus ``label`` (which
+        configurations) and optionally ``predicted_validation_mm`` / ``measured_validation_mm``.
     """
     _build_calibration(Path(folder), res, validation_meas, accuracy_map)
 
@@ -457,15 +470,23 @@ def write_calibration_report(res, out_dir, validation_meas=None) -> Path:
     Parameters
     ----------
     res : CalibrationResult
+        The result of :func:`kincal.calibration.calibrate.calibrate`.
     out_dir : str or path-like
         Folder to create (an earlier kincal report there is replaced; any other non-empty folder
         is an error).
     validation_meas : Measurements, optional
-        Held-out poses to validate on; overrides ``res.validation`` for the report.
+        Held-out poses to validate on (controller joint readings, rad / mm, as for ``calibrate``);
+        overrides ``res.validation`` for the report.
 
     Returns
     -------
     Path
         ``out_dir/index.html``.
+
+    Raises
+    ------
+    KincalInputError
+        ``out_dir`` cannot be the report folder (a file, a non-empty folder kincal did not make,
+        a folder holding an input, or not writable).
     """
     return _publish(out_dir, lambda folder: _build_calibration(folder, res, validation_meas))

@@ -544,41 +544,73 @@ def write_experiment_report(experiment: dict, out_dir) -> Path:
     ``experiment`` is a plain dict; every key but ``methods`` is optional and a missing one only
     drops the table row or figure that needs it. Lengths in mm, **angles in rad** (shown in mrad):
 
-    ``title`` str, ``seed`` int, ``trials`` int (> 1: ``*_std`` values are shown as ± / error
-    bars), ``robot`` str, ``headline`` str (method key of Figs 3–4; default ``zrm-mdh``, else
-    the first method that is not ``before``), ``winner_line`` str, ``runtime_s`` float,
-    ``kincal_version`` str, ``provenance`` dict (extra key/value rows);
+    - ``title`` str, ``seed`` int, ``trials`` int (> 1: ``*_std`` values are shown as ± / error
+      bars), ``robot`` str, ``headline`` str (method key of Figs 3–4; default ``zrm-mdh``, else
+      the first method that is not ``before``), ``winner_line`` str, ``runtime_s`` float,
+      ``kincal_version`` str, ``provenance`` dict (extra key/value rows);
+    - ``methods``: list of dicts, one per method including one with ``key == "before"``:
+      ``key`` str, ``label`` str, ``paper`` dict or None (the published numbers, same keys as
+      ``test`` plus ``regions_mean``, ``pos_reduction_pct``, ``rot_reduction_pct``),
+      ``test`` dict: ``pos_mean_abs`` [x, y, z], ``pos_mean``, optional ``pos_rms``,
+      ``pos_max``, ``rot_mean_abs`` [x, y, z], ``rot_mean``, and ``<key>_std`` for each,
+      ``regions`` {name: mean mm}, ``regions_std`` {name: std}, ``regions_mean`` float,
+      ``regions_mean_std`` float,
+      ``per_pose``: ``pos_norm`` [N], ``rot_norm`` [N], optional ``pos_error`` / ``rot_error``
+      N×3 (signed components, drawn in Figs 3–4);
+    - ``skipped`` {key: {``label``, ``reason``}}: methods not applicable to the arm;
+    - ``poses``: ``calibration`` N×3, ``test`` N×3, ``regions`` {name: N×3} target positions in
+      the robot base frame; ``region_boxes`` {name: {"centre": [x, y, z], "side": s}};
+      ``calibration_box`` {"centre", "side"}; ``parameters`` {set key: rows like
+      ``CalibrationResult.parameter_rows()``} (keys ``zrm``, ``hayati-mdh``, ``zrm-mdh``,
+      ``paper-cpa`` get the paper's table titles); ``matrices`` {label: 4×4} (e.g. the paper's T0);
+      ``noise_floor`` {``pos_mean``, ``rot_mean``}; ``compliance`` {``geometric_only``,
+      ``with_compliance``} (mm); ``transmission`` (:func:`kincal.sim.experiment.transmission_study`'s
+      numbers: ``geometric_only``, ``with_transmission``, ``floor`` mm, ``gap_closed``);
+    - ``compensation``: ``before``, ``after``, ``after_max`` (mean / largest true position error at
+      the test targets, tracker frame, mm), ``ok_fraction``, ``n_targets``, ``trials``,
+      ``targets`` (``position`` or ``pose``), ``method``;
+    - ``iso9283``: a RESULT.json mapping of ``kincal iso9283 evaluate`` (see :func:`kincal.report.iso9283_section`).
 
-    ``methods``: list of dicts, one per method including one with ``key == "before"``:
-        ``key`` str, ``label`` str, ``paper`` dict or None (the published numbers, same keys as
-        ``test`` plus ``regions_mean``, ``pos_reduction_pct``, ``rot_reduction_pct``),
-        ``test`` dict: ``pos_mean_abs`` [x, y, z], ``pos_mean``, optional ``pos_rms``,
-        ``pos_max``, ``rot_mean_abs`` [x, y, z], ``rot_mean``, and ``<key>_std`` for each,
-        ``regions`` {name: mean mm}, ``regions_std`` {name: std}, ``regions_mean`` float,
-        ``regions_mean_std`` float,
-        ``per_pose``: ``pos_norm`` [N], ``rot_norm`` [N], optional ``pos_error`` / ``rot_error``
-        N×3 (signed components, drawn in Figs 3–4);
-
-    ``poses``: ``calibration`` N×3, ``test`` N×3, ``regions`` {name: N×3} target positions in
-    the robot base frame; ``region_boxes`` {name: {"centre": [x, y, z], "side": s}};
-    ``calibration_box`` {"centre", "side"}; ``parameters`` {set key: rows like
-    ``CalibrationResult.parameter_rows()``} (keys ``zrm``, ``hayati-mdh``, ``zrm-mdh``,
-    ``paper-cpa`` get the paper's table titles); ``matrices`` {label: 4×4} (e.g. the paper's T0);
-    ``noise_floor`` {``pos_mean``, ``rot_mean``}; ``compliance`` {``geometric_only``,
-    ``with_compliance``} (mm); ``transmission`` (:func:`kincal.sim.experiment.transmission_study`'s
-    numbers: ``geometric_only``, ``with_transmission``, ``floor`` mm, ``gap_closed``).
+    Parameters
+    ----------
+    experiment : dict
+        The layout above.
+    out_dir : str or path-like
+        Folder to create (an earlier kincal report there is replaced; any other non-empty folder
+        is an error).
 
     Returns
     -------
     Path
         ``out_dir/index.html``.
+
+    Raises
+    ------
+    KincalInputError
+        ``experiment`` is not a dict, has no ``methods`` list or a method without ``key``; or
+        ``out_dir`` cannot be the report folder.
     """
     _check_experiment(experiment)
     return _publish(out_dir, lambda folder: _build_experiment(folder, experiment))
 
 
 def build_experiment_report(experiment: dict, folder) -> None:
-    """Write the experiment report's files into an existing, empty ``folder``; see
-    :func:`write_experiment_report`."""
+    """Write the experiment report's files into an existing, empty ``folder``.
+
+    For a caller that stages its outputs itself; :func:`write_experiment_report` stages and
+    publishes.
+
+    Parameters
+    ----------
+    experiment : dict
+        The layout of :func:`write_experiment_report`.
+    folder : str or path-like
+        Existing, empty folder; receives ``index.html`` and the PNG figures.
+
+    Raises
+    ------
+    KincalInputError
+        ``experiment`` is not a dict, has no ``methods`` list or a method without ``key``.
+    """
     _check_experiment(experiment)
     _build_experiment(Path(folder), experiment)

@@ -53,8 +53,24 @@ def _iso_accuracy_figure(folder: Path, result: dict, prefix: str) -> str:
 
 
 def iso9283_section(folder, result: dict, prefix: str = "") -> list[str]:
-    """HTML parts of the ISO 9283 section for ``result`` (the RESULT.json mapping); writes its two
-    figures into ``folder`` (file names start with ``prefix``)."""
+    """The ISO 9283 section of a report page for one evaluation, and its two figures.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        Existing report folder; receives the figures ``{prefix}iso9283_accuracy.png`` and
+        ``{prefix}iso9283_clusters.png``.
+    result : dict
+        The RESULT.json mapping of ``kincal iso9283 evaluate``
+        (:func:`kincal.iso9283.evaluate.evaluate_run`'s dict, JSON-decoded; robot base frame, mm, deg).
+    prefix : str, optional
+        Start of the figure file names, for more than one section in a folder.
+
+    Returns
+    -------
+    list of str
+        HTML fragments, in page order.
+    """
     folder = Path(folder)
     keys = ["before"] + (["after"] if result.get("after") else [])
     orient = bool(result.get("orientation"))
@@ -90,7 +106,15 @@ def iso9283_section(folder, result: dict, prefix: str = "") -> list[str]:
 
 
 def build_iso9283_report(result: dict, folder) -> None:
-    """Write the ISO 9283 report (``index.html`` + figures) for a RESULT.json mapping into ``folder``."""
+    """Write the ISO 9283 report (``index.html`` and the figures of :func:`iso9283_section`) into ``folder``.
+
+    Parameters
+    ----------
+    result : dict
+        The RESULT.json mapping of ``kincal iso9283 evaluate``.
+    folder : str or path-like
+        Existing, empty folder (the caller stages and publishes it).
+    """
     folder = Path(folder)
     body = [_cards([("robot", result.get("robot", "—")), ("cycles", result["cycles"]),
                     ("source", result.get("source", "—"))])]
