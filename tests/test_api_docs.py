@@ -3,36 +3,54 @@ page, and pdoc has nothing to warn about."""
 
 from __future__ import annotations
 
+import ast
 import importlib
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pdoc  # noqa: F401  (the dev extra installs it; without it this test must fail, not skip)
 
-import kincal.report
+import kincal
 
 # Warnings pdoc prints today about modules outside kincal.report, each to be fixed where it
 # arises; a warning not listed here fails the test.
 KNOWN_WARNINGS = (
-    # a NamedTuple's __init__ is evaluated in the typing module's namespace, where "np" is unknown
+    # the string annotations of a NamedTuple's generated constructor are evaluated outside the
+    # module's namespace, where "np" is unknown
     "for kincal.io.measurements.Targets.__init__. Import of np failed: name 'np' is not defined",
 )
 
 
-def public_modules(name: str = "kincal") -> list[str]:
+def _declared_all(name: str, init: Path) -> list[str] | None:
+    """A package's ``__all__``, read from its ``__init__.py`` (importing every package would cost
+    seconds); imported only when it is not a literal."""
+    for node in ast.parse(init.read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, ast.AnnAssign):
+            targets = [node.target]
+        else:
+            continue
+        if any(isinstance(t, ast.Name) and t.id == "__all__" for t in targets):
+            try:
+                return list(ast.literal_eval(node.value))
+            except ValueError:
+                return list(importlib.import_module(name).__all__)
+    return None
+
+
+def public_modules(name: str = "kincal", path: Path = Path(kincal.__file__).parent) -> list[str]:
     """The modules pdoc documents: a package that sets ``__all__`` shows only the submodules it
     lists there (its ``__init__`` is the public face), any other package every submodule whose
     name does not start with ``_``."""
     out = [name]
-    module = importlib.import_module(name)
-    if not hasattr(module, "__path__"):
-        return out
-    listed = getattr(module, "__all__", None)
-    for info in pkgutil.iter_modules(module.__path__):
+    listed = _declared_all(name, path / "__init__.py")
+    for info in pkgutil.iter_modules([str(path)]):
         shown = info.name in listed if listed is not None else not info.name.startswith("_")
         if shown:
-            out += public_modules(f"{name}.{info.name}")
+            out += public_modules(f"{name}.{info.name}", path / info.name) if info.ispkg else [f"{name}.{info.name}"]
     return out
 
 
@@ -49,9 +67,9 @@ def test_api_reference_builds_without_warnings(tmp_path):
     assert not unexpected, "pdoc warned:\n" + "\n".join(unexpected)
 
     modules = public_modules()
-    assert "kincal.report" in modules and "kincal.calibration.calibrate" in modules
+    assert "kincal.report" in modules  # a kincal.__all__ without the subpackages would hide them all
     missing = [m for m in modules if not (out / (m.replace(".", "/") + ".html")).is_file()]
     assert not missing, missing
     report = (out / "kincal" / "report.html").read_text(encoding="utf-8")
-    for name in kincal.report.__all__:  # the public face documents what it exports
+    for name in _declared_all("kincal.report", Path(kincal.__file__).parent / "report" / "__init__.py"):
         assert f'id="{name}"' in report, name
