@@ -1,14 +1,19 @@
 """Command-line interface: a thin shell over the Python API.
 
-``app`` holds the command group, the entry point and the core commands; each further command
-family lives in a module of its own here and registers itself on import.
+``app`` holds the command group and the entry point, ``common`` the helpers the commands share;
+each command family lives in a module of its own here and registers itself on import.
 """
 
+from . import calibrate as _calibrate  # noqa: F401  (registers `kincal analyze`, `calibrate`, `predict`)
 from . import compensate as _compensate  # noqa: F401  (registers `kincal compensate`)
 from . import export as _export  # noqa: F401  (registers `kincal export`)
 from . import filter as _filter  # noqa: F401  (registers `kincal filter`)
+from . import fk as _fk  # noqa: F401  (registers `kincal fk`, `kincal convert`)
+from . import imports as _imports  # noqa: F401  (registers `kincal import`)
 from . import iso9283 as _iso9283  # noqa: F401  (registers `kincal iso9283`)
 from . import plan as _plan  # noqa: F401  (registers `kincal plan`, `kincal accuracy`)
+from . import show as _show  # noqa: F401  (registers `kincal robots`, `kincal show`)
+from . import simulate as _simulate  # noqa: F401  (registers `kincal simulate`, `kincal demo`)
 from .app import cli, main, run
 
 __all__ = ["cli", "main", "run"]

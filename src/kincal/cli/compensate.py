@@ -6,7 +6,8 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
-from .app import _ANGLE_UNIT, cli, console, err_console, escape
+from .app import cli
+from .common import _ANGLE_UNIT, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 EXIT_FLAGGED = 3

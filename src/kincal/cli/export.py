@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from .app import _replaced, cli, console, err_console
+from .app import cli
+from .common import _replaced, console, err_console
 
 
 @cli.command("export")

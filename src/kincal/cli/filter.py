@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING
 import click
 
 from ..io.outputs import Outputs
-from .app import _replaced, cli, console
+from .app import cli
+from .common import _replaced, console
 
 if TYPE_CHECKING:
     import numpy as np

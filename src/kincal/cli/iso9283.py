@@ -8,7 +8,8 @@ from pathlib import Path
 import click
 
 from ..errors import KincalInputError
-from .app import _ANGLE_UNIT, _load_robot, _replaced, _table, cli, console
+from .app import cli
+from .common import _ANGLE_UNIT, _load_robot, _replaced, _table, console
 from .values import LENGTH_LIMIT_MM, number_list
 
 
@@ -198,7 +199,7 @@ AP_PLAUSIBLE_MM = 20.0
 def _warn_implausible(result, with_cal: bool) -> None:
     """A run evaluated against the wrong robot, frame or angle unit gives AP_p of metres and would
     otherwise be reported like any other result."""
-    from .app import _warn
+    from .common import _warn
 
     for k in ("before", "after"):
         if result.get(k) and result[k]["summary"]["AP_p_max_mm"] > AP_PLAUSIBLE_MM:

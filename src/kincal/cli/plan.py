@@ -9,7 +9,8 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
-from .app import _load_robot, _parse_region, cli, console
+from .app import cli
+from .common import _load_robot, _parse_region, console
 from .values import LENGTH_LIMIT_MM, FiniteFloatRange, number_list
 
 if TYPE_CHECKING:
@@ -85,7 +86,7 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     jt = r.model.joint_types
     complete = 4 * jt.count("R") + 2 * jt.count("P") + (3 if position_only else 6)
     if len(p.identifiable) < complete:
-        from .app import err_console
+        from .common import err_console
 
         err_console.print(f"[yellow]warning:[/yellow] only {len(p.identifiable)} of the complete model's {complete} "
                           "parameters are identifiable from these candidates"

@@ -1,0 +1,324 @@
+"""``kincal analyze`` (identifiability), ``kincal calibrate`` and ``kincal predict``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import KincalInputError, StrictQualityError
+from ..io.outputs import Outputs
+from .app import cli
+from .common import (
+    _ANGLE_UNIT,
+    _check_limits,
+    _load_robot,
+    _note,
+    _payload,
+    _read_joint_file,
+    _replaced,
+    _say,
+    _table,
+    _warn,
+    _write_pose_file,
+    console,
+)
+
+
+def _read_meas(path, robot, angle_unit):
+    from ..io.measurements import read_measurements
+
+    return read_measurements(path, n_joints=robot.n_joints, joint_types=robot.model.joint_types,
+                             angle_unit=angle_unit)
+
+
+_ERROR_MODEL = click.option("--error-model", type=click.Choice(["pose", "position", "paper12"]), default=None,
+                            help="residuals (default: pose with orientation data, else position)")
+
+
+@cli.command("analyze")
+@click.argument("meas", type=click.Path(dir_okay=False))
+@click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
+@click.option("--model", "convention", default="zrm", show_default=True,
+              type=click.Choice(["zrm", "hayati-mdh", "dh", "craig-mdh", "poe"]))
+@_ERROR_MODEL
+@_ANGLE_UNIT
+def analyze_cmd(meas, robot, convention, error_model, angle_unit):
+    """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD)."""
+    from ..calibration.identify import analyze, fit_rig
+    from ..kinematics.convert import convert
+
+    r = _load_robot(robot)
+    m = _read_meas(meas, r, angle_unit)
+    _check_limits(r, m.q, m.rows, meas)
+    m = r.model_measurements(m)  # controller readings → the model's joint variables
+    em = error_model or ("pose" if m.full_pose else "position")
+    _, model = fit_rig(convert(r.model, convention), m, error_model=em)
+    a = analyze(model, m, error_model=em)
+    console.print(f"[bold]{r.name}[/bold], {convention}, {m.n_poses} poses, {em} residuals ({a.n_rows} rows)")
+    console.print(a.summary())
+    console.print(f"redundant (fixed at nominal): {', '.join(a.redundant) or 'none'}")
+    from ..calibration.quality import complete_count
+
+    expected = complete_count(r.model.joint_types, em)
+    console.print(f"complete-model count N = 4R + 2P + 6{' − 3' if em == 'position' else ''} = {expected}; "
+                  f"found {a.rank}" + ("" if a.rank == expected else " [yellow](the model is not complete here, "
+                                                                      "or the poses do not excite it)[/yellow]"))
+
+
+def _print_stats(title, stats):
+    t = _table(title=title)
+    for c in ("", "x", "y", "z", "mean", "RMS", "max", "std"):
+        t.add_column(c, justify="right")
+    for key in ("before", "after"):
+        s = stats[key]
+        t.add_row(f"position {key} (mm)", *[f"{v:.4f}" for v in s["pos_mean_abs"]], f"{s['pos_mean']:.4f}",
+                  f"{s['pos_rms']:.4f}", f"{s['pos_max']:.4f}", f"{s['pos_std']:.4f}")
+        if "rot_mean" in s:
+            t.add_row(f"orientation {key} (mrad)", *[f"{v * 1e3:.4f}" for v in s["rot_mean_abs"]],
+                      f"{s['rot_mean'] * 1e3:.4f}", f"{s['rot_rms'] * 1e3:.4f}", f"{s['rot_max'] * 1e3:.4f}", "")
+    console.print(t)
+
+
+def _print_cv(cvr: dict) -> None:
+    rot = "rot_mean" in cvr["total"]
+    t = _table(title=f"{cvr['k']}-fold cross-validation by pose (held-out poses, after calibration)")
+    for c in ("fold", "train", "test", "pos mean (mm)", "pos RMS (mm)", "pos max (mm)") + (
+            ("rot mean (mrad)",) if rot else ()):
+        t.add_column(c, justify="right")
+    for f in cvr["folds"] + [dict(cvr["total"], fold="total", n_train="", n_test=cvr["total"]["n"])]:
+        t.add_row(str(f["fold"]), str(f["n_train"]), str(f["n_test"]), f"{f['pos_mean']:.4f}", f"{f['pos_rms']:.4f}",
+                  f"{f['pos_max']:.4f}", *((f"{f['rot_mean'] * 1e3:.4f}",) if rot else ()))
+    console.print(t)
+
+
+@cli.command("calibrate")
+@click.argument("meas", type=click.Path(dir_okay=False))
+@click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
+@click.option("--method", default="zrm-mdh", show_default=True,
+              type=click.Choice(["zrm", "hayati-mdh", "zrm-mdh", "poe", "dh", "paper-zrm", "paper-mdh",
+                                 "paper-zrm-mdh"]))
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False), help="CAL.json to write (required)")
+@click.option("--validate", "val", type=click.Path(dir_okay=False), default=None, help="held-out VAL.csv")
+@click.option("--loss", type=click.Choice(["linear", "huber", "soft_l1", "cauchy"]), default="linear",
+              show_default=True, help="robust loss; outlier poses are reported by line")
+@click.option("--fix", multiple=True, help="error coordinate to keep at nominal, as named in the parameter table "
+                                           "of show / analyze / CAL.json (repeatable)")
+@click.option("--report", type=click.Path(file_okay=False), default=None, help="write an HTML report here")
+@click.option("--residuals", type=click.Path(dir_okay=False), default=None,
+              help="write per-pose errors before/after (calibration and validation poses) to this CSV")
+@click.option("--max-iter", default=100, show_default=True, type=click.IntRange(1, 10_000),
+              help="Levenberg–Marquardt iteration limit")
+@click.option("--strict", is_flag=True,
+              help="treat every fit-quality warning as a failure: exit status 3 and no output written")
+@click.option("--cv", type=int, default=None, help="K-fold cross-validation by pose (K ≥ 2), reported per fold "
+                                                  "and in total")
+@click.option("--compliance", is_flag=True, help="identify joint compliance under gravity with the geometry")
+@click.option("--compliance-form", type=click.Choice(["auto", "dynamics", "lumped"]), default="auto",
+              show_default=True, help="dynamics: masses from the robot file's dynamics section; lumped: unknown "
+                                      "mass·lever products; auto: dynamics when the robot file has link masses")
+@click.option("--payload", default=None, help="payload during the measurements, with its unit (e.g. 1.2kg, 800g)")
+@click.option("--compliance-alpha", default=None, metavar="ALPHA|off",
+              help="lumped form: family-wise significance level below which mass·lever products are dropped "
+                   "(Bonferroni backward elimination; default 0.05); off keeps every one the QR keeps")
+@click.option("--transmission", is_flag=True, help="identify each revolute joint's transmission error (first "
+                                                   "harmonic: gear eccentricity) with the geometry")
+@_ERROR_MODEL
+@_ANGLE_UNIT
+def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
+                  compliance_form, payload, compliance_alpha, transmission, error_model, angle_unit):
+    """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
+
+    ROBOT may be an earlier CAL.json: the calibration then starts from that result (the rig frames
+    are registered afresh from the data), e.g. to add poses.
+
+    After the fit kincal checks its quality (residuals against the stated noise, geometry against
+    the nominal arm, rank against the complete-model count, conversion loss, joint limits,
+    outliers) and prints one 'warning: [code] ...' line per problem, naming the likely cause
+    (length or angle unit, wrong --robot) where the data show it; CAL.json lists them too.
+    With --cv K it also cross-validates: K fits, each scored on the poses it left out.
+
+    Exit status: 0 success (possibly with warnings); 2 bad input, or a method whose conversion
+    cannot represent this arm (the paper's CPA on arms it was not designed for); 3 with --strict
+    when any fit-quality warning was raised — then no file is written.
+    """
+    if cv is not None and cv < 2:
+        raise KincalInputError(f"--cv {cv}: needs K ≥ 2 folds", hint="use e.g. --cv 5")
+    comp = None
+    if compliance or payload is not None:
+        from ..calibration.compliance import parse_mass
+
+        if not compliance:
+            raise KincalInputError("--payload is for --compliance", key="--payload", hint="add --compliance")
+        comp = {"compliance": compliance_form, "payload_kg": None if payload is None else parse_mass(payload)}
+    if compliance_alpha is not None:
+        if not compliance:
+            raise KincalInputError("--compliance-alpha is for --compliance", key="--compliance-alpha",
+                                   hint="add --compliance (lumped form)")
+        comp["compliance_alpha"] = _significance(compliance_alpha)
+    if transmission:
+        comp = (comp or {}) | {"transmission": True}
+    if output is None:
+        raise KincalInputError("missing option -o CAL.json", key="-o", hint="add -o CAL.json")
+    with Outputs(inputs=[meas, val, robot]) as out:
+        report_stage = out.folder(report, "--report") if report else None
+        dest = out.file(output, "-o")
+        res_dest = out.file(residuals, "--residuals") if residuals else None
+        _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit,
+                   dest, report_stage, residuals, res_dest, cv, comp)
+
+
+def _significance(text: str) -> float | None:
+    """``--compliance-alpha``: a level in (0, 1), or ``off`` (None: keep every coefficient)."""
+    if text.strip().lower() == "off":
+        return None
+    from .values import number_list
+
+    (alpha,) = number_list(text, 1, "--compliance-alpha", (1e9, ""), example="0.05")
+    if not 0.0 < alpha < 1.0:
+        raise KincalInputError(f"--compliance-alpha {text}: a significance level lies strictly between 0 and 1",
+                               hint="e.g. --compliance-alpha 0.05, or off to keep every coefficient")
+    return float(alpha)
+
+
+def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit, dest,
+               report_stage, residuals, res_dest, cv=None, comp=None):
+    from ..calibration.calibrate import calibrate, cross_validate
+    from ..io.calfile import save_calibration
+
+    r = _load_robot(robot)
+    m = _read_meas(meas, r, angle_unit)
+    v = _read_meas(val, r, angle_unit) if val else None
+    opts = {"method": method, "error_model": error_model, "loss": loss, "fixed": set(fix), "max_iter": max_iter}
+    # Cross-validation first: a K the data cannot take fails before the main fit.
+    cvr = cross_validate(r, m, cv, **opts, **(comp or {})) if cv is not None else None
+    res = calibrate(r, m, validation=v, input_file=meas, **opts, **(comp or {}))
+    if cvr is not None:
+        res.cross_validation = cvr
+        if comp:  # the model-choice guard: the same folds without each joint-error term
+            from ..calibration.calibrate import joint_error_cv_check
+
+            for kind, off in (("compliance", {"compliance": None, "payload_kg": None, "compliance_alpha": None}),
+                              ("transmission", {"transmission": False})):
+                if comp.get(kind):
+                    joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
+    a = res.analysis
+    _say(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
+    _say(a.summary())
+    _say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
+                  f"σ0 = {res.fit.sigma0:.3f}")
+    if comp and comp.get("compliance"):
+        mc = res.options["model_choice"]
+        _say(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
+                      f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
+        if res.elimination is not None and res.elimination.dropped:
+            el = res.elimination
+            _say(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
+                          f"{el.t_critical:.2f}, Bonferroni {el.alpha:.0%}): {', '.join(el.dropped_names)}")
+    if comp and comp.get("transmission"):
+        _print_transmission(res)
+    corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
+    if corr:  # information, not a fault: the standard deviations account for it
+        top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])
+        _note(f"{len(corr)} parameter pairs correlate above 0.95 (strongest: {top}); all are listed in {output}")
+    for w in res.warnings:
+        _warn(str(w))
+    if strict and res.warnings:  # raised inside the Outputs block: nothing is published
+        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
+    if res.conversion_discrepancy:
+        _say(f"conversion to {res.model.convention}: largest FK discrepancy "
+                      f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")
+    _print_stats("calibration poses", res.fit_stats)
+    if res.validation:
+        _print_stats(f"validation poses ({val})", res.validation)
+    if cvr is not None:
+        _print_cv(cvr)
+    if res.analysis.error_model == "position":
+        _say("position-only data: the target's orientation in the flange is not determined "
+             f"(marked so in {output})", markup=False)
+    save_calibration(res, dest)
+    _say(f"wrote {output}", markup=False)
+    if res_dest is not None:
+        from ..calibration.calibrate import residual_table
+        from ..io.residuals import write_residuals
+
+        write_residuals(res_dest, residual_table(res, m, v))
+        _say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}", markup=False)
+    if report_stage is not None:
+        from ..report import build_calibration_report
+
+        build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
+        _say(f"wrote report {report}/index.html", markup=False)
+
+
+def _print_transmission(res) -> None:
+    """The identified transmission harmonics: amplitude ± σ and phase per joint, dropped ones named."""
+    from ..calibration.transmission import harmonic_table
+
+    mc = res.options["transmission_choice"]
+    t = _table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
+               title="transmission error Δq = A sin(q + φ) (first harmonic, model joint angle)")
+    for r in harmonic_table(res.model, res.fit):
+        sig = r["amplitude_std_urad"]
+        t.add_row(f"{r['joint']}", f"{r['amplitude_urad']:.1f}", "" if sig is None else f"{sig:.1f}",
+                  f"{r['phase_deg']:.1f}", r["status"])
+    console.print(t)
+    console.print(f"transmission: {mc['n_parameters']} harmonic coordinates identifiable; BIC {mc['bic']:.1f} with, "
+                  f"{mc['bic_without']:.1f} without (lower is better)")
+
+
+def _report_accuracy_map(res, robot, meas, val) -> dict | None:
+    """Predicted accuracy at the measured configurations (calibration and validation poses), for the report."""
+    import numpy as np
+
+    from ..calibration.uncertainty import ParameterCovariance, accuracy_map, predicted_mean_error
+
+    cov = ParameterCovariance.from_fit(res.fit)
+    if cov is None:
+        return None
+    q = meas.q if val is None else np.concatenate([meas.q, val.q])
+    amap = accuracy_map(cov, robot.to_model_joints(q), res.tracker_T_base)
+    amap["label"] = "measured configurations (calibration" + (" and validation" if val is not None else "") + " poses)"
+    if val is not None and res.validation:
+        sp = val.sigma_p if val.sigma_p is not None else 0.02  # the weights' default σ_p
+        amap["predicted_validation_mm"] = predicted_mean_error(cov, robot.to_model_joints(val.q), sp)
+        amap["measured_validation_mm"] = res.validation["after"]["pos_mean"]
+    return amap
+
+
+@cli.command("predict")
+@click.argument("cal", type=click.Path(dir_okay=False))
+@click.argument("joints", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="POSES.csv to write")
+@_ANGLE_UNIT
+@click.option("--uncertainty", is_flag=True, help="add the predicted σ of each pose (sigma_pos_mm, sigma_x/y/z_mm in "
+                                                  "tracker axes, sigma_rot_mrad): parameter uncertainty only")
+@click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a CAL.json with "
+                                             "compliance (dynamics form); default the calibration's")
+def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
+    """Predicted target pose in the measurement frame for each row of JOINTS.csv.
+
+    POSES.csv (q, x,y,z mm, qw,qx,qy,qz: tracker_T_target) keeps the joint values in the --angle-unit of
+    JOINTS.csv; --uncertainty appends the predicted standard deviations of each pose.
+    """
+    from ..io.calfile import load_calibration
+
+    with Outputs(inputs=[cal, joints]) as out:
+        dest = out.file(output, "-o")
+        c = load_calibration(cal)
+        model = c.deflecting_model(_payload(payload, c, cal))  # with the identified joint errors, if any
+        # The joint columns are controller readings; the embedded robot holds the controller map.
+        robot_ = c.robot or c.nominal_robot
+        q, rows = _read_joint_file(joints, model, angle_unit)
+        _check_limits(robot_, q, rows, joints)
+        q_model = robot_.to_model_joints(q)
+        extra = None
+        if uncertainty:
+            from ..calibration.uncertainty import from_calibration, predicted_sigma
+
+            sig = predicted_sigma(from_calibration(c), q_model)
+            extra = {k: sig[k] for k in ("sigma_pos_mm", "sigma_x_mm", "sigma_y_mm", "sigma_z_mm")
+                     + (() if c.position_only else ("sigma_rot_mrad",))}
+        columns = _write_pose_file(dest, q, model.fk(q_model), model.joint_types, c.position_only, angle_unit,
+                                   extra=extra)
+    console.print(f"wrote {len(q)} predicted poses to {output}{_replaced(out)} — {columns}; pose of the target "
+                  f"in the tracker (measurement) frame of {cal} (tracker_T_base · base_T_flange(q) · flange_T_target)",
+                  highlight=False, markup=False)

@@ -1,0 +1,178 @@
+"""Helpers the command modules share: the consoles, messages, robot and joint-file loading, option types.
+
+Every command reads degrees at the edge and works in rad / mm inside. Errors caused by the
+user's input print one line (file, line, column, what to do) and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import KincalInputError
+from .term import Console, Table, escape
+
+# numpy, rich and the command modules' own dependencies are imported where they are used, not
+# here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
+# tests/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
+# without rich altogether (kincal.cli.term).
+
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _table(*columns, **kwargs) -> Table:
+    return Table(*columns, **kwargs)
+
+
+def _fail(msg: str) -> None:
+    raise KincalInputError(msg)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _warn(msg: str) -> None:
+    """One ``warning:`` line on stderr, never wrapped (rich would break long lines at the width)."""
+    err_console.print(f"[yellow]warning:[/yellow] {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
+
+
+def _note(msg: str) -> None:
+    err_console.print(f"note: {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
+
+
+def _say(text: str, markup: bool = True) -> None:
+    """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
+    numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first
+    use, cost a short command several milliseconds. ``markup=False`` for a line that carries a
+    file name and no markup (a name like ``cal[x].json`` must print as it is)."""
+    console.print(text, highlight=False, markup=markup)
+
+
+def _load_robot(spec: str):
+    from ..robots import load_robot
+
+    return load_robot(spec)
+
+
+def _fmt_value(value: float, unit: str) -> tuple[str, str]:
+    """A value for a human-facing table: angles in degrees, lengths in mm (one unit per quantity)."""
+    import numpy as np
+
+    v, unit = (np.rad2deg(value), "deg") if unit == "rad" else (value, unit)
+    text = f"{v:.6f}"
+    return (text[1:] if text.startswith("-") and float(text) == 0.0 else text), unit
+
+
+def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> Table:
+    t = _table(title=title)
+    for col in ("parameter", "value", "unit"):
+        t.add_column(col, justify="right" if col == "value" else "left")
+    for name, value, unit in model.table():
+        if name in undetermined:
+            t.add_row(name, "not determined", "")
+        else:
+            t.add_row(name, *_fmt_value(value, unit))
+    return t
+
+
+#: Robot-file parameters that position-only data leave undetermined (the target's orientation in the flange).
+_TOOL_ORIENTATION = ("tool.roll", "tool.pitch", "tool.yaw")
+
+
+def _payload(text, cal, source) -> float | None:
+    """``--payload`` (a mass with its unit) → kg; only a CAL.json with compliance takes one."""
+    if text is None:
+        return None
+    from ..calibration.compliance import parse_mass
+
+    kg = parse_mass(text)
+    if cal is None:
+        raise KincalInputError("--payload needs a CAL.json calibrated with --compliance", file=source, key="--payload",
+                               hint="drop --payload")
+    return kg
+
+
+def _check_limits(robot, q, rows, file):
+    import numpy as np
+
+    inside = robot.within_limits(q)
+    if not inside.all():
+        i, j = np.argwhere(~inside)[0]
+        n_out = int((~inside.all(axis=1)).sum())
+        _warn(f"{file}, line {rows[i]}, column q{j + 1}: {np.rad2deg(q[i, j]):.3f} deg is outside the joint "
+              f"limits of {robot.name} ({n_out} row(s) outside limits)")
+
+
+_ANGLE_UNIT = click.option("--angle-unit", type=click.Choice(["deg", "rad"]), default="deg", show_default=True,
+                           help="unit of the revolute q columns (degree columns that look like radians are refused)")
+
+
+def _replaced(out) -> str:
+    """' (replaced)' when the command's single output replaced an existing file."""
+    return " (replaced)" if any(was for _, was in out.published) else ""
+
+
+def _read_joint_file(path, model, angle_unit):
+    """Joint values of JOINTS.csv for `model` (count and types checked, radians detected): (q rad/mm, lines)."""
+    from ..io.measurements import read_joints
+
+    return read_joints(path, n_joints=model.n_joints, joint_types=model.joint_types, angle_unit=angle_unit)
+
+
+def _write_pose_file(output, q, T, joint_types, position_only: bool, angle_unit: str = "deg", extra=None) -> str:
+    """Write poses and describe the columns; without a determined orientation only q…, x, y, z are written.
+
+    ``extra``: further named columns (e.g. the predicted σ of ``predict --uncertainty``)."""
+    from ..io.measurements import Measurements, write_joints, write_measurements, write_poses
+
+    if position_only:
+        if extra:
+            p = T[:, :3, 3]
+            columns = write_joints(output, q, joint_types, extra={"x": p[:, 0], "y": p[:, 1], "z": p[:, 2], **extra},
+                                   angle_unit=angle_unit)
+        else:
+            columns = write_measurements(output, Measurements(q=q, position=T[:, :3, 3], joint_types=joint_types),
+                                         angle_unit=angle_unit)
+        return (f"{columns}; position columns only: a position-only calibration does not determine the "
+                "target's orientation")
+    return write_poses(output, q, T, joint_types=joint_types, angle_unit=angle_unit, extra=extra)
+
+
+def _load_any_model(spec: str):
+    """Resolve a robot argument: returns ``(robot, calibration)``.
+
+    A CAL.json gives its calibrated robot (``None`` without a rigid base) and the
+    :class:`~kincal.io.calfile.Calibration`; a built-in name or robot file gives ``(robot, None)``.
+    """
+    from ..io.calfile import calibration_if_file
+
+    cal = calibration_if_file(spec)
+    if cal is not None:
+        return cal.robot, cal
+    return _load_robot(spec), None
+
+
+def _parse_region(spec: str | None, boxes=None, option: str = "--region"):
+    """``--region`` (or ``option``): ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named
+    boxes and the default are the paper's, or those of ``boxes``, an arm's
+    :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
+    from ..sim.simulate import Region, paper_cube, paper_regions
+    from .values import LENGTH_LIMIT_MM, number_list
+
+    if boxes is not None and (spec is None or spec in boxes.regions):
+        return boxes.cube if spec is None else boxes.regions[spec]
+    if spec is None:
+        return paper_cube()
+    if spec in paper_regions():
+        return paper_regions()[spec]
+    kind, _, rest = spec.partition(":")
+    if kind != "cube" or not rest:
+        names = boxes.regions if boxes is not None else paper_regions()
+        raise KincalInputError(f"{option} {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of {', '.join(names)}")
+    cx, cy, cz, side = number_list(rest, 4, option, (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
+    if side <= 0.0:
+        raise KincalInputError(f"{option} {spec!r}: the side must be > 0 mm",
+                               hint="give CX,CY,CZ,SIDE in mm, base frame")
+    return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))

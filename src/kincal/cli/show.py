@@ -1,0 +1,109 @@
+"""``kincal robots`` (the built-in arms) and ``kincal show`` (a robot's or a calibration's tables)."""
+
+from __future__ import annotations
+
+import click
+
+from .app import cli
+from .common import (
+    _TOOL_ORIENTATION,
+    Table,
+    _load_any_model,
+    _model_table,
+    _table,
+    console,
+    escape,
+)
+
+
+@cli.command("robots")
+def robots_cmd():
+    """List the built-in robots."""
+    from ..builtin_robots import summaries  # the files' top-level keys: no numpy, no models
+
+    t = _table("name", "convention", "joints", "description")
+    for r in summaries():
+        t.add_row(r.name, r.convention, str(r.n_joints), r.description)
+    console.print(t)
+
+
+def _parameter_table(rows: list[dict], title: str) -> Table:
+    """The identification's rows: one per error coordinate (the names ``calibrate --fix`` takes)."""
+    import numpy as np
+
+    t = _table(title=title)
+    for col in ("coordinate", "value of", "nominal", "identified", "change", "std", "unit", "status"):
+        t.add_column(col, justify="right" if col in ("nominal", "identified", "change", "std") else "left")
+    for r in rows:
+        unit = r["unit"]
+        scale = np.rad2deg(1.0) if unit == "rad" else 1.0
+        shown = "deg" if unit == "rad" else unit
+        cells = [f"{r[k] * scale:.6f}" if r.get(k) is not None else "—" for k in ("nominal", "identified")]
+        change = f"{r['change'] * scale:+.6f}" if r.get("change") is not None else "—"
+        std = f"{r['std'] * scale:.2g}" if r.get("std") is not None else "—"
+        if r["status"] == "undetermined":
+            cells, change = ["not determined"] * 2, "—"
+        t.add_row(r["name"], r.get("value_of", ""), *cells, change, std, shown, r["status"])
+    return t
+
+
+@cli.command("show")
+@click.argument("robot")
+def show_cmd(robot):
+    """Show ROBOT's parameter table in its own convention (built-in name, robot file or CAL.json)."""
+    import numpy as np
+
+    r, cal = _load_any_model(robot)
+    undetermined = ()
+    if cal is not None:
+        r = cal.require_robot("show a robot table")
+        console.print(f"calibration by method {cal.method} of {cal.nominal_robot.name} "
+                      f"(nominal {cal.nominal_robot.model.convention}); table in the robot's base frame, "
+                      "tool = flange_T_target (the measured target)")
+        if cal.position_only:
+            undetermined = _TOOL_ORIENTATION
+            console.print("[yellow]position-only calibration:[/yellow] the target's orientation in the flange "
+                          "(tool roll/pitch/yaw) is not determined by the data")
+    console.print(f"[bold]{r.name}[/bold] — {escape(r.description)}")  # (free text of the robot file)
+    console.print(f"convention: {r.model.convention}; joints: {', '.join(r.joint_names)}")
+    lim = _table("joint", "type", "lower", "upper", "unit", title="joint limits")
+    for i, nm in enumerate(r.joint_names):
+        rev = r.model.joint_types[i] == "R"
+        lo, hi = (np.rad2deg(r.limits[i]) if rev else r.limits[i])
+        lim.add_row(nm, "revolute" if rev else "prismatic", f"{lo:.3f}", f"{hi:.3f}", "deg" if rev else "mm")
+    console.print(lim)
+    if not r.controller.is_identity:
+        console.print(_controller_table(r))
+    console.print(_model_table(r.model, f"{r.name} ({r.model.convention})", undetermined))
+    if cal is not None:
+        fr = _table("frame", "x", "y", "z", "roll", "pitch", "yaw", title="rig frames (mm, deg)")
+        for name, f in cal.data["frames"].items():
+            rpy = f["rpy_deg"]
+            fr.add_row(name, *[f"{v:.6f}" for v in f["xyz_mm"]],
+                       *([f"{v:.6f}" for v in rpy] if rpy is not None else ["not determined"] * 3))
+        console.print(fr)
+        ident = cal.identified_model.convention
+        console.print(_parameter_table(cal.data["parameters"],
+                                       f"identified error coordinates ({ident}; the names calibrate --fix takes)"))
+    else:
+        from ..kinematics.convert import convert
+
+        names = convert(r.model, "zrm").error_names
+        console.print(f"calibrate --fix names (the zrm identification of methods zrm-mdh and zrm; other methods: "
+                      f"see CAL.json 'parameters'): {', '.join(names)}")
+    if r.source:
+        console.print(f"[dim]source: {escape(r.source.strip().splitlines()[0])} …[/dim]")
+
+
+def _controller_table(robot) -> Table:
+    """q_model = coupling · (sign · q_controller) + offset, one row per model joint."""
+    import numpy as np
+
+    jm = robot.controller
+    t = _table("model joint", *[f"× {n}" for n in robot.joint_names], "offset", "unit",
+              title="controller joints: q_model = C · q_controller + offset (limits apply to controller values)")
+    for i, nm in enumerate(robot.joint_names):
+        rev = robot.model.joint_types[i] == "R"
+        t.add_row(nm, *[f"{c:g}" for c in jm.C[i]], f"{np.rad2deg(jm.offset[i]) if rev else jm.offset[i]:.6g}",
+                  "deg" if rev else "mm")
+    return t

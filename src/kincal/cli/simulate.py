@@ -1,0 +1,227 @@
+"""``kincal simulate`` (the digital twin's measurements) and ``kincal demo`` (the paper's experiment)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..errors import KincalInputError
+from ..io.outputs import Outputs
+from .app import cli
+from .common import _fail, _load_robot, _parse_region, console, err_console
+
+#: Random joint configurations the pose sampler may draw for one simulate run (~300 000 a second).
+_MAX_DRAWS = 100_000_000
+
+
+def _check_compliance(robot) -> None:
+    """--compliance needs the simulator's default stiffness and masses to fit the arm: one clear line if not."""
+    from ..sim.simulate import Compliance
+
+    try:
+        Compliance.for_robot(robot)
+    except ValueError as exc:
+        raise KincalInputError(f"--compliance: {exc}",
+                               hint="simulate this arm without --compliance, or its compliance through the Python "
+                                    "API (kincal.sim.simulate.Compliance with stiffness= and link_masses_kg=)"
+                               ) from None
+
+
+def _sampler_budget(robot, region, n_poses: int) -> int:
+    """Draws the sampler needs for ``n_poses`` in ``region``, from a pilot batch; fails before any work
+    with a clear line when the region yields no or too few poses."""
+    import numpy as np
+
+    from ..sim.simulate import sample_poses
+
+    pilot = 16384
+    try:
+        _, stats = sample_poses(robot, 1, np.random.default_rng(0), region=region, max_tries=pilot, batch=pilot,
+                                return_stats=True)
+    except ValueError:
+        raise KincalInputError(f"--region: {region.describe()} yields no valid pose of {robot.name} in {pilot} "
+                               "random configurations (out of reach, or only near singularities)",
+                               hint="move the --region closer to the robot or enlarge it") from None
+    rate = stats["accepted"] / stats["tries"]
+    need = int(np.ceil(2.0 * n_poses / rate)) + pilot  # 2×: the pilot has no probe offset and is a sample
+    if need > _MAX_DRAWS:
+        most = int((_MAX_DRAWS - pilot) * rate / 2.0)
+        raise KincalInputError(f"{n_poses} poses (--poses plus --validation) in {region.describe()}: only "
+                               f"{100 * rate:.2g} % of random configurations of {robot.name} land there, so with "
+                               f"the sampler's 2× safety margin about {need:.3g} random draws would be needed, more "
+                               f"than the limit of {_MAX_DRAWS:.0e}",
+                               hint=f"ask for at most {most} poses in all, or enlarge the region")
+    return max(need, 1_000_000)
+
+
+@cli.command("simulate")
+@click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
+@click.option("--poses", type=click.IntRange(1, 10_000_000), help="number of poses (not with --iso9283)")
+@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, None), help="random seed (≥ 0)")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
+@click.option("--truth", type=click.Path(dir_okay=False), default=None, help="write the ground truth (JSON)")
+@click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (base frame), or centre/up/down/left/right;"
+                                             " default the paper's 1000 mm cube at (550, 0, 550) on the TX60, "
+                                             "the arm's own box on other arms (spanning a track)")
+@click.option("--no-orientation", is_flag=True, help="position-only data (a single SMR)")
+@click.option("--compliance", is_flag=True, help="add gravity-induced joint deflection")
+@click.option("--transmission", is_flag=True, help="add joint transmission errors (gear eccentricity: 30–80 µrad first "
+                                                   "harmonic per revolute joint, 5–10 µrad second harmonic)")
+@click.option("--validation", type=click.IntRange(0, 10_000_000), default=0,
+              help="also write this many held-out poses of the same arm to OUTPUT's '-val' sibling")
+@click.option("--iso9283", is_flag=True, help="an ISO 9283 pose test run instead (pose_id, cycle columns) of the "
+                                              "--region cube or the largest cube; same arm and rig as the seed's")
+@click.option("--cycles", default=30, show_default=True, type=click.IntRange(2, 100_000), help="--iso9283 cycles")
+def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, transmission, validation,
+                 iso9283, cycles):
+    """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin)."""
+    if iso9283:
+        if poses is not None or validation or compliance or transmission:
+            _fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
+        from .iso9283 import simulate_run
+
+        return simulate_run(robot, seed, output, truth, region, no_orientation, cycles)
+    if poses is None:
+        _fail("missing option --poses (the number of poses to simulate)")
+    from ..fileio import atomic_write_text
+    from ..io.measurements import write_measurements
+    from ..sim.simulate import simulate_sets
+    from ..sim.workspace import experiment_regions, twin_rig
+
+    p = Path(output)
+    vpath = p.with_name(p.stem + "-val" + p.suffix) if validation else None
+    with Outputs(inputs=[robot]) as out:
+        dest = out.file(output, "-o")
+        vdest = out.file(vpath, "-o (its '-val' sibling for --validation)") if vpath else None
+        tdest = out.file(truth, "--truth") if truth else None
+        r = _load_robot(robot)
+        if compliance:
+            _check_compliance(r)
+        boxes = experiment_regions(r)
+        reg = _parse_region(region, boxes)
+        sizes = [poses] + ([validation] if validation else [])
+        budget = _sampler_budget(r, reg, sum(sizes))
+        if transmission:
+            from ..sim.simulate import Transmission
+
+            transmission = Transmission.for_robot(r)
+        try:
+            sets, tr = simulate_sets(r, sizes, seed, region=reg, orientation=not no_orientation,
+                                     compliance=compliance, transmission=transmission or None, max_tries=budget,
+                                     rig=twin_rig(r, seed, boxes))
+        except ValueError as exc:  # e.g. a region the arm cannot reach
+            raise KincalInputError(str(exc).split(";")[0],
+                                   hint="move the --region closer to the robot or enlarge it") from None
+        columns = write_measurements(dest, sets[0])
+        if vdest:
+            write_measurements(vdest, sets[1])
+        if tdest:
+            atomic_write_text(tdest, json.dumps(tr.to_dict(), indent=2) + "\n")
+    replaced = {str(f) for f, was in out.published if was}
+    msg = (f"wrote {poses} simulated poses of {r.name} (seed {seed}, {reg.describe()}; tracker frame) "
+           f"to {output}")
+    if vpath:
+        msg += f"; {validation} held-out poses to {vpath}" + (" (replaced)" if str(vpath.absolute()) in replaced
+                                                               else "")
+    if truth:
+        msg += f"; truth to {truth}"
+    console.print(msg + f" — {columns}; target poses in the tracker frame", highlight=False, markup=False)
+
+
+@cli.command("demo")
+@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, None), help="random seed (≥ 0)")
+@click.option("--trials", default=1, show_default=True, type=click.IntRange(1, 100_000),
+              help="Monte Carlo over this many seeded twins (mean ± std)")
+@click.option("--compliance", is_flag=True, help="also run with gravity compliance (non-geometric error)")
+@click.option("--transmission", is_flag=True, help="also calibrate a twin with joint transmission errors, with and "
+                                                   "without --transmission")
+@click.option("--report", "report_dir", default="kincal-demo-report", show_default=True,
+              type=click.Path(file_okay=False), help="report folder (HTML + PNG)")
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(1, 256), help="local processes")
+@click.option("--scheduler", default=None, help="dask.distributed scheduler address, tcp://host:port")
+@click.option("--robot", default="staubli-tx60", show_default=True,
+              help="built-in name or robot file: the arm of the simulated experiment (the paper's is the TX60; "
+                   "other arms get sampling boxes and a tracker placement from their own workspace)")
+def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, scheduler, robot):
+    """The seed paper's experiment (§5) on a simulated Stäubli TX60 (or --robot) + laser tracker."""
+    import time
+
+    t0 = time.perf_counter()
+    with Outputs(inputs=[robot]) as out:
+        stage = out.folder(report_dir, "--report")
+        r = _load_robot(robot)
+        if compliance:
+            _check_compliance(r)
+        exp = _demo(seed, trials, compliance, workers, scheduler, r, transmission)
+        from ..report import build_experiment_report
+
+        build_experiment_report(exp, stage)
+    console.print(f"report: {Path(report_dir) / 'index.html'} (whole demo {time.perf_counter() - t0:.1f} s)",
+                  markup=False)
+
+
+def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=False) -> dict:
+    from rich.console import Console as RichConsole
+    from rich.progress import Progress
+
+    from ..sim.experiment import run_experiment, summary_table
+
+    with Progress(console=err_console.real, transient=True) as prog:
+        task = prog.add_task("calibrating twins", total=trials * (2 if compliance else 1))
+        done = [0]
+
+        def tick(k, n):
+            done[0] += 1
+            prog.update(task, completed=done[0])
+
+        exp = run_experiment(seed=seed, trials=trials, robot=robot, scheduler=scheduler, workers=workers,
+                             progress=tick, iso9283=True)
+        if compliance:
+            exp_c = run_experiment(seed=seed, trials=trials, robot=robot, compliance=True, scheduler=scheduler,
+                                   workers=workers, progress=tick)
+            by = {m["key"]: m for m in exp_c["methods"]}
+            geo = {m["key"]: m for m in exp["methods"]}["zrm-mdh"]["test"]["pos_mean"]
+            exp["compliance"] = {"geometric_only": geo, "with_compliance": by["zrm-mdh"]["test"]["pos_mean"]}
+    if transmission:
+        from ..sim.experiment import transmission_study
+
+        st = transmission_study(seed, robot)
+        exp["transmission"] = {k: v for k, v in st.items() if k != "results"}
+    wide = RichConsole(width=max(console.width, 132))
+    wide.print(summary_table(exp, "position"))
+    wide.print(summary_table(exp, "orientation"))
+    for s in (exp.get("skipped") or {}).values():
+        console.print(f"{s['label']}: not applicable to {robot.name} — {s['reason']}", highlight=False)
+    if "noise_floor" in exp:
+        console.print(f"noise floor (complete model fitted from the true parameters): "
+                      f"{exp['noise_floor']['pos_mean']:.4f} mm")
+    paper_cpa = exp["conversion"].get("paper-zrm-mdh")
+    console.print(f"exact conversion loss (zrm-mdh): {exp['conversion'].get('zrm-mdh', float('nan')):.2e} mm"
+                  + (f"; paper CPA + T0: {paper_cpa:.3f} mm" if paper_cpa is not None else "")
+                  + " (largest FK difference)")
+    if "compensation" in exp:
+        c = exp["compensation"]
+        what = " (positions: fewer than six joints)" if c.get("targets") == "position" else ""
+        console.print(f"compensation ({c['method']}) on the true arm at the {c['n_targets']} test targets{what}: "
+                      f"{c['before']:.4f} mm with the nominal joints → {c['after']:.4f} mm compensated "
+                      f"({100 * c['ok_fraction']:.0f} % of targets ok)")
+    if "compliance" in exp:
+        c = exp["compliance"]
+        console.print(f"with gravity compliance: {c['with_compliance']:.4f} mm vs {c['geometric_only']:.4f} mm "
+                      f"geometric-only — {c['with_compliance'] - c['geometric_only']:.4f} mm is non-geometric")
+    if "transmission" in exp:
+        t = exp["transmission"]
+        console.print(f"with transmission errors (seed {t['seed']}, validation poses): {t['geometric_only']:.4f} mm "
+                      f"geometric-only → {t['with_transmission']:.4f} mm with --transmission (floor "
+                      f"{t['floor']:.4f} mm: {100 * t['gap_closed']:.0f} % of the gap closed); on the twin without "
+                      f"them --transmission changes the error by {100 * t['null_change']:+.1f} %")
+    console.print(exp.get("winner_line", ""))
+    iso = exp.get("iso9283")
+    if iso:
+        b, a = iso["before"]["summary"], iso["after"]["summary"]
+        console.print(f"ISO 9283 (P1–P5 × {iso['cycles']} cycles of the twin): AP_p up to {b['AP_p_max_mm']:.4f} mm "
+                      f"before, {a['AP_p_max_mm']:.4f} mm after calibration (compensated commands); RP_l up to "
+                      f"{a['RP_l_max_mm']:.4f} mm", highlight=False)
+    return exp
