@@ -12,7 +12,10 @@ import warnings
 import click
 
 from ..errors import KincalError, KincalInputError, StrictQualityError
-from .common import _one_line, _warn, err_console
+from .common import err_console, one_line, warn
+
+__all__ = ["Terminated", "cli", "main", "run"]
+
 
 #: Commands that never touch numpy: the group does not load it (nor set its BLAS threads) for them.
 _NO_NUMERICS = frozenset({"robots"})
@@ -63,7 +66,7 @@ def _run_capturing_warnings(argv):
     per_place: dict[tuple[str, int], int] = {}
 
     def show(message, category, filename, lineno, file=None, line=None):
-        text = _one_line(message)
+        text = one_line(message)
         if (category, text) in seen:
             return
         seen.add((category, text))
@@ -71,7 +74,7 @@ def _run_capturing_warnings(argv):
         n = per_place[filename, lineno] = per_place.get((filename, lineno), 0) + 1
         if n <= _WARNINGS_PER_PLACE:
             more = " (further warnings from the same place are not shown)" if n == _WARNINGS_PER_PLACE else ""
-            _warn((text if issubclass(category, UserWarning) else f"{text} ({category.__name__})") + more)
+            warn((text if issubclass(category, UserWarning) else f"{text} ({category.__name__})") + more)
 
     with warnings.catch_warnings():
         warnings.simplefilter("always")

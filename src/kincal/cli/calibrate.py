@@ -8,19 +8,21 @@ from ..errors import KincalInputError, StrictQualityError
 from ..io.outputs import Outputs
 from .app import cli
 from .common import (
-    _ANGLE_UNIT,
-    _check_limits,
-    _load_robot,
-    _note,
-    _payload,
-    _read_joint_file,
-    _replaced,
-    _say,
-    _table,
-    _warn,
-    _write_pose_file,
+    ANGLE_UNIT,
+    Table,
+    check_limits,
     console,
+    load_robot,
+    note,
+    parse_payload,
+    read_joint_file,
+    replaced,
+    say,
+    warn,
+    write_pose_file,
 )
+
+__all__ = ["analyze_cmd", "calibrate_cmd", "predict_cmd"]
 
 
 def _read_meas(path, robot, angle_unit):
@@ -40,15 +42,15 @@ _ERROR_MODEL = click.option("--error-model", type=click.Choice(["pose", "positio
 @click.option("--model", "convention", default="zrm", show_default=True,
               type=click.Choice(["zrm", "hayati-mdh", "dh", "craig-mdh", "poe"]))
 @_ERROR_MODEL
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def analyze_cmd(meas, robot, convention, error_model, angle_unit):
     """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD)."""
     from ..calibration.identify import analyze, fit_rig
     from ..kinematics.convert import convert
 
-    r = _load_robot(robot)
+    r = load_robot(robot)
     m = _read_meas(meas, r, angle_unit)
-    _check_limits(r, m.q, m.rows, meas)
+    check_limits(r, m.q, m.rows, meas)
     m = r.model_measurements(m)  # controller readings → the model's joint variables
     em = error_model or ("pose" if m.full_pose else "position")
     _, model = fit_rig(convert(r.model, convention), m, error_model=em)
@@ -65,7 +67,7 @@ def analyze_cmd(meas, robot, convention, error_model, angle_unit):
 
 
 def _print_stats(title, stats):
-    t = _table(title=title)
+    t = Table(title=title)
     for c in ("", "x", "y", "z", "mean", "RMS", "max", "std"):
         t.add_column(c, justify="right")
     for key in ("before", "after"):
@@ -80,7 +82,7 @@ def _print_stats(title, stats):
 
 def _print_cv(cvr: dict) -> None:
     rot = "rot_mean" in cvr["total"]
-    t = _table(title=f"{cvr['k']}-fold cross-validation by pose (held-out poses, after calibration)")
+    t = Table(title=f"{cvr['k']}-fold cross-validation by pose (held-out poses, after calibration)")
     for c in ("fold", "train", "test", "pos mean (mm)", "pos RMS (mm)", "pos max (mm)") + (
             ("rot mean (mrad)",) if rot else ()):
         t.add_column(c, justify="right")
@@ -122,7 +124,7 @@ def _print_cv(cvr: dict) -> None:
 @click.option("--transmission", is_flag=True, help="identify each revolute joint's transmission error (first "
                                                    "harmonic: gear eccentricity) with the geometry")
 @_ERROR_MODEL
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
                   compliance_form, payload, compliance_alpha, transmission, error_model, angle_unit):
     """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
@@ -184,7 +186,7 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     from ..calibration.calibrate import calibrate, cross_validate
     from ..io.calfile import save_calibration
 
-    r = _load_robot(robot)
+    r = load_robot(robot)
     m = _read_meas(meas, r, angle_unit)
     v = _read_meas(val, r, angle_unit) if val else None
     opts = {"method": method, "error_model": error_model, "loss": loss, "fixed": set(fix), "max_iter": max_iter}
@@ -201,30 +203,30 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
                 if comp.get(kind):
                     joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
     a = res.analysis
-    _say(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
-    _say(a.summary())
-    _say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
+    say(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
+    say(a.summary())
+    say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, "
                   f"σ0 = {res.fit.sigma0:.3f}")
     if comp and comp.get("compliance"):
         mc = res.options["model_choice"]
-        _say(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
+        say(f"compliance ({mc['form']} form): {len(mc['compliance_kept'])} coordinates identified; "
                       f"BIC {mc['bic']:.1f} with, {mc['bic_rigid']:.1f} without (lower is better)")
         if res.elimination is not None and res.elimination.dropped:
             el = res.elimination
-            _say(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
+            say(f"  {len(el.dropped)} of {len(el.candidates)} dropped as insignificant (|t| < "
                           f"{el.t_critical:.2f}, Bonferroni {el.alpha:.0%}): {', '.join(el.dropped_names)}")
     if comp and comp.get("transmission"):
         _print_transmission(res)
     corr = sorted(res.fit.high_correlations(), key=lambda c: -abs(c[2]))
     if corr:  # information, not a fault: the standard deviations account for it
         top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])
-        _note(f"{len(corr)} parameter pairs correlate above 0.95 (strongest: {top}); all are listed in {output}")
+        note(f"{len(corr)} parameter pairs correlate above 0.95 (strongest: {top}); all are listed in {output}")
     for w in res.warnings:
-        _warn(str(w))
+        warn(str(w))
     if strict and res.warnings:  # raised inside the Outputs block: nothing is published
         raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
     if res.conversion_discrepancy:
-        _say(f"conversion to {res.model.convention}: largest FK discrepancy "
+        say(f"conversion to {res.model.convention}: largest FK discrepancy "
                       f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")
     _print_stats("calibration poses", res.fit_stats)
     if res.validation:
@@ -232,21 +234,21 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     if cvr is not None:
         _print_cv(cvr)
     if res.analysis.error_model == "position":
-        _say("position-only data: the target's orientation in the flange is not determined "
+        say("position-only data: the target's orientation in the flange is not determined "
              f"(marked so in {output})", markup=False)
     save_calibration(res, dest)
-    _say(f"wrote {output}", markup=False)
+    say(f"wrote {output}", markup=False)
     if res_dest is not None:
         from ..calibration.calibrate import residual_table
         from ..io.residuals import write_residuals
 
         write_residuals(res_dest, residual_table(res, m, v))
-        _say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}", markup=False)
+        say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}", markup=False)
     if report_stage is not None:
         from ..report import build_calibration_report
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
-        _say(f"wrote report {report}/index.html", markup=False)
+        say(f"wrote report {report}/index.html", markup=False)
 
 
 def _print_transmission(res) -> None:
@@ -254,7 +256,7 @@ def _print_transmission(res) -> None:
     from ..calibration.transmission import harmonic_table
 
     mc = res.options["transmission_choice"]
-    t = _table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
+    t = Table("joint", "A (µrad)", "σ_A (µrad)", "phase (deg)", "status",
                title="transmission error Δq = A sin(q + φ) (first harmonic, model joint angle)")
     for r in harmonic_table(res.model, res.fit):
         sig = r["amplitude_std_urad"]
@@ -288,7 +290,7 @@ def _report_accuracy_map(res, robot, meas, val) -> dict | None:
 @click.argument("cal", type=click.Path(dir_okay=False))
 @click.argument("joints", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="POSES.csv to write")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 @click.option("--uncertainty", is_flag=True, help="add the predicted σ of each pose (sigma_pos_mm, sigma_x/y/z_mm in "
                                                   "tracker axes, sigma_rot_mrad): parameter uncertainty only")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a CAL.json with "
@@ -304,11 +306,11 @@ def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
     with Outputs(inputs=[cal, joints]) as out:
         dest = out.file(output, "-o")
         c = load_calibration(cal)
-        model = c.deflecting_model(_payload(payload, c, cal))  # with the identified joint errors, if any
+        model = c.deflecting_model(parse_payload(payload, c, cal))  # with the identified joint errors, if any
         # The joint columns are controller readings; the embedded robot holds the controller map.
         robot_ = c.robot or c.nominal_robot
-        q, rows = _read_joint_file(joints, model, angle_unit)
-        _check_limits(robot_, q, rows, joints)
+        q, rows = read_joint_file(joints, model, angle_unit)
+        check_limits(robot_, q, rows, joints)
         q_model = robot_.to_model_joints(q)
         extra = None
         if uncertainty:
@@ -317,8 +319,8 @@ def predict_cmd(cal, joints, output, angle_unit, uncertainty, payload):
             sig = predicted_sigma(from_calibration(c), q_model)
             extra = {k: sig[k] for k in ("sigma_pos_mm", "sigma_x_mm", "sigma_y_mm", "sigma_z_mm")
                      + (() if c.position_only else ("sigma_rot_mrad",))}
-        columns = _write_pose_file(dest, q, model.fk(q_model), model.joint_types, c.position_only, angle_unit,
+        columns = write_pose_file(dest, q, model.fk(q_model), model.joint_types, c.position_only, angle_unit,
                                    extra=extra)
-    console.print(f"wrote {len(q)} predicted poses to {output}{_replaced(out)} — {columns}; pose of the target "
+    console.print(f"wrote {len(q)} predicted poses to {output}{replaced(out)} — {columns}; pose of the target "
                   f"in the tracker (measurement) frame of {cal} (tracker_T_base · base_T_flange(q) · flange_T_target)",
                   highlight=False, markup=False)

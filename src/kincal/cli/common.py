@@ -11,6 +11,10 @@ import click
 from ..errors import KincalInputError
 from .term import Console, Table, escape
 
+__all__ = ["ANGLE_UNIT", "TOOL_ORIENTATION", "Table", "check_limits", "console", "err_console", "escape", "fail",
+           "load_any_model", "load_robot", "model_table", "note", "one_line", "parse_payload", "parse_region",
+           "read_joint_file", "replaced", "say", "warn", "write_pose_file"]
+
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
 # tests/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
@@ -21,28 +25,27 @@ console = Console()
 err_console = Console(stderr=True)
 
 
-def _table(*columns, **kwargs) -> Table:
-    return Table(*columns, **kwargs)
-
-
-def _fail(msg: str) -> None:
+def fail(msg: str) -> None:
+    """Stop the command with the input error ``msg`` (one ``kincal: error:`` line, exit status 2)."""
     raise KincalInputError(msg)
 
 
-def _one_line(text: str) -> str:
+def one_line(text: str) -> str:
+    """``text`` with every run of white space (line breaks included) made one space."""
     return " ".join(str(text).split())
 
 
-def _warn(msg: str) -> None:
+def warn(msg: str) -> None:
     """One ``warning:`` line on stderr, never wrapped (rich would break long lines at the width)."""
-    err_console.print(f"[yellow]warning:[/yellow] {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
+    err_console.print(f"[yellow]warning:[/yellow] {escape(one_line(msg))}", soft_wrap=True, highlight=False)
 
 
-def _note(msg: str) -> None:
-    err_console.print(f"note: {escape(_one_line(msg))}", soft_wrap=True, highlight=False)
+def note(msg: str) -> None:
+    """One ``note:`` line on stderr (information, not a fault), never wrapped."""
+    err_console.print(f"note: {escape(one_line(msg))}", soft_wrap=True, highlight=False)
 
 
-def _say(text: str, markup: bool = True) -> None:
+def say(text: str, markup: bool = True) -> None:
     """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
     numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first
     use, cost a short command several milliseconds. ``markup=False`` for a line that carries a
@@ -50,10 +53,11 @@ def _say(text: str, markup: bool = True) -> None:
     console.print(text, highlight=False, markup=markup)
 
 
-def _load_robot(spec: str):
-    from ..robots import load_robot
+def load_robot(spec: str):
+    """The robot of a built-in name or a robot file (:func:`kincal.robots.load_robot`, imported on first use)."""
+    from ..robots import load_robot as _load
 
-    return load_robot(spec)
+    return _load(spec)
 
 
 def _fmt_value(value: float, unit: str) -> tuple[str, str]:
@@ -65,8 +69,8 @@ def _fmt_value(value: float, unit: str) -> tuple[str, str]:
     return (text[1:] if text.startswith("-") and float(text) == 0.0 else text), unit
 
 
-def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> Table:
-    t = _table(title=title)
+def model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> Table:
+    t = Table(title=title)
     for col in ("parameter", "value", "unit"):
         t.add_column(col, justify="right" if col == "value" else "left")
     for name, value, unit in model.table():
@@ -78,11 +82,15 @@ def _model_table(model, title: str, undetermined: tuple[str, ...] = ()) -> Table
 
 
 #: Robot-file parameters that position-only data leave undetermined (the target's orientation in the flange).
-_TOOL_ORIENTATION = ("tool.roll", "tool.pitch", "tool.yaw")
+TOOL_ORIENTATION = ("tool.roll", "tool.pitch", "tool.yaw")
 
 
-def _payload(text, cal, source) -> float | None:
-    """``--payload`` (a mass with its unit) → kg; only a CAL.json with compliance takes one."""
+def parse_payload(text, cal, source) -> float | None:
+    """``--payload`` (a mass with its unit, e.g. ``1.2kg``) → kg, or None without one.
+
+    Only a CAL.json (``cal`` not None) takes one: for a robot file the option is an input error
+    naming ``source``.
+    """
     if text is None:
         return None
     from ..calibration.compliance import parse_mass
@@ -94,34 +102,37 @@ def _payload(text, cal, source) -> float | None:
     return kg
 
 
-def _check_limits(robot, q, rows, file):
+def check_limits(robot, q, rows, file):
+    """Warn (one line, naming ``file``'s first offending line and column) when controller joints ``q``
+    (rad / mm, one row per pose; ``rows``: their file lines) lie outside ``robot``'s joint limits."""
     import numpy as np
 
     inside = robot.within_limits(q)
     if not inside.all():
         i, j = np.argwhere(~inside)[0]
         n_out = int((~inside.all(axis=1)).sum())
-        _warn(f"{file}, line {rows[i]}, column q{j + 1}: {np.rad2deg(q[i, j]):.3f} deg is outside the joint "
+        warn(f"{file}, line {rows[i]}, column q{j + 1}: {np.rad2deg(q[i, j]):.3f} deg is outside the joint "
               f"limits of {robot.name} ({n_out} row(s) outside limits)")
 
 
-_ANGLE_UNIT = click.option("--angle-unit", type=click.Choice(["deg", "rad"]), default="deg", show_default=True,
+ANGLE_UNIT = click.option("--angle-unit", type=click.Choice(["deg", "rad"]), default="deg", show_default=True,
                            help="unit of the revolute q columns (degree columns that look like radians are refused)")
 
 
-def _replaced(out) -> str:
-    """' (replaced)' when the command's single output replaced an existing file."""
+def replaced(out) -> str:
+    """``" (replaced)"`` when the command's single output (an :class:`~kincal.io.outputs.Outputs`) replaced
+    an existing file, else ``""``."""
     return " (replaced)" if any(was for _, was in out.published) else ""
 
 
-def _read_joint_file(path, model, angle_unit):
+def read_joint_file(path, model, angle_unit):
     """Joint values of JOINTS.csv for `model` (count and types checked, radians detected): (q rad/mm, lines)."""
     from ..io.measurements import read_joints
 
     return read_joints(path, n_joints=model.n_joints, joint_types=model.joint_types, angle_unit=angle_unit)
 
 
-def _write_pose_file(output, q, T, joint_types, position_only: bool, angle_unit: str = "deg", extra=None) -> str:
+def write_pose_file(output, q, T, joint_types, position_only: bool, angle_unit: str = "deg", extra=None) -> str:
     """Write poses and describe the columns; without a determined orientation only q…, x, y, z are written.
 
     ``extra``: further named columns (e.g. the predicted σ of ``predict --uncertainty``)."""
@@ -140,7 +151,7 @@ def _write_pose_file(output, q, T, joint_types, position_only: bool, angle_unit:
     return write_poses(output, q, T, joint_types=joint_types, angle_unit=angle_unit, extra=extra)
 
 
-def _load_any_model(spec: str):
+def load_any_model(spec: str):
     """Resolve a robot argument: returns ``(robot, calibration)``.
 
     A CAL.json gives its calibrated robot (``None`` without a rigid base) and the
@@ -151,10 +162,10 @@ def _load_any_model(spec: str):
     cal = calibration_if_file(spec)
     if cal is not None:
         return cal.robot, cal
-    return _load_robot(spec), None
+    return load_robot(spec), None
 
 
-def _parse_region(spec: str | None, boxes=None, option: str = "--region"):
+def parse_region(spec: str | None, boxes=None, option: str = "--region"):
     """``--region`` (or ``option``): ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named
     boxes and the default are the paper's, or those of ``boxes``, an arm's
     :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""

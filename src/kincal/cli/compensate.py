@@ -7,8 +7,10 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import _ANGLE_UNIT, console, err_console, escape
+from .common import ANGLE_UNIT, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
+
+__all__ = ["compensate_cmd"]
 
 EXIT_FLAGGED = 3
 
@@ -33,7 +35,7 @@ EXIT_FLAGGED = 3
                    "the calibrated target")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a calibration "
                                              "with compliance (dynamics form); default the calibration's")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spec, payload, angle_unit):
     """Compensate TARGETS.csv with the calibration CAL.json: commands the real arm follows accurately.
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import click
 
 from .app import cli
-from .common import _replaced, console, err_console
+from .common import console, err_console
+from .common import replaced as _replaced
 
 
 @cli.command("export")

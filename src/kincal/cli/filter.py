@@ -8,7 +8,8 @@ import click
 
 from ..io.outputs import Outputs
 from .app import cli
-from .common import _replaced, console
+from .common import console
+from .common import replaced as _replaced
 
 if TYPE_CHECKING:
     import numpy as np

@@ -10,17 +10,19 @@ from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
 from .common import (
-    _ANGLE_UNIT,
-    _TOOL_ORIENTATION,
-    _check_limits,
-    _load_any_model,
-    _model_table,
-    _payload,
-    _read_joint_file,
-    _replaced,
-    _write_pose_file,
+    ANGLE_UNIT,
+    TOOL_ORIENTATION,
+    check_limits,
     console,
+    load_any_model,
+    model_table,
+    parse_payload,
+    read_joint_file,
+    replaced,
+    write_pose_file,
 )
+
+__all__ = ["fk_cmd", "convert_cmd"]
 
 
 @cli.command("fk")
@@ -31,7 +33,7 @@ from .common import (
               help="frame of the poses: the robot's base, or (for a CAL.json) the tracker's")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a CAL.json with "
                                              "compliance (dynamics form); default the calibration's")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def fk_cmd(robot, joints, output, frame, payload, angle_unit):
     """Forward kinematics: JOINTS.csv (q1..qN) → POSES.csv (q, x,y,z mm, qw,qx,qy,qz), world_T_tool.
 
@@ -41,11 +43,11 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
     """
     with Outputs(inputs=[robot, joints]) as out:
         dest = out.file(output, "-o")
-        r, cal = _load_any_model(robot)
+        r, cal = load_any_model(robot)
         if frame == "tracker" and cal is None:
             raise KincalInputError("--frame tracker needs a CAL.json (a robot file has no tracker frame)",
                                    file=robot, hint="pass the calibration, or use --frame base")
-        payload_kg = _payload(payload, cal, robot)
+        payload_kg = parse_payload(payload, cal, robot)
         if cal is not None:
             if frame == "tracker":
                 model = cal.measurement_model
@@ -56,9 +58,9 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
             r = cal.robot or cal.nominal_robot
         else:
             model = r.model
-        q, rows = _read_joint_file(joints, r.model, angle_unit)  # controller readings
-        _check_limits(r, q, rows, joints)
-        columns = _write_pose_file(dest, q, model.fk(r.to_model_joints(q)), model.joint_types,
+        q, rows = read_joint_file(joints, r.model, angle_unit)  # controller readings
+        check_limits(r, q, rows, joints)
+        columns = write_pose_file(dest, q, model.fk(r.to_model_joints(q)), model.joint_types,
                                    cal is not None and cal.position_only, angle_unit)
     if cal is None:
         where = (f"pose of the tool frame in {r.name}'s world frame (world_T_base · base_T_flange(q) · "
@@ -68,7 +70,7 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
                  "(tracker_T_base · base_T_flange(q) · flange_T_target)")
     else:
         where = f"pose of the target in the base frame of the calibrated {r.name} (base_T_flange(q) · flange_T_target)"
-    console.print(f"wrote {len(q)} poses to {output}{_replaced(out)} — {columns}; {where}", highlight=False,
+    console.print(f"wrote {len(q)} poses to {output}{replaced(out)} — {columns}; {where}", highlight=False,
                   markup=False)
 
 
@@ -93,7 +95,7 @@ def convert_cmd(model_file, to, output, samples):
 
     with Outputs(inputs=[model_file]) as outputs:
         dest = outputs.file(output, "-o")
-        robot, cal = _load_any_model(model_file)
+        robot, cal = load_any_model(model_file)
         ext = Path(output).suffix.lower()
         if ext not in (".json", ".yaml", ".yml"):
             raise KincalInputError(f"unknown output type {ext or '(no extension)'!r}", file=output,
@@ -113,8 +115,8 @@ def convert_cmd(model_file, to, output, samples):
             dp, dr = fk_discrepancy(robot.model, out, n=samples, limits=robot.limits)
             save_robot(robot.with_model(out), dest)
             form = "robot file"
-    console.print(_model_table(out, f"{before.convention} → {to}",
-                               _TOOL_ORIENTATION if cal is not None and cal.position_only else ()))
+    console.print(model_table(out, f"{before.convention} → {to}",
+                               TOOL_ORIENTATION if cal is not None and cal.position_only else ()))
     console.print(f"largest FK discrepancy over {samples} random configurations: "
                   f"{dp:.3e} mm, {dr:.3e} rad")
     console.print(f"wrote {output} ({form})", markup=False)

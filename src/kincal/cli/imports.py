@@ -6,7 +6,9 @@ import click
 
 from ..io.outputs import Outputs
 from .app import cli
-from .common import _ANGLE_UNIT, _load_robot, _replaced, _warn, console
+from .common import ANGLE_UNIT, console, load_robot, replaced, warn
+
+__all__ = ["import_grp", "import_tracker_cmd", "import_smr_cmd"]
 
 
 @cli.group("import")
@@ -19,21 +21,21 @@ def import_grp():
 @click.argument("joints_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--robot", default=None, help="check the joint count against this robot")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def import_tracker_cmd(tracker_file, joints_file, output, robot, angle_unit):
     """A laser-tracker export (X/Y/Z [unit], U(95), Q0..Q3; CSV or XLSX) joined with a joint file."""
     from ..io.measurements import import_tracker_export, write_measurements
 
     with Outputs(inputs=[tracker_file, joints_file, robot]) as out:
         dest = out.file(output, "-o")
-        r = _load_robot(robot) if robot else None
+        r = load_robot(robot) if robot else None
         result = import_tracker_export(tracker_file, joints_file, n_joints=r.n_joints if r else None,
                                        joint_types=r.model.joint_types if r else None, angle_unit=angle_unit)
         m = result.measurements
         columns = write_measurements(dest, m)
     for line in result.warnings():
-        _warn(line)
-    console.print(f"wrote {m.n_poses} {'full' if m.full_pose else 'position-only'} poses to {output}{_replaced(out)} "
+        warn(line)
+    console.print(f"wrote {m.n_poses} {'full' if m.full_pose else 'position-only'} poses to {output}{replaced(out)} "
                   f"(joined by {result.joined_by}) — {columns}; target positions in the tracker frame",
                   highlight=False, markup=False)
 
@@ -42,16 +44,16 @@ def import_tracker_cmd(tracker_file, joints_file, output, robot, angle_unit):
 @click.argument("smr_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--robot", default=None, help="check the joint count against this robot")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def import_smr_cmd(smr_file, output, robot, angle_unit):
     """Three SMR positions per pose (p1x..p3z) turned into a target frame (origin p1, x → p2)."""
     from ..io.measurements import read_three_smr, write_measurements
 
     with Outputs(inputs=[smr_file, robot]) as out:
         dest = out.file(output, "-o")
-        r = _load_robot(robot) if robot else None
+        r = load_robot(robot) if robot else None
         m = read_three_smr(smr_file, n_joints=r.n_joints if r else None,
                            joint_types=r.model.joint_types if r else None, angle_unit=angle_unit)
         columns = write_measurements(dest, m)
-    console.print(f"wrote {m.n_poses} full poses to {output}{_replaced(out)} — {columns}; target frame "
+    console.print(f"wrote {m.n_poses} full poses to {output}{replaced(out)} — {columns}; target frame "
                   "(origin p1, x → p2) in the tracker frame", highlight=False, markup=False)

@@ -9,8 +9,11 @@ import click
 
 from ..errors import KincalInputError
 from .app import cli
-from .common import _ANGLE_UNIT, _load_robot, _replaced, _table, console
+from .common import ANGLE_UNIT, Table, console, load_robot, replaced
 from .values import LENGTH_LIMIT_MM, number_list
+
+__all__ = ["AP_PLAUSIBLE_MM", "build_plan", "cube_for", "evaluate_cmd", "iso_grp", "plan_cmd", "plan_columns",
+           "simulate_run"]
 
 
 @cli.group("iso9283")
@@ -79,7 +82,7 @@ _CYCLES = click.option("--cycles", default=30, show_default=True, type=click.Int
 @click.option("--cal", "cal_path", default=None, type=click.Path(dir_okay=False),
               help="CAL.json: command the joints compensated by this calibration (the 'after' test)")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PLAN.csv to write")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, angle_unit):
     """The ISO 9283 pose test of ROBOT: P1 … P5 of the test cube, CYCLES × P1 → P5 → P4 → P3 → P2.
 
@@ -97,7 +100,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, angle_unit)
         raise KincalInputError("--auto and --cube exclude each other", hint="give one of them")
     with Outputs(inputs=[robot, cal_path]) as out:
         dest = out.file(output, "-o")
-        r = _load_robot(robot)
+        r = load_robot(robot)
         cube = cube_for(r, cube_spec, seed)
         plan = build_plan(r, cube, cycles, seed)
         q = plan.q
@@ -111,7 +114,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, angle_unit)
         console.print(f"  {name}: {np.round(p, 3).tolist()} mm", highlight=False)
     what = f", joints compensated by {cal_path}" if cal_path else ""
     console.print(f"wrote {len(plan.pose_id)} steps ({cycles} cycles of P1 → P5 → P4 → P3 → P2{what}) to {output}"
-                  f"{_replaced(out)} — {columns}; controller joints, target "
+                  f"{replaced(out)} — {columns}; controller joints, target "
                   "poses in the base frame", highlight=False, markup=False)
 
 
@@ -144,7 +147,7 @@ def _compensated(cal_path, robot, q):
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="HTML report folder")
 @click.option("--min-cycles", default=30, show_default=True, type=click.IntRange(2, None),
               help="fewest cycles per pose accepted (below 30 the test does not conform to the standard)")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, angle_unit):
     """AP, RP (position and orientation) per pose and AD/RD per pose pair of the run in MEAS.csv.
 
@@ -169,7 +172,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, angle_un
             from ..io.calfile import load_calibration
 
             cal = load_calibration(cal_path)
-        r = _load_robot(robot) if robot else cal.nominal_robot
+        r = load_robot(robot) if robot else cal.nominal_robot
         if r is None:
             raise KincalInputError("the calibration names no robot kincal can load", file=cal_path,
                                    hint="give --robot")
@@ -188,7 +191,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, angle_un
     _print_summary(result)
     _warn_implausible(result, cal_path is not None)
     rep = f"; report {Path(report_dir) / 'index.html'}" if report_dir else ""
-    console.print(f"wrote {output}{_replaced(out)}{rep}", highlight=False, markup=False)
+    console.print(f"wrote {output}{replaced(out)}{rep}", highlight=False, markup=False)
 
 
 #: Largest pose accuracy AP_p an industrial arm shows uncalibrated, mm (a few mm is typical): beyond it
@@ -199,19 +202,19 @@ AP_PLAUSIBLE_MM = 20.0
 def _warn_implausible(result, with_cal: bool) -> None:
     """A run evaluated against the wrong robot, frame or angle unit gives AP_p of metres and would
     otherwise be reported like any other result."""
-    from .common import _warn
+    from .common import warn
 
     for k in ("before", "after"):
         if result.get(k) and result[k]["summary"]["AP_p_max_mm"] > AP_PLAUSIBLE_MM:
             check = "--cal, --robot and --angle-unit" if with_cal else \
                 "--robot and --angle-unit, and that the positions are in the robot's base frame (else give --cal)"
-            _warn(f"{k}: AP_p up to {result[k]['summary']['AP_p_max_mm']:.1f} mm is beyond the "
+            warn(f"{k}: AP_p up to {result[k]['summary']['AP_p_max_mm']:.1f} mm is beyond the "
                   f"{AP_PLAUSIBLE_MM:g} mm of any industrial arm: the run does not match the model — check {check}")
 
 
 def _print_summary(result) -> None:
     keys = ["before"] + (["after"] if result.get("after") else [])
-    t = _table(title=f"ISO 9283, {result['cycles']} cycles, robot base frame (mm"
+    t = Table(title=f"ISO 9283, {result['cycles']} cycles, robot base frame (mm"
                     + (", deg)" if result["orientation"] else ")"))
     for c in ["pose", *[f"AP_p {k}" for k in keys], "RP_l"] + (["RP_a", "RP_b", "RP_c"] if result["orientation"]
                                                                else []):
@@ -246,7 +249,7 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
     with Outputs(inputs=[robot_spec]) as out:
         dest = out.file(output, "-o")
         tdest = out.file(truth, "--truth") if truth else None
-        r = _load_robot(robot_spec)
+        r = load_robot(robot_spec)
         cube = cube_for(r, cube_spec)
         plan = build_plan(r, cube, cycles)
         sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed))
@@ -255,7 +258,7 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
             atomic_write_text(tdest, json.dumps(sim.truth.to_dict(), indent=2) + "\n")
     console.print(_cube_line(cube), highlight=False)
     console.print(f"wrote {len(plan.pose_id)} simulated ISO 9283 steps of {r.name} ({cycles} cycles, seed {seed}, "
-                  f"repeatability {sim.repeatability_mm:g} mm) to {output}{_replaced(out)}"
+                  f"repeatability {sim.repeatability_mm:g} mm) to {output}{replaced(out)}"
                   + (f"; truth to {truth}" if truth else "")
                   + f" — {columns}; target poses in the tracker frame",
                   highlight=False, markup=False)

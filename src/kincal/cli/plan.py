@@ -10,8 +10,10 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import _load_robot, _parse_region, console
+from .common import console, load_robot, parse_region
 from .values import LENGTH_LIMIT_MM, FiniteFloatRange, number_list
+
+__all__ = ["plan_cmd", "accuracy_cmd"]
 
 if TYPE_CHECKING:
     import numpy as np
@@ -55,10 +57,10 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     t0 = time.perf_counter()
     with Outputs(inputs=[robot]) as out:
         dest = out.file(output, "-o")
-        r = _load_robot(robot)
+        r = load_robot(robot)
         boxes = experiment_regions(r) if region or accuracy_region else None  # named boxes: only for the options
-        reg = _parse_region(region, boxes) if region else None
-        acc = _parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
+        reg = parse_region(region, boxes) if region else None
+        acc = parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
         flange_T_target = make_T(None, _parse_xyz(target, "--target"))
         p = plan_poses(r, poses, criterion=criterion, position_only=position_only, candidates=candidates,
@@ -127,7 +129,7 @@ def accuracy_cmd(cal, output, region, points, seed):
         if robot is None:
             raise KincalInputError("this calibration names no robot whose joint limits could be sampled", file=cal,
                                    key="nominal_robot_file", hint="calibrate again with this kincal version")
-        reg = _parse_region(region, experiment_regions(robot)) if region else None
+        reg = parse_region(region, experiment_regions(robot)) if region else None
         try:
             q = sample_poses(robot, points, np.random.default_rng(seed), region=reg, target=c.flange_T_target)
         except ValueError:

@@ -6,14 +6,15 @@ import click
 
 from .app import cli
 from .common import (
-    _TOOL_ORIENTATION,
+    TOOL_ORIENTATION,
     Table,
-    _load_any_model,
-    _model_table,
-    _table,
     console,
     escape,
+    load_any_model,
+    model_table,
 )
+
+__all__ = ["robots_cmd", "show_cmd"]
 
 
 @cli.command("robots")
@@ -21,7 +22,7 @@ def robots_cmd():
     """List the built-in robots."""
     from ..builtin_robots import summaries  # the files' top-level keys: no numpy, no models
 
-    t = _table("name", "convention", "joints", "description")
+    t = Table("name", "convention", "joints", "description")
     for r in summaries():
         t.add_row(r.name, r.convention, str(r.n_joints), r.description)
     console.print(t)
@@ -31,7 +32,7 @@ def _parameter_table(rows: list[dict], title: str) -> Table:
     """The identification's rows: one per error coordinate (the names ``calibrate --fix`` takes)."""
     import numpy as np
 
-    t = _table(title=title)
+    t = Table(title=title)
     for col in ("coordinate", "value of", "nominal", "identified", "change", "std", "unit", "status"):
         t.add_column(col, justify="right" if col in ("nominal", "identified", "change", "std") else "left")
     for r in rows:
@@ -53,7 +54,7 @@ def show_cmd(robot):
     """Show ROBOT's parameter table in its own convention (built-in name, robot file or CAL.json)."""
     import numpy as np
 
-    r, cal = _load_any_model(robot)
+    r, cal = load_any_model(robot)
     undetermined = ()
     if cal is not None:
         r = cal.require_robot("show a robot table")
@@ -61,12 +62,12 @@ def show_cmd(robot):
                       f"(nominal {cal.nominal_robot.model.convention}); table in the robot's base frame, "
                       "tool = flange_T_target (the measured target)")
         if cal.position_only:
-            undetermined = _TOOL_ORIENTATION
+            undetermined = TOOL_ORIENTATION
             console.print("[yellow]position-only calibration:[/yellow] the target's orientation in the flange "
                           "(tool roll/pitch/yaw) is not determined by the data")
     console.print(f"[bold]{r.name}[/bold] — {escape(r.description)}")  # (free text of the robot file)
     console.print(f"convention: {r.model.convention}; joints: {', '.join(r.joint_names)}")
-    lim = _table("joint", "type", "lower", "upper", "unit", title="joint limits")
+    lim = Table("joint", "type", "lower", "upper", "unit", title="joint limits")
     for i, nm in enumerate(r.joint_names):
         rev = r.model.joint_types[i] == "R"
         lo, hi = (np.rad2deg(r.limits[i]) if rev else r.limits[i])
@@ -74,9 +75,9 @@ def show_cmd(robot):
     console.print(lim)
     if not r.controller.is_identity:
         console.print(_controller_table(r))
-    console.print(_model_table(r.model, f"{r.name} ({r.model.convention})", undetermined))
+    console.print(model_table(r.model, f"{r.name} ({r.model.convention})", undetermined))
     if cal is not None:
-        fr = _table("frame", "x", "y", "z", "roll", "pitch", "yaw", title="rig frames (mm, deg)")
+        fr = Table("frame", "x", "y", "z", "roll", "pitch", "yaw", title="rig frames (mm, deg)")
         for name, f in cal.data["frames"].items():
             rpy = f["rpy_deg"]
             fr.add_row(name, *[f"{v:.6f}" for v in f["xyz_mm"]],
@@ -100,7 +101,7 @@ def _controller_table(robot) -> Table:
     import numpy as np
 
     jm = robot.controller
-    t = _table("model joint", *[f"× {n}" for n in robot.joint_names], "offset", "unit",
+    t = Table("model joint", *[f"× {n}" for n in robot.joint_names], "offset", "unit",
               title="controller joints: q_model = C · q_controller + offset (limits apply to controller values)")
     for i, nm in enumerate(robot.joint_names):
         rev = robot.model.joint_types[i] == "R"

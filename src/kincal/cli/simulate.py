@@ -10,7 +10,10 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import _fail, _load_robot, _parse_region, console, err_console
+from .common import console, err_console, fail, load_robot, parse_region
+
+__all__ = ["simulate_cmd", "demo_cmd"]
+
 
 #: Random joint configurations the pose sampler may draw for one simulate run (~300 000 a second).
 _MAX_DRAWS = 100_000_000
@@ -79,12 +82,12 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
     """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin)."""
     if iso9283:
         if poses is not None or validation or compliance or transmission:
-            _fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
+            fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
         from .iso9283 import simulate_run
 
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles)
     if poses is None:
-        _fail("missing option --poses (the number of poses to simulate)")
+        fail("missing option --poses (the number of poses to simulate)")
     from ..fileio import atomic_write_text
     from ..io.measurements import write_measurements
     from ..sim.simulate import simulate_sets
@@ -96,11 +99,11 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         dest = out.file(output, "-o")
         vdest = out.file(vpath, "-o (its '-val' sibling for --validation)") if vpath else None
         tdest = out.file(truth, "--truth") if truth else None
-        r = _load_robot(robot)
+        r = load_robot(robot)
         if compliance:
             _check_compliance(r)
         boxes = experiment_regions(r)
-        reg = _parse_region(region, boxes)
+        reg = parse_region(region, boxes)
         sizes = [poses] + ([validation] if validation else [])
         budget = _sampler_budget(r, reg, sum(sizes))
         if transmission:
@@ -151,7 +154,7 @@ def demo_cmd(seed, trials, compliance, transmission, report_dir, workers, schedu
     t0 = time.perf_counter()
     with Outputs(inputs=[robot]) as out:
         stage = out.folder(report_dir, "--report")
-        r = _load_robot(robot)
+        r = load_robot(robot)
         if compliance:
             _check_compliance(r)
         exp = _demo(seed, trials, compliance, workers, scheduler, r, transmission)
