@@ -9,6 +9,8 @@ from ..io.outputs import Outputs
 from .app import cli
 from .common import (
     ANGLE_UNIT,
+    CONVENTION,
+    LibraryChoice,
     Table,
     check_limits,
     console,
@@ -32,7 +34,25 @@ def _read_meas(path, robot, angle_unit):
                              angle_unit=angle_unit)
 
 
-_ERROR_MODEL = click.option("--error-model", type=click.Choice(["pose", "position", "paper12"]), default=None,
+def _error_models():
+    from ..calibration.identify import ERROR_MODELS
+
+    return ERROR_MODELS
+
+
+def _methods():
+    from ..calibration.calibrate import METHODS
+
+    return METHODS
+
+
+def _compliance_forms():
+    from ..calibration.compliance import FORMS
+
+    return ("auto", *FORMS)
+
+
+_ERROR_MODEL = click.option("--error-model", type=LibraryChoice(_error_models), default=None,
                             help="residuals (default: pose with orientation data, else position)")
 
 
@@ -40,7 +60,7 @@ _ERROR_MODEL = click.option("--error-model", type=click.Choice(["pose", "positio
 @click.argument("meas", type=click.Path(dir_okay=False))
 @click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
 @click.option("--model", "convention", default="zrm", show_default=True,
-              type=click.Choice(["zrm", "hayati-mdh", "dh", "craig-mdh", "poe"]))
+              type=CONVENTION)
 @_ERROR_MODEL
 @ANGLE_UNIT
 def analyze_cmd(meas, robot, convention, error_model, angle_unit):
@@ -96,10 +116,10 @@ def _print_cv(cvr: dict) -> None:
 @click.argument("meas", type=click.Path(dir_okay=False))
 @click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
 @click.option("--method", default="zrm-mdh", show_default=True,
-              type=click.Choice(["zrm", "hayati-mdh", "zrm-mdh", "poe", "dh", "paper-zrm", "paper-mdh",
-                                 "paper-zrm-mdh"]))
+              type=LibraryChoice(_methods))
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False), help="CAL.json to write (required)")
 @click.option("--validate", "val", type=click.Path(dir_okay=False), default=None, help="held-out VAL.csv")
+# (kincal.calibration.identify has no public list of its losses yet: its _ROBUST keys.)
 @click.option("--loss", type=click.Choice(["linear", "huber", "soft_l1", "cauchy"]), default="linear",
               show_default=True, help="robust loss; outlier poses are reported by line")
 @click.option("--fix", multiple=True, help="error coordinate to keep at nominal, as named in the parameter table "
@@ -114,7 +134,7 @@ def _print_cv(cvr: dict) -> None:
 @click.option("--cv", type=int, default=None, help="K-fold cross-validation by pose (K ≥ 2), reported per fold "
                                                   "and in total")
 @click.option("--compliance", is_flag=True, help="identify joint compliance under gravity with the geometry")
-@click.option("--compliance-form", type=click.Choice(["auto", "dynamics", "lumped"]), default="auto",
+@click.option("--compliance-form", type=LibraryChoice(_compliance_forms), default="auto",
               show_default=True, help="dynamics: masses from the robot file's dynamics section; lumped: unknown "
                                       "mass·lever products; auto: dynamics when the robot file has link masses")
 @click.option("--payload", default=None, help="payload during the measurements, with its unit (e.g. 1.2kg, 800g)")

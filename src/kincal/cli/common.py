@@ -6,14 +6,17 @@ user's input print one line (file, line, column, what to do) and exit with statu
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+
 import click
 
 from ..errors import KincalInputError
 from .term import Console, Table, escape
 
-__all__ = ["ANGLE_UNIT", "TOOL_ORIENTATION", "Table", "check_limits", "console", "err_console", "escape", "fail",
-           "load_any_model", "load_robot", "model_table", "note", "one_line", "parse_payload", "parse_region",
-           "read_joint_file", "replaced", "say", "warn", "write_pose_file"]
+__all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoice", "Table", "check_limits",
+           "console", "err_console", "escape", "fail", "load_any_model", "load_robot", "model_table", "note",
+           "one_line", "parse_payload", "parse_region", "read_joint_file", "replaced", "say", "warn",
+           "write_pose_file"]
 
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
@@ -115,6 +118,42 @@ def check_limits(robot, q, rows, file):
               f"limits of {robot.name} ({n_out} row(s) outside limits)")
 
 
+class LibraryChoice(click.Choice):
+    """A ``click.Choice`` over names the library defines (e.g. ``kincal.calibration.calibrate.METHODS``),
+    read when click first needs them — to parse the option or print the command's help — so that
+    ``kincal --help`` and the commands without the option do not import the module (and numpy).
+
+    Parameters
+    ----------
+    names : callable
+        Returns the names, in the order the help lists them (a tuple, or a dict whose keys they are).
+    """
+
+    def __init__(self, names: Callable[[], Iterable[str]]):
+        self._names_of = names
+        self._names: tuple[str, ...] | None = None
+        self.case_sensitive = True
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        if self._names is None:
+            self._names = tuple(self._names_of())
+        return self._names
+
+
+def _conventions():
+    from ..kinematics.models import CONVENTIONS
+
+    return CONVENTIONS
+
+
+#: The model conventions (``kincal.kinematics.models.CONVENTIONS``) as a click type.
+CONVENTION = LibraryChoice(_conventions)
+
+#: Where a command's poses are given: the robot's base frame or, with a CAL.json, the tracker's.
+FRAME = click.Choice(["base", "tracker"])
+
+# (No public constant lists the joint-file angle units yet: kincal.io.measurements keeps them private.)
 ANGLE_UNIT = click.option("--angle-unit", type=click.Choice(["deg", "rad"]), default="deg", show_default=True,
                            help="unit of the revolute q columns (degree columns that look like radians are refused)")
 

@@ -7,7 +7,7 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import ANGLE_UNIT, console, err_console, escape
+from .common import ANGLE_UNIT, FRAME, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["compensate_cmd"]
@@ -22,7 +22,7 @@ EXIT_FLAGGED = 3
 @click.argument("targets", type=click.Path(dir_okay=False))
 @click.option("-o", "output_path", required=True, type=click.Path(dir_okay=False),
               help="JOINTS.csv (or targets CSV with --output targets) to write")
-@click.option("--frame", type=click.Choice(["base", "tracker"]), default="base", show_default=True,
+@click.option("--frame", type=FRAME, default="base", show_default=True,
               help="frame of the x,y,z / qw..qz columns: the robot's base frame or the tracker's")
 @click.option("--output", "what", type=click.Choice(["joints", "targets"]), default="joints", show_default=True,
               help="write compensated joints, or the filtered targets (nominal pose of those joints, base frame)")

@@ -11,6 +11,8 @@ from ..io.outputs import Outputs
 from .app import cli
 from .common import (
     ANGLE_UNIT,
+    CONVENTION,
+    FRAME,
     TOOL_ORIENTATION,
     check_limits,
     console,
@@ -29,7 +31,7 @@ __all__ = ["fk_cmd", "convert_cmd"]
 @click.argument("robot")
 @click.argument("joints", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="POSES.csv to write")
-@click.option("--frame", type=click.Choice(["base", "tracker"]), default="base", show_default=True,
+@click.option("--frame", type=FRAME, default="base", show_default=True,
               help="frame of the poses: the robot's base, or (for a CAL.json) the tracker's")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a CAL.json with "
                                              "compliance (dynamics form); default the calibration's")
@@ -77,7 +79,7 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit):
 @cli.command("convert")
 @click.argument("model_file")
 @click.option("--to", "to", required=True,
-              type=click.Choice(["hayati-mdh", "dh", "craig-mdh", "zrm", "poe"]), help="target convention")
+              type=CONVENTION, help="target convention")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="OUT.yaml (a robot file) or OUT.json (a CAL.json when converting one, else a JSON robot file)")
 @click.option("--samples", default=5000, show_default=True, type=click.IntRange(1, 1_000_000),

@@ -10,7 +10,7 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import console, load_robot, parse_region
+from .common import LibraryChoice, console, load_robot, parse_region
 from .values import LENGTH_LIMIT_MM, FiniteFloatRange, number_list
 
 __all__ = ["plan_cmd", "accuracy_cmd"]
@@ -23,6 +23,12 @@ def _parse_xyz(spec: str, option: str) -> np.ndarray:
     return number_list(spec, 3, option, (LENGTH_LIMIT_MM, "mm"), example="2500,0,1200")
 
 
+def _criteria():
+    from ..calibration.plan import CRITERIA
+
+    return CRITERIA
+
+
 @cli.command("plan")
 @click.argument("robot")
 @click.option("--poses", required=True, type=click.IntRange(1, 1_000_000), help="number of poses to plan")
@@ -30,7 +36,7 @@ def _parse_xyz(spec: str, option: str) -> np.ndarray:
               help="JOINTS.csv to write (q1..qN, deg)")
 @click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (robot base frame), or centre/up/down/left/"
                                              "right; default: anywhere the arm reaches")
-@click.option("--criterion", type=click.Choice(["O1", "D", "O3", "O4", "I"]), default="O1", show_default=True,
+@click.option("--criterion", type=LibraryChoice(_criteria), default="O1", show_default=True,
               help="observability index of the scaled identification Jacobian to maximise (I: minimise the "
                    "predicted mean position variance over the candidates)")
 @click.option("--position-only", is_flag=True, help="plan for position-only data (a single SMR)")
