@@ -203,25 +203,15 @@ def _significance(text: str) -> float | None:
 
 def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit, dest,
                report_stage, residuals, res_dest, cv=None, comp=None):
-    from ..calibration.calibrate import calibrate, cross_validate
+    from ..calibration.pipeline import run_calibration
     from ..io.calfile import save_calibration
 
     r = load_robot(robot)
     m = _read_meas(meas, r, angle_unit)
     v = _read_meas(val, r, angle_unit) if val else None
-    opts = {"method": method, "error_model": error_model, "loss": loss, "fixed": set(fix), "max_iter": max_iter}
-    # Cross-validation first: a K the data cannot take fails before the main fit.
-    cvr = cross_validate(r, m, cv, **opts, **(comp or {})) if cv is not None else None
-    res = calibrate(r, m, validation=v, input_file=meas, **opts, **(comp or {}))
-    if cvr is not None:
-        res.cross_validation = cvr
-        if comp:  # the model-choice guard: the same folds without each joint-error term
-            from ..calibration.calibrate import joint_error_cv_check
-
-            for kind, off in (("compliance", {"compliance": None, "payload_kg": None, "compliance_alpha": None}),
-                              ("transmission", {"transmission": False})):
-                if comp.get(kind):
-                    joint_error_cv_check(res, kind, cvr, cross_validate(r, m, cv, **opts, **(comp | off)))
+    res = run_calibration(r, m, method=method, validation=v, cv=cv, error_model=error_model, loss=loss, fixed=fix,
+                          max_iter=max_iter, input_file=meas, **(comp or {}))
+    cvr = res.cross_validation if cv is not None else None
     a = res.analysis
     say(f"[bold]{r.name}[/bold] — method {method}, {m.n_poses} poses, {res.options['error_model']} residuals")
     say(a.summary())
