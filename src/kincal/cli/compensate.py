@@ -6,8 +6,11 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
-from .app import _ANGLE_UNIT, cli, console, err_console, escape
+from .app import cli
+from .common import ANGLE_UNIT, FRAME, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
+
+__all__ = ["compensate_cmd"]
 
 EXIT_FLAGGED = 3
 
@@ -19,7 +22,7 @@ EXIT_FLAGGED = 3
 @click.argument("targets", type=click.Path(dir_okay=False))
 @click.option("-o", "output_path", required=True, type=click.Path(dir_okay=False),
               help="JOINTS.csv (or targets CSV with --output targets) to write")
-@click.option("--frame", type=click.Choice(["base", "tracker"]), default="base", show_default=True,
+@click.option("--frame", type=FRAME, default="base", show_default=True,
               help="frame of the x,y,z / qw..qz columns: the robot's base frame or the tracker's")
 @click.option("--output", "what", type=click.Choice(["joints", "targets"]), default="joints", show_default=True,
               help="write compensated joints, or the filtered targets (nominal pose of those joints, base frame)")
@@ -32,7 +35,7 @@ EXIT_FLAGGED = 3
                    "the calibrated target")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a calibration "
                                              "with compliance (dynamics form); default the calibration's")
-@_ANGLE_UNIT
+@ANGLE_UNIT
 def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spec, payload, angle_unit):
     """Compensate TARGETS.csv with the calibration CAL.json: commands the real arm follows accurately.
 

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import click
 
-from .app import _replaced, cli, console, err_console
+from .app import cli
+from .common import console, err_console
+from .common import replaced as _replaced
 
 
 @cli.command("export")

@@ -9,8 +9,11 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
-from .app import _load_robot, _parse_region, cli, console
+from .app import cli
+from .common import LibraryChoice, console, load_robot, parse_region
 from .values import LENGTH_LIMIT_MM, FiniteFloatRange, number_list
+
+__all__ = ["plan_cmd", "accuracy_cmd"]
 
 if TYPE_CHECKING:
     import numpy as np
@@ -20,6 +23,12 @@ def _parse_xyz(spec: str, option: str) -> np.ndarray:
     return number_list(spec, 3, option, (LENGTH_LIMIT_MM, "mm"), example="2500,0,1200")
 
 
+def _criteria():
+    from ..calibration.plan import CRITERIA
+
+    return CRITERIA
+
+
 @cli.command("plan")
 @click.argument("robot")
 @click.option("--poses", required=True, type=click.IntRange(1, 1_000_000), help="number of poses to plan")
@@ -27,7 +36,7 @@ def _parse_xyz(spec: str, option: str) -> np.ndarray:
               help="JOINTS.csv to write (q1..qN, deg)")
 @click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (robot base frame), or centre/up/down/left/"
                                              "right; default: anywhere the arm reaches")
-@click.option("--criterion", type=click.Choice(["O1", "D", "O3", "O4", "I"]), default="O1", show_default=True,
+@click.option("--criterion", type=LibraryChoice(_criteria), default="O1", show_default=True,
               help="observability index of the scaled identification Jacobian to maximise (I: minimise the "
                    "predicted mean position variance over the candidates)")
 @click.option("--position-only", is_flag=True, help="plan for position-only data (a single SMR)")
@@ -54,10 +63,10 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     t0 = time.perf_counter()
     with Outputs(inputs=[robot]) as out:
         dest = out.file(output, "-o")
-        r = _load_robot(robot)
+        r = load_robot(robot)
         boxes = experiment_regions(r) if region or accuracy_region else None  # named boxes: only for the options
-        reg = _parse_region(region, boxes) if region else None
-        acc = _parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
+        reg = parse_region(region, boxes) if region else None
+        acc = parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
         flange_T_target = make_T(None, _parse_xyz(target, "--target"))
         p = plan_poses(r, poses, criterion=criterion, position_only=position_only, candidates=candidates,
@@ -85,7 +94,7 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
     jt = r.model.joint_types
     complete = 4 * jt.count("R") + 2 * jt.count("P") + (3 if position_only else 6)
     if len(p.identifiable) < complete:
-        from .app import err_console
+        from .common import err_console
 
         err_console.print(f"[yellow]warning:[/yellow] only {len(p.identifiable)} of the complete model's {complete} "
                           "parameters are identifiable from these candidates"
@@ -115,7 +124,7 @@ def accuracy_cmd(cal, output, region, points, seed):
     from ..calibration.uncertainty import accuracy_map, from_calibration
     from ..io.calfile import load_calibration
     from ..io.measurements import write_joints
-    from ..sim.simulate import sample_poses
+    from ..robots.workspace import sample_poses
     from ..sim.workspace import experiment_regions
 
     with Outputs(inputs=[cal]) as out:
@@ -126,7 +135,7 @@ def accuracy_cmd(cal, output, region, points, seed):
         if robot is None:
             raise KincalInputError("this calibration names no robot whose joint limits could be sampled", file=cal,
                                    key="nominal_robot_file", hint="calibrate again with this kincal version")
-        reg = _parse_region(region, experiment_regions(robot)) if region else None
+        reg = parse_region(region, experiment_regions(robot)) if region else None
         try:
             q = sample_poses(robot, points, np.random.default_rng(seed), region=reg, target=c.flange_T_target)
         except ValueError:

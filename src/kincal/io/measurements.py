@@ -74,8 +74,6 @@ import numpy as np
 from kincal.errors import KincalInputError
 from kincal.fileio import atomic_write_bytes
 from kincal.kinematics.transforms import matrix_to_quat
-
-# Measurements (used here too): re-exported for kincal.cli until the merge
 from kincal.measurements import Measurements, as_joint_types
 
 from .columns import (
@@ -92,9 +90,7 @@ from .columns import (
     simple_columns,
     unit_quaternions,
 )
-from .smr import read_three_smr  # noqa: F401  re-exported for kincal.cli until the merge
 from .table import Table, gc_paused, parse_groups, read_table
-from .tracker import import_tracker_export  # noqa: F401  re-exported for kincal.cli until the merge
 
 __all__ = [
     "WRITE_PRECISION",

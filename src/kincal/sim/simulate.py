@@ -45,9 +45,7 @@ from typing import Sequence
 import numpy as np
 
 from ..measurements import Measurements
-
-# Region, paper_cube, paper_regions, sample_poses, Compliance, Transmission: re-exported for kincal.cli until the merge
-from ..robots.workspace import Region, paper_cube, paper_regions, sample_poses, travel_centre  # noqa: F401
+from ..robots.workspace import Region, sample_poses, travel_centre
 from .errors import GeometricErrors, perturb_model
 from .gravity import Compliance
 from .rig import Rig, random_rig
