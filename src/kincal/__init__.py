@@ -6,6 +6,4 @@ identification from laser-tracker data, and a digital twin of the seed paper's r
 Lengths are in mm and angles in rad throughout; degrees appear only at the edges.
 """
 
-from ._version import __version__
-
-__all__ = ["__version__"]
+from ._version import __version__  # noqa: F401  (no __all__: the API reference lists every public subpackage)
