@@ -13,6 +13,8 @@ import os
 import stat
 import uuid
 
+from .errors import KincalInputError
+
 __all__ = ["atomic_write_bytes", "atomic_write_text", "file_sha256", "json_loads", "new_file", "new_folder"]
 
 
@@ -151,7 +153,6 @@ def read_input(path: str | os.PathLike, limit: int, what: str, text: bool = True
     KincalInputError
         Missing, a folder, unreadable, larger than ``limit`` or, for text, binary.
     """
-    from .errors import KincalInputError
 
     file = os.fsdecode(os.fspath(path)) if label is None else label
     chunks, size = [], 0

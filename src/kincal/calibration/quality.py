@@ -50,6 +50,7 @@ from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, spread_samples, to_haya
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
+from ..robots import builtin_names, load_robot
 from .identify import ERROR_MODEL_REGISTRY, Weights, fit_rig
 from .joint_errors import JOINT_ERROR_REGISTRY
 from .methods import METHOD_REGISTRY
@@ -278,7 +279,6 @@ def _diagnose(robot, meas: Measurements, weights, error_model: str, rms_nominal:
                                                         f"reinterpreted, {rms_nominal:.3g} mm as read — check "
                                                         f"the unit of the q columns (--angle-unit {opt})"))
                 break
-    from ..robots import builtin_names, load_robot
 
     fits = []
     for name in builtin_names():

@@ -27,7 +27,9 @@ from functools import cache
 
 import numpy as np
 
+from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
+from ..kinematics.transforms import inv_T
 
 __all__ = ["ParameterCovariance", "pose_covariance", "predicted_sigma", "expected_norm", "predicted_mean_error",
            "accuracy_map", "from_calibration", "covariance_to_dict"]
@@ -175,7 +177,6 @@ def accuracy_map(cov: ParameterCovariance, q: np.ndarray, tracker_T_base: np.nda
         ``position_mm`` (N, 3): the target position, robot base frame; and the arrays of
         :func:`predicted_sigma` with per-axis σ in the robot base axes.
     """
-    from ..kinematics.transforms import inv_T
 
     q = np.atleast_2d(np.asarray(q, float))
     p = (inv_T(np.asarray(tracker_T_base, float)) @ cov.model.fk(q))[:, :3, 3]
@@ -191,7 +192,6 @@ def from_calibration(cal) -> ParameterCovariance:
         The file has no covariance block (written before kincal kept one, or the fit's covariance
         was not finite).
     """
-    from ..errors import KincalInputError
 
     block = cal.data.get("covariance")
     if not block:

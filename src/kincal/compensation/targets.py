@@ -25,9 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..calibration.quality import Thresholds, arm_reach
 from ..errors import KincalInputError
 from ..kinematics.ik import IKResult, ik_nearest, joint_scale, pose_error, redundancy_weights, refine_ik, solve_ik
-from ..kinematics.models import KinematicModel
+from ..kinematics.models import KinematicModel, frame_from_xyz_rpy
 from ..kinematics.transforms import inv_T, is_rigid, make_T
 from ..robots.flange import tool_flange
 from ..units import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
@@ -177,7 +178,6 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
         Not 6 finite numbers, ``flange`` or ``target``; or the controller's flange frame cannot be
         placed on the robot's model.
     """
-    from ..kinematics.models import frame_from_xyz_rpy
 
     text = spec.strip()
     _, nominal = compensation_robots(calibration)
@@ -327,7 +327,6 @@ def _within_calibration(model, limits, T_d, q, robot, position_only: bool) -> np
     The size is what a real arm can differ from its nominal (:meth:`quality.Thresholds.length_limit`
     at the arm's reach), in position and, over the reach, in orientation.
     """
-    from ..calibration.quality import Thresholds, arm_reach
 
     reach = arm_reach(model, limits)
     limit = Thresholds().length_limit(reach)

@@ -34,11 +34,14 @@ import yaml
 
 from ..errors import KincalInputError
 from ..fileio import atomic_write_text
-from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, convert
+from ..kinematics.chain import compile_chain, const, joint
+from ..kinematics.convert import PARALLEL_THRESHOLD_RAD, convert, spread_samples
 from ..kinematics.models import DHModel, HayatiMDHModel, KinematicModel, _elem, frame_to_xyz_rpy
 from ..kinematics.transforms import make_T, rotation_error, rpy_to_matrix
-from ..robots import Robot, save_robot
+from ..robots import Robot, load_robot, save_robot
+from .calfile import calibration_if_file
 from .measurements import format_value
+from .robot_spec import robot_from_spec
 
 __all__ = [
     "ExportSource",
@@ -526,8 +529,6 @@ def load_export_source(spec: str | Path) -> ExportSource:
     KincalInputError
         Unreadable input, or a calibration without a rigid robot (the paper's fitted T0).
     """
-    from .calfile import calibration_if_file
-    from .robot_spec import robot_from_spec
 
     cal = calibration_if_file(spec)
     if cal is None:
@@ -540,7 +541,6 @@ def load_export_source(spec: str | Path) -> ExportSource:
 
 def _read_fk(fmt: str, path: str | Path, robot: Robot) -> list:
     """Forward kinematics (``q`` → (N, 4, 4), mm) rebuilt from a written file by its format's own rules."""
-    from ..kinematics.chain import compile_chain, const, joint
 
     text = Path(path).read_text(encoding="utf-8")
     if fmt == "table":
@@ -548,7 +548,6 @@ def _read_fk(fmt: str, path: str | Path, robot: Robot) -> list:
         return [table_model(rows, c, robot.model.joint_types).fk
                 for c in ("hayati-mdh", "dh") if any(r["convention"] == c for r in rows)]
     if fmt == "robot":
-        from ..robots import load_robot
 
         return [load_robot(path).model.fk]
 
@@ -587,7 +586,6 @@ def read_back_discrepancy(robot: Robot, fmt: str, path: str | Path, n: int = REA
     loader, a URDF's joint origins, the UR description's chain) and compared over ``n`` evenly spread
     configurations inside the (controller's) joint limits (:func:`kincal.kinematics.convert.spread_samples`).
     """
-    from ..kinematics.convert import spread_samples
 
     q = robot.to_model_joints(spread_samples(robot.limits[:, 0], robot.limits[:, 1], n, seed))
     Ta = robot.model.fk(q)

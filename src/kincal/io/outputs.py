@@ -19,6 +19,7 @@ import stat
 import uuid
 from pathlib import Path
 
+from .._version import __version__
 from ..errors import KincalInputError
 from ..fileio import _UMASK, _fsync_directory, new_file, new_folder
 
@@ -231,7 +232,6 @@ class Outputs:
         self._files, self._folders = [], []
 
     def _publish(self) -> None:
-        from .._version import __version__
 
         published = []
         # Checked again at the end: a folder may have appeared (or been filled) while the command ran,

@@ -12,8 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compensation.targets import tcp_models
 from ..errors import KincalInputError
 from ..io.calfile import as_calibration
+from ..io.measurements import measurements_from_table
+from ..io.table import name_key, read_table
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
 from .metrics import MIN_CYCLES, distance_characteristics, orientation_angles, pose_characteristics
@@ -65,7 +68,6 @@ class IsoRun:
 
 
 def _text_column(table, key: str, required: bool):
-    from ..io.table import name_key
 
     for i, name in enumerate(table.header):
         if name_key(name) == key.replace("_", ""):
@@ -88,8 +90,6 @@ def read_run(path, robot, angle_unit: str = "deg") -> IsoRun:
         Malformed file (see :func:`kincal.io.measurements.read_measurements`), a missing ``pose_id`` or
         ``cycle`` column, an empty pose_id or a cycle that is not a positive integer.
     """
-    from ..io.measurements import measurements_from_table
-    from ..io.table import read_table
 
     table = read_table(path)  # read once: the measurements and the pose_id / cycle columns
     meas = measurements_from_table(table, robot.n_joints, robot.model.joint_types, angle_unit)
@@ -290,7 +290,6 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
 
     ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult``.
     """
-    from ..compensation.targets import tcp_models
 
     cal = as_calibration(calibration)
     robot = robot if robot is not None else cal.nominal_robot

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.ik import solve_ik
 from ..kinematics.transforms import make_T
 from ..robots.workspace import CHARACTERISTIC_LENGTH_MM, jacobian_min_singular_value, sample_poses
 from .metrics import MIN_CYCLES
@@ -211,7 +212,6 @@ def _feasible(robot, pts, rotations, seeds, ref: int):
     joints: per point, whether it is reached within the limits, away from singularities and on the
     branch of point ``ref`` (no joint more than :data:`MAX_JOINT_SWING_DEG` from its value there) (K, m),
     and the solutions (K, m, n), controller joints."""
-    from ..kinematics.ik import solve_ik
 
     K, m, _ = pts.shape
     n = seeds.shape[2]
