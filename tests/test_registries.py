@@ -36,7 +36,7 @@ from kincal.calibration.joint_errors import (
 from kincal.calibration.methods import METHOD_REGISTRY, Method
 from kincal.calibration.plan import CRITERIA
 from kincal.calibration.quality import QualityWarning
-from kincal.calibration.registry import Registry
+from kincal.registry import Registry
 from kincal.cli import cli
 from kincal.io.programs import DIALECTS
 from kincal.kinematics.convert import convert

@@ -34,7 +34,7 @@ from ..errors import KincalError, KincalInputError
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error, skew
 from ..measurements import Measurements
-from .registry import Registry
+from ..registry import Registry
 
 __all__ = [
     "ERROR_MODELS",

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
-from .registry import Registry
+from ..registry import Registry
 
 __all__ = ["JointErrorModel", "JointErrorKind", "JOINT_ERROR_REGISTRY", "TERM_KINDS", "term_type"]
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from ..kinematics.convert import paper_cpa, to_hayati_mdh
 from ..kinematics.models import HayatiMDHModel, KinematicModel
-from .registry import Registry
+from ..registry import Registry
 
 __all__ = ["Method", "METHOD_REGISTRY", "METHODS"]
 
