@@ -206,7 +206,7 @@ def test_registry_refuses_a_second_entry_under_one_name_and_names_follow_it():
     reg: Registry = Registry("thing")
     names = reg.names
     reg.register(Method("a", "zrm"))
-    with pytest.raises(ValueError, match="thing 'a' is registered already"):
+    with pytest.raises(ValueError, match="thing 'a' is already registered"):
         reg.register(Method("a", "poe"))
     reg.register(Method("b", "poe"))
     assert names == ("a", "b") and names[:1] == ("a",) and names + ("c",) == ("a", "b", "c")

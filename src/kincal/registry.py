@@ -1,12 +1,13 @@
-"""Registries: the one list of names of each kind of variant the calibration switches on.
+"""Registries: the one list of names of each kind of variant kincal switches on.
 
 A :class:`Registry` maps a name to a small frozen description of what the code needs to know
-about that variant (an error model's residual rows, a joint-error term's options and checks, a
-method's convention and conversion). The module that owns the concept holds the registry and
-registers its built-in entries at import; a new variant is one module that defines its entry
-and one ``register`` call. The public name constants (``ERROR_MODELS``, ``TERM_KINDS``,
-``METHODS``) are :class:`Names` views of the registries, so they follow later registrations
-and every list of names (CLI choices, file validation, error hints) has one source.
+about that variant (a convention's model class, an error model's residual rows, a joint-error
+term's options and checks, a method's convention and conversion, a program dialect's parser).
+The module that owns the concept holds the registry and registers its built-in entries at
+import; a new variant is one module that defines its entry and one ``register`` call. The
+public name constants (``ERROR_MODELS``, ``TERM_KINDS``, ``METHODS``) are :class:`Names` views
+of the registries, so they follow later registrations and every list of names (CLI choices,
+file validation, error hints) has one source.
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ class Registry(Mapping[str, T], Generic[T]):
         if not isinstance(name, str) or not name:
             raise ValueError(f"a {self.what} needs a non-empty string {self.key}, got {name!r}")
         if name in self._entries:
-            raise ValueError(f"{self.what} {name!r} is registered already")
+            raise ValueError(f"{self.what} {name!r} is already registered")
         self._entries[name] = entry
         return entry
 

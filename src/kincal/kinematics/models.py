@@ -32,6 +32,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..registry import Registry
 from .chain import Chain, compile_chain, const, joint, joint_generators, marker
 from .transforms import (
     adjoint,
@@ -631,7 +632,7 @@ class POEModel(KinematicModel):
 
 
 #: The model classes by convention name: the registry of conventions (:func:`register_convention`).
-CONVENTIONS: dict[str, type[KinematicModel]] = {}
+CONVENTIONS: Registry[type[KinematicModel]] = Registry("convention", key="convention")
 
 
 def register_convention(cls: type[KinematicModel]) -> type[KinematicModel]:
@@ -642,10 +643,7 @@ def register_convention(cls: type[KinematicModel]) -> type[KinematicModel]:
     ValueError
         A class is registered under that name already.
     """
-    if cls.convention in CONVENTIONS:
-        raise ValueError(f"convention {cls.convention!r} is registered already")
-    CONVENTIONS[cls.convention] = cls
-    return cls
+    return CONVENTIONS.register(cls)
 
 
 for _cls in (DHModel, CraigMDHModel, HayatiMDHModel, ZRMModel, POEModel):

@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from ...errors import KincalInputError
+from ...registry import Registry
 
 if TYPE_CHECKING:
     from .base import ParsedProgram
@@ -71,10 +71,8 @@ class Dialect:
         return None
 
 
-_REGISTRY: dict[str, Dialect] = {}
-
 #: The registered dialects by name, in registration order (read-only; see :func:`register_dialect`).
-DIALECTS: Mapping[str, Dialect] = MappingProxyType(_REGISTRY)
+DIALECTS: Registry[Dialect] = Registry("dialect")
 
 
 def register_dialect(dialect: Dialect) -> Dialect:
@@ -86,21 +84,20 @@ def register_dialect(dialect: Dialect) -> Dialect:
         The name is taken, or an extension already implies another dialect (the guess from an
         extension must be unique).
     """
-    if dialect.name in _REGISTRY:
-        raise ValueError(f"a dialect {dialect.name!r} is already registered")
+    if dialect.name in DIALECTS:
+        raise ValueError(f"dialect {dialect.name!r} is already registered")
     for ext in dialect.extensions + dialect.extra_extensions:
         if ext != ext.lower() or not ext.startswith("."):
             raise ValueError(f"dialect {dialect.name!r}: extension {ext!r} must be lower case and start with '.'")
         other = dialect_for_extension(ext)
         if other is not None:
             raise ValueError(f"dialect {dialect.name!r}: extension {ext!r} already implies {other.name!r}")
-    _REGISTRY[dialect.name] = dialect
-    return dialect
+    return DIALECTS.register(dialect)
 
 
 def unregister_dialect(name: str) -> Dialect:
     """Remove the dialect ``name`` from :data:`DIALECTS` and return it (``KeyError`` if absent)."""
-    return _REGISTRY.pop(name)
+    return DIALECTS.unregister(name)
 
 
 def get_dialect(name: str) -> Dialect:
@@ -112,15 +109,15 @@ def get_dialect(name: str) -> Dialect:
         No dialect of that name; the hint lists the registered ones.
     """
     try:
-        return _REGISTRY[name]
+        return DIALECTS[name]
     except KeyError:
-        raise KincalInputError(f"unknown dialect {name!r}", hint=f"use one of {', '.join(_REGISTRY)}") from None
+        raise KincalInputError(f"unknown dialect {name!r}", hint=f"use one of {', '.join(DIALECTS)}") from None
 
 
 def dialect_for_extension(ext: str) -> Dialect | None:
     """The dialect a file extension (``".mod"``, any case) implies, or None."""
     ext = ext.lower()
-    for d in _REGISTRY.values():
+    for d in DIALECTS.values():
         if ext in d.extensions or ext in d.extra_extensions:
             return d
     return None
