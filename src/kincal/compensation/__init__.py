@@ -1,7 +1,7 @@
 """Compensation: the joint commands that put the real (calibrated) arm on its targets.
 
 Sits above :mod:`kincal.calibration` (it takes a calibration) and below :mod:`kincal.io` (program
-filters use it). :mod:`~kincal.compensation.targets` holds the solver; ``docs/compensation.md``
+filters use it). :mod:`kincal.compensation.targets` holds the solver; ``docs/compensation.md``
 gives the frames.
 """
 
