@@ -18,8 +18,8 @@ import kincal
 # arises; a warning not listed here fails the test.
 KNOWN_WARNINGS = (
     # the string annotations of a NamedTuple's generated constructor are evaluated outside the
-    # module's namespace, where "np" is unknown
-    "for kincal.io.measurements.Targets.__init__. Import of np failed: name 'np' is not defined",
+    # module's namespace, where "np" is unknown (kincal.io.measurements.Targets, shown on kincal.io)
+    "for kincal.io.Targets.__init__. Import of np failed: name 'np' is not defined",
 )
 
 
@@ -70,6 +70,15 @@ def test_api_reference_builds_without_warnings(tmp_path):
     assert "kincal.report" in modules  # a kincal.__all__ without the subpackages would hide them all
     missing = [m for m in modules if not (out / (m.replace(".", "/") + ".html")).is_file()]
     assert not missing, missing
-    report = (out / "kincal" / "report.html").read_text(encoding="utf-8")
-    for name in _declared_all("kincal.report", Path(kincal.__file__).parent / "report" / "__init__.py"):
-        assert f'id="{name}"' in report, name
+    # Each package's face documents its __all__ on the package's page: a name as an entry, a
+    # submodule listed as itself (kincal.calibration.calibrate) as a page of its own.
+    root = Path(kincal.__file__).parent
+    faces = [m for m in modules if (root.joinpath(*m.split(".")[1:], "__init__.py")).is_file() and m != "kincal"]
+    assert {"kincal.report", "kincal.kinematics", "kincal.calibration", "kincal.io", "kincal.sim"} <= set(faces)
+    for face in faces:
+        listed = _declared_all(face, root.joinpath(*face.split(".")[1:], "__init__.py"))
+        assert listed, f"{face} has no __all__ (docs/api.md: every package's __init__ is its public face)"
+        page = (out / (face.replace(".", "/") + ".html")).read_text(encoding="utf-8")
+        absent = [name for name in listed if f'id="{name}"' not in page
+                  and not (out / face.replace(".", "/") / f"{name}.html").is_file()]
+        assert not absent, f"{face}: {absent}"
