@@ -20,115 +20,107 @@ From measurements of a robot (:class:`kincal.measurements.Measurements`) to the 
 * :mod:`kincal.calibration.pipeline` — :func:`run_calibration`, the command line's entry point.
 """
 
-# The built-in joint-error terms register themselves (joint_errors.JOINT_ERROR_REGISTRY), in this order.
+from __future__ import annotations
+
+from .._lazy import lazy_face
+
+# The built-in joint-error terms register themselves (joint_errors.JOINT_ERROR_REGISTRY), in this
+# order, whenever anything of the package is imported: these two load eagerly.
 from . import compliance, transmission  # noqa: F401
 
-# isort: split
-from . import calibrate  # the module, listed as itself (see above)
-from .calibrate import compliance_cv_check, cross_validate, joint_error_cv_check, minimum_poses, validate
-from .compliance import (
-    FORM_CHOICES,
-    STANDARD_GRAVITY,
-    ComplianceModel,
-    GravityBodies,
-    GravityTerm,
-    bodies_from_dynamics,
-    information_criteria,
-    lumped_bodies,
-    parse_mass,
-)
-from .identify import (
-    ERROR_MODEL_REGISTRY,
-    ERROR_MODELS,
-    LOSSES,
-    ConvergenceError,
-    ErrorModel,
-    FitResult,
-    Identifiability,
-    Weights,
-    analyze,
-    column_scale,
-    error_statistics,
-    fit_rig,
-    get_error_model,
-    identification_jacobian,
-    levenberg_marquardt,
-    observability_indices,
-    register_rig,
-    residuals,
-)
-from .joint_errors import JOINT_ERROR_REGISTRY, TERM_KINDS, JointErrorKind, JointErrorModel, term_type
-from .methods import METHOD_REGISTRY, METHODS, Method
-from .pipeline import run_calibration
-from .plan import (
-    CRITERIA,
-    SHORTLIST,
-    TARGET_ACCEPTANCE_DEG,
-    Plan,
-    Tracker,
-    candidate_poses,
-    design_measurements,
-    i_optimal_bound,
-    plan_poses,
-    select_poses,
-)
-from .quality import (
-    GeometryChange,
-    QualityWarning,
-    Thresholds,
-    arm_reach,
-    check_fit,
-    complete_count,
-    geometry_change,
-    workspace_scale,
-)
-from .registry import Names, Registry
-from .result import UNDETERMINED_BY_POSITIONS, CalibrationResult, coordinate_values
-from .selection import Dropped, Elimination, backward_elimination, critical_t
-from .transmission import (
-    SUPPORT_LIMIT_URAD,
-    TransmissionTerm,
-    amplitude_phase,
-    harmonic_names,
-    harmonic_table,
-    transmission_term,
-    unsupported_harmonics,
-)
-from .uncertainty import (
-    ParameterCovariance,
-    accuracy_map,
-    covariance_to_dict,
-    expected_norm,
-    from_calibration,
-    pose_covariance,
-    predicted_mean_error,
-    predicted_sigma,
-)
-
-__all__ = [
+_HOMES = {
     # the pipeline (the module ``calibrate`` listed as itself) and its result
-    "calibrate", "compliance_cv_check", "cross_validate", "joint_error_cv_check", "minimum_poses", "validate",
-    "CalibrationResult", "UNDETERMINED_BY_POSITIONS", "coordinate_values", "run_calibration",
+    "compliance_cv_check": "calibrate",
+    "cross_validate": "calibrate",
+    "joint_error_cv_check": "calibrate",
+    "minimum_poses": "calibrate",
+    "validate": "calibrate",
+    "CalibrationResult": "result",
+    "UNDETERMINED_BY_POSITIONS": "result",
+    "coordinate_values": "result",
+    "run_calibration": "pipeline",
     # methods and registries
-    "METHODS", "METHOD_REGISTRY", "Method", "Names", "Registry",
+    "METHODS": "methods",
+    "METHOD_REGISTRY": "methods",
+    "Method": "methods",
+    "Names": "registry",
+    "Registry": "registry",
     # identification
-    "ERROR_MODELS", "ERROR_MODEL_REGISTRY", "ErrorModel", "get_error_model", "LOSSES", "Weights", "residuals",
-    "identification_jacobian", "Identifiability", "analyze", "column_scale", "observability_indices", "FitResult",
-    "levenberg_marquardt", "register_rig", "fit_rig", "error_statistics", "ConvergenceError",
+    "ERROR_MODELS": "identify",
+    "ERROR_MODEL_REGISTRY": "identify",
+    "ErrorModel": "identify",
+    "get_error_model": "identify",
+    "LOSSES": "identify",
+    "Weights": "identify",
+    "residuals": "identify",
+    "identification_jacobian": "identify",
+    "Identifiability": "identify",
+    "analyze": "identify",
+    "column_scale": "identify",
+    "observability_indices": "identify",
+    "FitResult": "identify",
+    "levenberg_marquardt": "identify",
+    "register_rig": "identify",
+    "fit_rig": "identify",
+    "error_statistics": "identify",
+    "ConvergenceError": "identify",
     # joint-error terms
-    "JOINT_ERROR_REGISTRY", "JointErrorKind", "JointErrorModel", "TERM_KINDS", "term_type",
-    "FORM_CHOICES", "STANDARD_GRAVITY", "ComplianceModel", "GravityBodies", "GravityTerm", "bodies_from_dynamics",
-    "information_criteria", "lumped_bodies", "parse_mass",
-    "SUPPORT_LIMIT_URAD", "TransmissionTerm", "amplitude_phase", "harmonic_names", "harmonic_table",
-    "transmission_term", "unsupported_harmonics",
-    "Dropped", "Elimination", "backward_elimination", "critical_t",
+    "JOINT_ERROR_REGISTRY": "joint_errors",
+    "JointErrorKind": "joint_errors",
+    "JointErrorModel": "joint_errors",
+    "TERM_KINDS": "joint_errors",
+    "term_type": "joint_errors",
+    "FORM_CHOICES": "compliance",
+    "STANDARD_GRAVITY": "compliance",
+    "ComplianceModel": "compliance",
+    "GravityBodies": "compliance",
+    "GravityTerm": "compliance",
+    "bodies_from_dynamics": "compliance",
+    "information_criteria": "compliance",
+    "lumped_bodies": "compliance",
+    "parse_mass": "compliance",
+    "SUPPORT_LIMIT_URAD": "transmission",
+    "TransmissionTerm": "transmission",
+    "amplitude_phase": "transmission",
+    "harmonic_names": "transmission",
+    "harmonic_table": "transmission",
+    "transmission_term": "transmission",
+    "unsupported_harmonics": "transmission",
+    "Dropped": "selection",
+    "Elimination": "selection",
+    "backward_elimination": "selection",
+    "critical_t": "selection",
     # quality
-    "GeometryChange", "QualityWarning", "Thresholds", "arm_reach", "check_fit", "complete_count", "geometry_change",
-    "workspace_scale",
+    "GeometryChange": "quality",
+    "QualityWarning": "quality",
+    "Thresholds": "quality",
+    "arm_reach": "quality",
+    "check_fit": "quality",
+    "complete_count": "quality",
+    "geometry_change": "quality",
+    "workspace_scale": "quality",
     # uncertainty
-    "ParameterCovariance", "accuracy_map", "covariance_to_dict", "expected_norm", "from_calibration",
-    "pose_covariance", "predicted_mean_error", "predicted_sigma",
+    "ParameterCovariance": "uncertainty",
+    "accuracy_map": "uncertainty",
+    "covariance_to_dict": "uncertainty",
+    "expected_norm": "uncertainty",
+    "from_calibration": "uncertainty",
+    "pose_covariance": "uncertainty",
+    "predicted_mean_error": "uncertainty",
+    "predicted_sigma": "uncertainty",
     # planning
-    "CRITERIA", "SHORTLIST", "TARGET_ACCEPTANCE_DEG", "Plan", "Tracker", "candidate_poses", "design_measurements",
-    "i_optimal_bound", "plan_poses", "select_poses",
-]
+    "CRITERIA": "plan",
+    "SHORTLIST": "plan",
+    "TARGET_ACCEPTANCE_DEG": "plan",
+    "Plan": "plan",
+    "Tracker": "plan",
+    "candidate_poses": "plan",
+    "design_measurements": "plan",
+    "i_optimal_bound": "plan",
+    "plan_poses": "plan",
+    "select_poses": "plan",
+}
+# Listed as itself: it defines the function ``calibrate`` too, which must not hide the module.
+_MODULES = ("calibrate",)
+__all__ = [*_MODULES, *_HOMES]
+__getattr__, __dir__ = lazy_face(__name__, _HOMES, globals(), _MODULES)

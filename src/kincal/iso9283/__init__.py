@@ -5,48 +5,41 @@ the cycle sequence, ``evaluate`` the grouping of a measured run into clusters an
 after evaluation. docs/iso9283.md gives every definition with its clause.
 """
 
-from .evaluate import (
-    JOINT_SPREAD_LIMIT_DEG,
-    SPREAD_LIMIT_MM,
-    IsoRun,
-    check_run,
-    evaluate_model,
-    evaluate_run,
-    evaluate_with_calibration,
-    nominal_in_tracker,
-    read_run,
-)
-from .metrics import (
-    MIN_CYCLES,
-    DistanceCharacteristics,
-    PoseCharacteristics,
-    distance_characteristics,
-    multidirectional_variation,
-    orientation_angles,
-    pose_characteristics,
-    repeatability_factor,
-)
-from .plan import (
-    CORNER_SIGNS,
-    DISTANCE_PAIR,
-    POSITION_CORNERS,
-    SEQUENCE,
-    Cube,
-    Plan,
-    cube_from_spec,
-    largest_cube,
-    make_plan,
-    reach_positions,
-)
+from __future__ import annotations
 
-__all__ = [
+from .._lazy import lazy_face
+
+_HOMES = {
     # plan
-    "CORNER_SIGNS", "DISTANCE_PAIR", "POSITION_CORNERS", "SEQUENCE", "Cube", "Plan", "cube_from_spec", "largest_cube",
-    "make_plan", "reach_positions",
+    "CORNER_SIGNS": "plan",
+    "DISTANCE_PAIR": "plan",
+    "POSITION_CORNERS": "plan",
+    "SEQUENCE": "plan",
+    "Cube": "plan",
+    "Plan": "plan",
+    "cube_from_spec": "plan",
+    "largest_cube": "plan",
+    "make_plan": "plan",
+    "reach_positions": "plan",
     # metrics
-    "MIN_CYCLES", "DistanceCharacteristics", "PoseCharacteristics", "distance_characteristics",
-    "multidirectional_variation", "orientation_angles", "pose_characteristics", "repeatability_factor",
+    "MIN_CYCLES": "metrics",
+    "DistanceCharacteristics": "metrics",
+    "PoseCharacteristics": "metrics",
+    "distance_characteristics": "metrics",
+    "multidirectional_variation": "metrics",
+    "orientation_angles": "metrics",
+    "pose_characteristics": "metrics",
+    "repeatability_factor": "metrics",
     # evaluation
-    "JOINT_SPREAD_LIMIT_DEG", "SPREAD_LIMIT_MM", "IsoRun", "check_run", "evaluate_model", "evaluate_run",
-    "evaluate_with_calibration", "nominal_in_tracker", "read_run",
-]
+    "JOINT_SPREAD_LIMIT_DEG": "evaluate",
+    "SPREAD_LIMIT_MM": "evaluate",
+    "IsoRun": "evaluate",
+    "check_run": "evaluate",
+    "evaluate_model": "evaluate",
+    "evaluate_run": "evaluate",
+    "evaluate_with_calibration": "evaluate",
+    "nominal_in_tracker": "evaluate",
+    "read_run": "evaluate",
+}
+__all__ = list(_HOMES)
+__getattr__, __dir__ = lazy_face(__name__, _HOMES, globals())
