@@ -43,8 +43,6 @@ _HOMES = {
     "METHODS": "methods",
     "METHOD_REGISTRY": "methods",
     "Method": "methods",
-    "Names": "registry",
-    "Registry": "registry",
     # identification
     "ERROR_MODELS": "identify",
     "ERROR_MODEL_REGISTRY": "identify",
