@@ -48,10 +48,10 @@ from .identify import (
 from .joint_errors import JOINT_ERROR_REGISTRY, JointErrorModel
 from .methods import METHOD_REGISTRY, METHODS, Method
 from .quality import check_fit
-from .result import UNDETERMINED_BY_POSITIONS, CalibrationResult, coordinate_values
+from .result import UNDETERMINED_BY_POSITIONS, Calibration, CalibrationResult, coordinate_values
 
-__all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "CalibrationResult", "calibrate", "coordinate_values", "validate",
-           "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
+__all__ = ["METHODS", "UNDETERMINED_BY_POSITIONS", "Calibration", "CalibrationResult", "calibrate", "coordinate_values",
+           "validate", "minimum_poses", "cross_validate", "compliance_cv_check", "joint_error_cv_check"]
 
 
 def _free_set(method: Method, model: KinematicModel, fixed: set[str]) -> set[str]:
@@ -116,7 +116,7 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
               input_file: str | None = None, compliance: str | None = None,
               payload_kg: float | None = None, model_choice: bool = True,
               transmission: bool = False, compliance_alpha: float | None = 0.05,
-              **term_options: Any) -> CalibrationResult:
+              **term_options: Any) -> Calibration:
     """Calibrate ``robot`` from ``meas`` with ``method`` (see the module docstring).
 
     Parameters
@@ -220,9 +220,9 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
             model = identified.with_geometry(model)
     before = before_rigid  # the fair "before" stays the rigid nominal arm
     tracker_T_base = identified.base @ inv_T(start.base)
-    res = CalibrationResult(method=method, robot=robot, nominal=nominal, before=before, model=model,
-                            tracker_T_base=tracker_T_base, analysis=analysis, fit=fit, identified_model=identified,
-                            conversion_discrepancy=disc, elimination=elimination)
+    res = Calibration.from_models(method, robot, model, tracker_T_base, identified, error_model, nominal=nominal,
+                                  before=before, analysis=analysis, fit=fit, conversion_discrepancy=disc,
+                                  elimination=elimination)
     res.fit_stats = {"before": error_statistics(before, meas, frame=tracker_T_base),
                      "after": error_statistics(model, meas, frame=tracker_T_base)}
     if validation is not None:
@@ -295,18 +295,18 @@ def joint_error_cv_check(res, kind: str, cv_with: dict, cv_without: dict) -> Non
         res.warnings.extend(w for w in spec.warnings(mc) if w.code == f"{kind}-cv")
 
 
-def validate(res: CalibrationResult, meas: Measurements) -> dict:
+def validate(res: Calibration, meas: Measurements) -> dict:
     """Before / after statistics of a calibration on held-out measurements (robot base axes).
 
     ``meas.q`` are controller readings, as for :func:`calibrate`.
     """
-    _check_joint_count(res.robot, meas, "the validation data")
-    meas = res.robot.model_measurements(meas)
+    _check_joint_count(res.nominal_robot, meas, "the validation data")
+    meas = res.nominal_robot.model_measurements(meas)
     return {"before": error_statistics(res.before, meas, frame=res.tracker_T_base),
             "after": error_statistics(res.model, meas, frame=res.tracker_T_base)}
 
 
-def residual_table(res: CalibrationResult, meas: Measurements, validation: Measurements | None = None) -> dict:
+def residual_table(res: Calibration, meas: Measurements, validation: Measurements | None = None) -> dict:
     """Per-pose errors before and after calibration, one row per pose, as named columns.
 
     Columns: ``set`` (``calibration`` / ``validation``), ``line`` (line of the pose in its file), ``name``
@@ -328,7 +328,7 @@ def residual_table(res: CalibrationResult, meas: Measurements, validation: Measu
     cols["outlier"] = []
     outliers = set(res.fit.outlier_rows)
     for name, m in sets:
-        m = res.robot.model_measurements(m)  # controller readings → model joints, as calibrate did
+        m = res.nominal_robot.model_measurements(m)  # controller readings → model joints, as calibrate did
         cols["set"] += [name] * m.n_poses
         cols["line"] += [int(r) for r in m.rows]
         if named:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-from .calibrate import CalibrationResult, calibrate, cross_validate, joint_error_cv_check
+from .calibrate import Calibration, calibrate, cross_validate, joint_error_cv_check
 
 if TYPE_CHECKING:
     from ..measurements import Measurements
@@ -28,7 +28,7 @@ def run_calibration(robot: Robot, meas: Measurements, *, method: str = "zrm-mdh"
                     loss: str = "linear", fixed: Iterable[str] = (), max_iter: int = 100,
                     compliance: str | None = None, payload_kg: float | None = None,
                     compliance_alpha: float | None = 0.05, transmission: bool = False,
-                    input_file: str | None = None) -> CalibrationResult:
+                    input_file: str | None = None) -> Calibration:
     """Calibrate ``robot`` from ``meas`` as ``kincal calibrate`` does (the defaults are the command's).
 
     :func:`~kincal.calibration.calibrate.calibrate`, and with ``cv`` = K first a K-fold
@@ -62,7 +62,7 @@ def run_calibration(robot: Robot, meas: Measurements, *, method: str = "zrm-mdh"
 
     Returns
     -------
-    CalibrationResult
+    Calibration
         With ``warnings`` holding every fit-quality warning the command prints.
 
     Raises

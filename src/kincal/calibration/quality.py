@@ -1,6 +1,6 @@
 """Fit quality checks: a bad calibration is never reported as a quiet success.
 
-:func:`check_fit` looks at a finished :class:`~kincal.calibration.calibrate.CalibrationResult`
+:func:`check_fit` looks at a finished :class:`~kincal.calibration.result.Calibration`
 and returns one :class:`QualityWarning` per problem found; the pipeline stores them on the
 result (``res.warnings``) and in ``CAL.json``, ``kincal calibrate`` prints each as one line and
 ``--strict`` turns any of them into exit status 3. Where the evidence allows, the warnings name
@@ -316,7 +316,7 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
 
     Parameters
     ----------
-    res : CalibrationResult
+    res : Calibration
         From :func:`kincal.calibration.calibrate.calibrate`.
     meas : Measurements
         The poses it was fitted to.
@@ -333,7 +333,7 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     """
     th = thresholds or Thresholds()
     weights = weights or Weights.from_measurements(meas)
-    robot, fit, an = res.robot, res.fit, res.analysis
+    robot, fit, an = res.nominal_robot, res.fit, res.analysis
     error_model = res.options.get("error_model") or an.error_model
     out: list[QualityWarning] = []
 
@@ -438,7 +438,7 @@ def _incomplete_reason(res, expected: int) -> str:
         return f"{n_fixed} coordinate(s) fixed by --fix"
     if method.convention == "dh":
         return "standard DH cannot represent errors of (nearly) parallel axes — use zrm, hayati-mdh or poe"
-    model = res.robot.model
+    model = res.nominal_robot.model
     u = model.joint_axes()[1]
     prismatic_parallel = [i + 1 for i in range(model.n_joints - 1) if model.joint_types[i] == "P"
                           and np.arccos(min(1.0, abs(u[i] @ u[i + 1]))) < PARALLEL_THRESHOLD_RAD]

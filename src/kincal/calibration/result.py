@@ -1,4 +1,13 @@
-"""The result of a calibration (:class:`CalibrationResult`) and the values of its error coordinates."""
+"""The one result type of a calibration (:class:`Calibration`) and the values of its error coordinates.
+
+:func:`kincal.calibration.calibrate.calibrate` returns a :class:`Calibration`, and
+:func:`kincal.io.calfile.load_calibration` reads one back from a CAL.json: the same type, with the
+same consumer-facing attributes (``robot``, ``nominal_robot``, ``tracker_T_base``,
+``measurement_model``, ``position_only``, ``identified_model``, ``joint_errors``, ``compliance``),
+so compensation, program filtering, exports and ISO 9283 take either. The fit details (``analysis``,
+``fit``, the full statistics, …) exist only after :func:`~kincal.calibration.calibrate.calibrate`;
+a calibration read from a file has their summaries in ``data``, the file's mapping.
+"""
 
 from __future__ import annotations
 
@@ -6,48 +15,168 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import KincalInputError
 from ..kinematics.convert import convert
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import inv_T, is_rigid, log_se3, perpendicular_basis
-from ..robots import Robot
+from ..robots import Robot, robot_from_dict, robot_to_dict
 from .identify import FitResult, Identifiability, get_error_model
 from .joint_errors import JointErrorModel
 from .quality import QualityWarning
 from .selection import Elimination
 
-__all__ = ["UNDETERMINED_BY_POSITIONS", "CalibrationResult", "coordinate_values"]
+__all__ = ["UNDETERMINED_BY_POSITIONS", "Calibration", "CalibrationResult", "coordinate_values"]
 
 
-@dataclass
-class CalibrationResult:
-    """Everything a calibration produced.
+@dataclass(eq=False)
+class Calibration:
+    """A calibration: what :func:`~kincal.calibration.calibrate.calibrate` returns and what a CAL.json holds.
 
-    ``model`` predicts measurements: its ``base`` is ``tracker_T_base`` (times the model's own
-    base frame) and its ``tool`` is ``flange_T_target``. ``robot_model`` is the same chain with
-    the robot's own base frame (``tracker_T_base`` removed): what a controller takes.
+    Attributes
+    ----------
+    method : str
+        The calibration method (see :mod:`kincal.calibration.calibrate`).
+    robot : Robot or None
+        The calibrated arm in its own base frame (mm, rad), tool = ``flange_T_target``; ``None`` when
+        the method produced no rigid base (the paper's fitted T0). Names, limits, controller map and
+        metadata are the nominal robot's.
+    nominal_robot : Robot
+        The robot the calibration started from.
+    tracker_T_base : ndarray, shape (4, 4)
+        The robot base frame in the tracker (measurement) frame, mm.
+    measurement_model : KinematicModel
+        The rigid calibrated chain as the tracker sees it: predicts measurements,
+        tracker_T_target(q), mm. Its ``tool`` is ``flange_T_target``.
+    position_only : bool
+        True when the data had no orientation (error model ``position``): the target's orientation
+        in the flange (hence every predicted orientation) is then not determined.
+    data : dict or None
+        Read from a CAL.json: the file's raw mapping (its summaries of the fit included); ``None``
+        for a calibration :func:`~kincal.calibration.calibrate.calibrate` just made.
+    source : str
+        The file it was read from (``"<calibration>"`` when made in memory); named in errors.
+    identified_model : KinematicModel
+        The model the identification produced (tracker frame), before any conversion; with
+        joint errors, a :class:`~kincal.calibration.joint_errors.JointErrorModel` on it.
+    compliance : JointErrorModel or None
+        :attr:`joint_errors` when they include the gravity deflection of the joints
+        (``calibrate --compliance``); ``None`` otherwise.
+    joint_errors : JointErrorModel or None
+        ``measurement_model`` with every identified joint error (tracker frame): gravity
+        compliance and / or the transmission harmonics (``calibrate --transmission``); ``None``
+        for a rigid calibration. Use :meth:`deflecting_model` (or :attr:`model`) rather than picking one.
+
+    nominal, before, analysis, fit, conversion_discrepancy, fit_stats, validation, provenance, options, \
+warnings, cross_validation, elimination
+        The fit details, set by :func:`~kincal.calibration.calibrate.calibrate` (``None`` / empty
+        when read from a CAL.json, whose ``data`` keeps their summaries): ``nominal`` the nominal
+        geometry with the registered rig frames, ``before`` the nominal geometry with least-squares
+        rig frames (the fair "before"), the identifiability ``analysis``, the ``fit``, the FK loss of
+        the conversion (mm, rad), the full error statistics of the calibration (``fit_stats``) and
+        validation sets, ``provenance``, the ``options`` the calibration ran with, the fit-quality
+        ``warnings`` (:func:`kincal.calibration.quality.check_fit`), ``cross_validation``
+        (:func:`~kincal.calibration.calibrate.cross_validate`'s result, when asked for) and the
+        backward ``elimination`` of insignificant coordinates (lumped compliance).
     """
 
     method: str
-    robot: Robot
-    nominal: KinematicModel  # nominal geometry with the registered rig frames
-    before: KinematicModel  # nominal geometry with least-squares rig frames (the fair "before")
-    model: KinematicModel
+    robot: Robot | None
+    nominal_robot: Robot
     tracker_T_base: np.ndarray
-    analysis: Identifiability
-    fit: FitResult
-    identified_model: KinematicModel  # the model actually identified (before any conversion)
+    measurement_model: KinematicModel
+    position_only: bool
+    data: dict | None = None
+    source: str = "<calibration>"
+    identified_model: KinematicModel | None = None
+    compliance: JointErrorModel | None = None
+    joint_errors: JointErrorModel | None = None
+    # The fit details: present after calibrate(), None / empty when read from a CAL.json.
+    nominal: KinematicModel | None = None
+    before: KinematicModel | None = None
+    analysis: Identifiability | None = None
+    fit: FitResult | None = None
     conversion_discrepancy: tuple[float, float] | None = None
     fit_stats: dict = field(default_factory=dict)
     validation: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
-    warnings: list[QualityWarning] = field(default_factory=list)  # from quality.check_fit
-    cross_validation: dict = field(default_factory=dict)  # cross_validate's result, when asked for
-    elimination: Elimination | None = None  # insignificant coordinates dropped after the QR (lumped compliance)
+    warnings: list[QualityWarning] = field(default_factory=list)
+    cross_validation: dict = field(default_factory=dict)
+    elimination: Elimination | None = None
+
+    def __post_init__(self):
+        if self.joint_errors is None and self.compliance is not None:
+            self.joint_errors = self.compliance
+
+    @classmethod
+    def from_models(cls, method: str, nominal_robot: Robot, model: KinematicModel, tracker_T_base: np.ndarray,
+                    identified_model: KinematicModel, error_model: str, **details) -> "Calibration":
+        """A calibration from the models an identification produced (what ``calibrate`` returns).
+
+        ``model`` predicts measurements (tracker frame; a
+        :class:`~kincal.calibration.joint_errors.JointErrorModel` when joint errors were
+        identified); ``identified_model`` is the model before any conversion; ``details`` are the
+        fit details (``nominal``, ``analysis``, ``fit``, …). The calibrated ``robot`` is
+        ``nominal_robot`` with the rigid chain in its base frame (``tracker_T_base`` removed), in the
+        values of its robot file (those of CAL.json's ``robot_file``), or ``None`` when that base is
+        not rigid (the paper's fitted T0).
+        """
+        joint_errors = model if isinstance(model, JointErrorModel) else None
+        geometry = model.geometry if joint_errors is not None else model
+        robot_model = geometry.with_frames(base=inv_T(tracker_T_base) @ geometry.base)
+        robot = None
+        if is_rigid(robot_model.base):
+            # The robot-file form (mm / deg, round-off below 1e-12 cleaned): what CAL.json's robot_file and an
+            # exported robot file hold, so this robot is bit for bit the one load_calibration reads back.
+            robot = robot_from_dict(robot_to_dict(nominal_robot.with_model(robot_model)), "<calibration>")
+        compliance = joint_errors if joint_errors is not None and "compliance" in joint_errors.kinds else None
+        return cls(method=method, robot=robot, nominal_robot=nominal_robot, tracker_T_base=tracker_T_base,
+                   measurement_model=geometry, position_only=error_model == "position",
+                   identified_model=identified_model, compliance=compliance, joint_errors=joint_errors, **details)
+
+    @property
+    def model(self) -> KinematicModel:
+        """The model that predicts measurements (tracker frame), with the identified joint errors
+        when there are any: :attr:`joint_errors`, else :attr:`measurement_model`."""
+        return self.measurement_model if self.joint_errors is None else self.joint_errors
+
+    @property
+    def flange_T_target(self) -> np.ndarray:
+        """The measured target in the flange frame (4, 4), mm (orientation undetermined if position-only)."""
+        return self.measurement_model.tool
 
     @property
     def robot_model(self) -> KinematicModel:
-        return self.model.with_frames(base=inv_T(self.tracker_T_base) @ self.model.base)
+        """The rigid calibrated chain in the robot's base frame (``tracker_T_base`` removed); may be
+        non-rigid (the paper's fitted T0). With joint errors: ``deflecting_model(frame="base")``."""
+        return self.measurement_model.with_frames(base=inv_T(self.tracker_T_base) @ self.measurement_model.base)
+
+    def deflecting_model(self, payload_kg: float | None = None, frame: str = "tracker"):
+        """The model that predicts the arm: with the identified joint errors (gravity deflection,
+        transmission harmonics) when there are any.
+
+        ``frame`` ``"tracker"`` (measurements) or ``"base"`` (the robot's base frame);
+        ``payload_kg`` replaces the calibration payload (``dynamics`` form only).
+        """
+        model = self.model
+        if payload_kg is not None:
+            if self.compliance is None:
+                raise KincalInputError("--payload: this calibration has no compliance parameters", file=self.source,
+                                       key="compliance", hint="calibrate with --compliance, or drop --payload")
+            model = model.with_payload(payload_kg)
+        if frame == "base":
+            model = model.with_frames(base=inv_T(self.tracker_T_base) @ model.base)
+        return model
+
+    def require_robot(self, what: str) -> Robot:
+        """The calibrated robot (base frame), or the input error saying that without a rigid base
+        (the paper's fitted T0) this calibration cannot ``what`` (e.g. "be compensated")."""
+        if self.robot is None:
+            raise KincalInputError(f"this calibration ({self.method}) has no rigid robot base (the paper's fitted "
+                                   f"T0), so it cannot {what}", file=self.source,
+                                   hint="calibrate with --method zrm-mdh (or zrm, hayati-mdh, poe) for a rigid "
+                                        "base a controller can take")
+        return self.robot
 
     def parameter_rows(self) -> list[dict]:
         """One row per error coordinate of the identified model (what ``--fix`` and the fit name).
@@ -58,8 +187,11 @@ class CalibrationResult:
         ``identified``, ``redundant`` (fixed at nominal by the QR), ``insignificant`` (kept by the
         QR, then fixed at nominal by the backward elimination, :attr:`elimination`), ``fixed`` (by
         the user) or ``undetermined`` (the data cannot determine it at all: the target's
-        orientation in the flange from position-only data).
+        orientation in the flange from position-only data). Read from a CAL.json: the file's rows
+        (a value that was not finite is ``None`` there).
         """
+        if self.fit is None:
+            return [dict(r) for r in (self.data or {}).get("parameters", [])]
         ident = self.identified_model
         nom = convert(self.nominal, ident.convention) if self.nominal.convention != ident.convention else self.nominal
         std = dict(zip(self.fit.free, self.fit.std))
@@ -82,6 +214,10 @@ class CalibrationResult:
                          "change": float(change), "std": None if name not in std else float(std[name]),
                          "status": status})
         return rows
+
+
+#: The former name of :class:`Calibration` (``calibrate``'s result before the two result types were one).
+CalibrationResult = Calibration
 
 
 #: Error coordinates that position-only data cannot determine: the target's orientation in the flange.

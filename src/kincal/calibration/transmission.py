@@ -129,7 +129,7 @@ def harmonic_table(model, fit) -> list[dict]:
     Parameters
     ----------
     model : JointErrorModel
-        With a ``transmission`` term (e.g. ``CalibrationResult.model``).
+        With a ``transmission`` term (e.g. ``Calibration.model``).
     fit : FitResult
         The identification (its free coordinates, standard deviations and correlations).
 

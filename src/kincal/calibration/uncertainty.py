@@ -183,7 +183,9 @@ def accuracy_map(cov: ParameterCovariance, q: np.ndarray, tracker_T_base: np.nda
 
 
 def from_calibration(cal) -> ParameterCovariance:
-    """The covariance a CAL.json carries, on its identified model (:class:`~kincal.io.calfile.Calibration`).
+    """The covariance a calibration carries, on its identified model.
+
+    Read from a CAL.json: its ``covariance`` block; made by ``calibrate()``: the fit's.
 
     Raises
     ------
@@ -193,7 +195,13 @@ def from_calibration(cal) -> ParameterCovariance:
     """
     from ..errors import KincalInputError
 
-    block = cal.data.get("covariance")
+    if cal.data is None and cal.fit is not None:  # made in memory by calibrate(): the fit's own covariance
+        cov = ParameterCovariance.from_fit(cal.fit)
+        if cov is None:
+            raise KincalInputError("this calibration's parameter covariance is not finite", file=cal.source,
+                                   key="covariance", hint="check the fit (fixed or redundant coordinates)")
+        return cov
+    block = (cal.data or {}).get("covariance")
     if not block:
         raise KincalInputError("this calibration carries no parameter covariance", file=cal.source, key="covariance",
                                hint="calibrate again with this kincal version")

@@ -13,15 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import KincalInputError
-from ..io.calfile import as_calibration
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
 from .metrics import MIN_CYCLES, distance_characteristics, orientation_angles, pose_characteristics
 from .plan import DISTANCE_PAIR
 
 __all__ = ["IsoRun", "read_run", "check_run", "evaluate_model", "evaluate_run", "FORMAT",
-           "SPREAD_LIMIT_MM", "JOINT_SPREAD_LIMIT_DEG", "nominal_in_tracker", "evaluate_with_calibration",
-           "as_calibration"]
+           "SPREAD_LIMIT_MM", "JOINT_SPREAD_LIMIT_DEG", "nominal_in_tracker", "evaluate_with_calibration"]
 
 FORMAT = "kincal-iso9283/1"
 #: Largest distance (mm) of one cycle's position from the median of its pose's cycles. A robot
@@ -288,11 +286,12 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
     :func:`kincal.compensation.targets.tcp_models` — the same TCP compensation uses, so a plan
     compensated with this calibration is judged against the pose it was compensated for.
 
-    ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult``.
+    ``calibration`` is a :class:`kincal.calibration.result.Calibration` (made by ``calibrate`` or read
+    from a CAL.json).
     """
     from ..compensation.targets import tcp_models
 
-    cal = as_calibration(calibration)
+    cal = calibration
     robot = robot if robot is not None else cal.nominal_robot
     _, nominal = tcp_models(cal)  # robot base frame, TCP = the measured target
     before = nominal.with_frames(base=cal.tracker_T_base @ nominal.base)

@@ -153,12 +153,12 @@ def _output_model_table(res) -> str:
     out_model = res.robot_model
     out_model = getattr(out_model, "geometry", out_model)  # a JointErrorModel's rigid table
     try:
-        if out_model.convention == "hayati-mdh" and not isinstance(res.robot.model, HayatiMDHModel):
-            nom = to_hayati_mdh(res.robot.model)
-        elif out_model.convention == res.robot.model.convention:
-            nom = res.robot.model
+        if out_model.convention == "hayati-mdh" and not isinstance(res.nominal_robot.model, HayatiMDHModel):
+            nom = to_hayati_mdh(res.nominal_robot.model)
+        elif out_model.convention == res.nominal_robot.model.convention:
+            nom = res.nominal_robot.model
         else:  # the branch (signs, offsets) of the calibrated table, so that changes are comparable
-            nom = convert(res.robot.model, out_model.convention, reference=out_model.with_frames(
+            nom = convert(res.nominal_robot.model, out_model.convention, reference=out_model.with_frames(
                 base=np.eye(4), tool=np.eye(4)))
         nominal = dict(zip(nom.param_names, nom.params.tolist()))
     except Exception:
@@ -300,7 +300,7 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
 
     head = validation if validation else fs
     hb, ha = head.get("before", {}), head.get("after", {})
-    cards = [("method", res.method), ("robot", res.robot.name),
+    cards = [("method", res.method), ("robot", res.nominal_robot.name),
              ("poses (fit / validation)", f"{n_fit} / {n_val if n_val is not None else '—'}"),
              ("rank / coordinates", f"{an.rank} / {len(an.names)}"),
              ("condition number", f"{an.condition:.4g}"),
@@ -436,8 +436,8 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
     if validation_meas is not None:
         pairs.append(("validation data", getattr(validation_meas, "source", None) or "given to the report"))
     body.append(_kv_table([(k, "—" if v is None or v == "" else v) for k, v in pairs]))
-    page = _page(f"kincal calibration report — {res.robot.name}, method {res.method}",
-                 res.robot.description or "", body)
+    page = _page(f"kincal calibration report — {res.nominal_robot.name}, method {res.method}",
+                 res.nominal_robot.description or "", body)
     (folder / "index.html").write_text(page, encoding="utf-8")
 
 
@@ -449,7 +449,7 @@ def build_calibration_report(res, folder, validation_meas=None, accuracy_map=Non
 
     Parameters
     ----------
-    res : CalibrationResult
+    res : Calibration
         The result of :func:`kincal.calibration.calibrate.calibrate`.
     folder : str or path-like
         Existing, empty folder; receives ``index.html`` and the PNG figures.
@@ -469,7 +469,7 @@ def write_calibration_report(res, out_dir, validation_meas=None) -> Path:
 
     Parameters
     ----------
-    res : CalibrationResult
+    res : Calibration
         The result of :func:`kincal.calibration.calibrate.calibrate`.
     out_dir : str or path-like
         Folder to create (an earlier kincal report there is replaced; any other non-empty folder

@@ -561,7 +561,7 @@ def write_experiment_report(experiment: dict, out_dir) -> Path:
     - ``poses``: ``calibration`` N×3, ``test`` N×3, ``regions`` {name: N×3} target positions in
       the robot base frame; ``region_boxes`` {name: {"centre": [x, y, z], "side": s}};
       ``calibration_box`` {"centre", "side"}; ``parameters`` {set key: rows like
-      ``CalibrationResult.parameter_rows()``} (keys ``zrm``, ``hayati-mdh``, ``zrm-mdh``,
+      ``Calibration.parameter_rows()``} (keys ``zrm``, ``hayati-mdh``, ``zrm-mdh``,
       ``paper-cpa`` get the paper's table titles); ``matrices`` {label: 4×4} (e.g. the paper's T0);
       ``noise_floor`` {``pos_mean``, ``rot_mean``}; ``compliance`` {``geometric_only``,
       ``with_compliance``} (mm); ``transmission`` (:func:`kincal.sim.experiment.transmission_study`'s

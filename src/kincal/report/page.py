@@ -162,7 +162,7 @@ def _shown(value, unit: str):
 
 
 def _param_rows_html(rows) -> tuple[str, dict]:
-    """Table of :meth:`~kincal.calibration.calibrate.CalibrationResult.parameter_rows` (angles in deg)."""
+    """Table of :meth:`~kincal.calibration.result.Calibration.parameter_rows` (angles in deg)."""
     body, classes = [], []
     counts = {"identified": 0, "redundant": 0, "fixed": 0}
     for r in rows:

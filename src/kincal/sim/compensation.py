@@ -13,7 +13,6 @@ import numpy as np
 
 from ..calibration.calibrate import calibrate
 from ..compensation.targets import compensate
-from ..io.calfile import as_calibration
 from ..kinematics.transforms import inv_T
 from .simulate import simulate_sets
 
@@ -41,8 +40,8 @@ def score_compensation(truth, res, q_commanded: np.ndarray, orientation: bool = 
     Parameters
     ----------
     truth : kincal.sim.truth.Truth
-    res : CalibrationResult
-        Saved to CAL.json and read back, so the compensation sees what a user's would.
+    res : Calibration
+        The calibration (``calibrate``'s result; a CAL.json read back is the same type).
     q_commanded : (N, n) array
         Commanded joints (rad / mm); the targets are the true arm's target poses there.
     orientation : bool
@@ -58,10 +57,9 @@ def score_compensation(truth, res, q_commanded: np.ndarray, orientation: bool = 
         commanding the nominal model's joints / the compensated joints, over the ``ok`` rows;
         ``after_max``; ``ok_fraction``; ``status`` counts; ``n_targets``.
     """
-    cal = as_calibration(res)  # what a user's CAL.json gives, without the file
     tracker_T_target = truth.true_poses(q_commanded)
-    base_T_target = inv_T(cal.tracker_T_base) @ tracker_T_target
-    comp = compensate(cal, base_T_target, q_commanded if use_program else None, position_only=not orientation)
+    base_T_target = inv_T(res.tracker_T_base) @ tracker_T_target
+    comp = compensate(res, base_T_target, q_commanded if use_program else None, position_only=not orientation)
     err_after = np.linalg.norm(truth.true_poses(comp.q)[:, :3, 3] - tracker_T_target[:, :3, 3], axis=1)
     err_before = np.linalg.norm(truth.true_poses(comp.q - comp.dq)[:, :3, 3] - tracker_T_target[:, :3, 3], axis=1)
     ok = comp.ok

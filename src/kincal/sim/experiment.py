@@ -20,7 +20,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 import numpy as np
 
 from .._version import __version__
-from ..calibration.calibrate import CalibrationResult, calibrate
+from ..calibration.calibrate import Calibration, calibrate
 from ..calibration.identify import error_statistics, levenberg_marquardt
 from ..calibration.transmission import harmonic_table
 from ..errors import KincalInputError
@@ -100,7 +100,7 @@ def run_trial(seed: int, robot="staubli-tx60", compliance: bool = False, n_cal: 
     cal, test = sets[0], robot.model_measurements(_truth_meas(truth, sets[1]))
     reg = {n: robot.model_measurements(_truth_meas(truth, m)) for n, m in zip(names, sets[2:])}
     out = {"seed": seed, "methods": {}, "parameters": {}, "conversion": {}, "paper_arm": not layout.derived}
-    results: dict[str, CalibrationResult] = {}
+    results: dict[str, Calibration] = {}
     for meth in methods:
         try:
             res = calibrate(robot, cal, meth)

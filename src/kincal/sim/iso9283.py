@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..compensation.targets import compensate_joints
-from ..io.calfile import as_calibration
 from ..iso9283.evaluate import IsoRun, evaluate_with_calibration
 from ..iso9283.metrics import repeatability_factor
 from ..iso9283.plan import largest_cube, make_plan
@@ -140,23 +139,22 @@ def simulated_evaluation(robot, seed, calibration, cube=None, cycles: int = 30, 
     ``calibration`` (:func:`kincal.compensation.targets.compensate_joints`) in a second run,
     compared with the calibrated arm's command poses. Both in the calibration's frames.
 
-    ``calibration`` is a :class:`kincal.io.calfile.Calibration` or a ``CalibrationResult`` of a
-    calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
+    ``calibration`` is a :class:`kincal.calibration.result.Calibration` (``calibrate``'s result or a
+    CAL.json read back) of a calibration of the same twin (same seed); ``cube`` defaults to a quick largest-cube search;
     ``rig`` is that calibration's rig when it was not the seed's default (``Truth.rig``).
     """
-    cal = as_calibration(calibration)
     if cube is None:
         cube = largest_cube(robot, candidates=12, steps=9)  # a quick search: the demo budget is < 2 s
     plan = make_plan(robot, cube, cycles)
     # Fewer than six joints (a SCARA) cannot meet the nominal orientations: compensate positions.
-    comp = compensate_joints(cal, plan.q, position_only=robot.n_joints < 6)
+    comp = compensate_joints(calibration, plan.q, position_only=robot.n_joints < 6)
     if not comp.ok.all():
         raise ValueError(f"compensation failed for {int((~comp.ok).sum())} of the plan's commands")
     _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=True, compliance=compliance,
                              transmission=transmission)
     runs = [measure_iso9283(truth, robot, q, run=k) for k, q in enumerate((plan.q, comp.q))]
     res = [evaluate_with_calibration(IsoRun(meas=s.meas, pose_id=plan.pose_id, cycle=plan.cycle,
-                                            approach_from=plan.approach_from), cal, robot, min_cycles=cycles)
+                                            approach_from=plan.approach_from), calibration, robot, min_cycles=cycles)
            for s in runs]
     out = res[0]
     out["after"] = res[1]["after"]

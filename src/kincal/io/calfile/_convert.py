@@ -12,7 +12,7 @@ from ...kinematics.models import KinematicModel
 from ...robots import robot_to_dict, save_robot
 from ._model import Calibration
 from ._read import calibration_from_dict
-from ._write import _dumps, _frames, _model_block
+from ._write import _dumps, _frames, _model_block, calibration_to_dict
 
 __all__ = ["convert_calibration", "save_converted_calibration"]
 
@@ -36,7 +36,9 @@ def convert_calibration(cal: Calibration, to: str, samples: int = 5000) -> tuple
     new_model = new_robot_model.with_frames(base=cal.tracker_T_base @ new_robot_model.base)
     limits = robot.limits
     step = fk_discrepancy(cal.measurement_model, new_model, n=samples, limits=limits)
-    d = json.loads(json.dumps(cal.data))  # a deep copy; keeps every key, "warnings" included
+    # A deep, JSON-plain copy of the file (or of what saving a fresh calibration would write): keeps every
+    # key, "warnings" included.
+    d = json.loads(_dumps(calibration_to_dict(cal)))
     identified = cal.identified_model if cal.identified_model is not None else cal.measurement_model
     identified = getattr(identified, "geometry", identified)  # the joint errors keep their own blocks
     d["convention"] = new_model.convention

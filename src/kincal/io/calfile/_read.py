@@ -27,19 +27,23 @@ from ._blocks import (
 )
 from ._check import _Check, _kind
 from ._model import _TOL_MM, _TOL_RAD, FORMAT, Calibration
-from ._write import _dumps, calibration_to_dict
 
 __all__ = ["as_calibration", "calibration_from_dict", "calibration_if_file", "is_calibration_file", "load_calibration",
            "looks_like_calibration"]
 
 
 def as_calibration(calibration) -> Calibration:
-    """A :class:`Calibration` for a ``CalibrationResult`` — exactly what saving it as CAL.json and
-    loading that back gives (the same JSON text, validated), without the file — or the
-    :class:`Calibration` itself."""
-    if isinstance(calibration, Calibration):
-        return calibration
-    return calibration_from_dict(json.loads(_dumps(calibration_to_dict(calibration))))
+    """``calibration`` itself, kept for compatibility: :func:`~kincal.calibration.calibrate.calibrate`
+    returns a :class:`Calibration`, the type :func:`load_calibration` reads, so nothing needs converting.
+
+    Raises
+    ------
+    TypeError
+        ``calibration`` is not a :class:`Calibration`.
+    """
+    if not isinstance(calibration, Calibration):
+        raise TypeError(f"expected a Calibration, got {type(calibration).__name__}")
+    return calibration
 
 
 _REQUIRED = ("format", "method", "robot", "convention", "position_only", "model", "tracker_T_base", "robot_file",

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ...calibration.joint_errors import JointErrorModel
+from ...calibration.result import Calibration
 from ...calibration.uncertainty import ParameterCovariance, covariance_to_dict
 from ...fileio import atomic_write_text
 from ...kinematics.models import HayatiMDHModel, KinematicModel, frame_to_xyz_rpy
-from ...kinematics.transforms import inv_T, is_rigid
+from ...kinematics.transforms import inv_T
 from ...robots import robot_to_dict
 from ._model import _STAT_SCALARS, FORMAT, MAX_OUTLIER_LINES
 
@@ -75,47 +74,54 @@ def _joint_error_block(res, kind: str) -> dict | None:
     """``compliance`` / ``transmission``: the identified joint-error term, convention-free, in the
     robot's base frame (see :meth:`~kincal.calibration.joint_errors.JointErrorModel.zero_pose_terms`),
     with the model-choice figures."""
-    if not isinstance(res.model, JointErrorModel) or kind not in res.model.kinds:
+    if res.joint_errors is None or kind not in res.joint_errors.kinds:
         return None
-    out = res.model.zero_pose_terms(inv_T(res.tracker_T_base))[kind]
+    out = res.joint_errors.zero_pose_terms(inv_T(res.tracker_T_base))[kind]
     if kind == "compliance":
-        out["payload_kg"] = res.model.bodies.payload_kg
+        out["payload_kg"] = res.joint_errors.bodies.payload_kg
         out["model_choice"] = res.options.get("model_choice")
-        el = getattr(res, "elimination", None)
+        el = res.elimination
         out["elimination"] = None if el is None else el.to_dict()
     else:
         out["model_choice"] = res.options.get(f"{kind}_choice")
     return out
 
 
-def calibration_to_dict(res) -> dict:
-    """JSON-ready mapping of a :class:`~kincal.calibration.calibrate.CalibrationResult` (the CAL.json format)."""
+def calibration_to_dict(res: Calibration) -> dict:
+    """JSON-ready mapping of a :class:`~kincal.calibration.result.Calibration` (the CAL.json format).
+
+    A calibration read from a CAL.json (no fit details) gives a copy of the file's mapping.
+    """
+    if res.fit is None:
+        if res.data is None:
+            raise ValueError("a Calibration without fit details or file data has no CAL.json form")
+        return json.loads(json.dumps(res.data))
     position_only = res.analysis.error_model == "position"
     compliance = _joint_error_block(res, "compliance")
     transmission = _joint_error_block(res, "transmission")
     rows = res.parameter_rows()
-    if compliance is not None or transmission is not None:
-        # The model blocks hold the rigid geometry; each joint error is its own block.
-        res = replace(res, model=res.model.geometry, identified_model=res.identified_model.geometry)
-    robot_model = res.robot_model
-    robot_file = None
-    # A non-rigid base (the paper's fitted T0) has no robot-file form; the model block still holds it.
-    if is_rigid(robot_model.base):
-        robot_file = robot_to_dict(res.robot.with_model(robot_model))  # names, limits, controller map kept
+    # The model blocks hold the rigid geometry; each joint error is its own block.
+    model = res.measurement_model
     converted = res.identified_model is not res.model
+    identified = getattr(res.identified_model, "geometry", res.identified_model)
+    # A non-rigid base (the paper's fitted T0) has no robot (None) nor robot-file form; the model block still
+    # holds it. Written from the rigid chain itself (names, limits, controller map are the nominal robot's).
+    robot_file = None
+    if res.robot is not None:
+        robot_file = robot_to_dict(res.nominal_robot.with_model(res.robot_model))
     outliers = [int(r) for r in res.fit.outlier_rows]
     return {
         "format": FORMAT,
         "method": res.method,
-        "robot": res.robot.name,
-        "convention": res.model.convention,
+        "robot": res.nominal_robot.name,
+        "convention": model.convention,
         "position_only": position_only,
-        "model": _model_block(res.model),
+        "model": _model_block(model),
         "tracker_T_base": _T(res.tracker_T_base),
         "robot_file": robot_file,
-        "nominal_robot_file": robot_to_dict(res.robot),
-        "identified_model": _model_block(res.identified_model, with_convention=True) if converted else None,
-        "frames": _frames(res.tracker_T_base, res.model.tool, position_only),
+        "nominal_robot_file": robot_to_dict(res.nominal_robot),
+        "identified_model": _model_block(identified, with_convention=True) if converted else None,
+        "frames": _frames(res.tracker_T_base, model.tool, position_only),
         "parameters": [_clean_row(r) for r in rows],
         "analysis": {"rank": res.analysis.rank, "kept": list(res.analysis.kept),
                      "redundant": list(res.analysis.redundant), "condition": _finite_or_none(res.analysis.condition),
@@ -144,7 +150,7 @@ def _uncertainty_blocks(res) -> dict:
     ``cross_validation`` (null unless ``calibrate --cv``) — see :mod:`kincal.calibration.uncertainty`."""
     cov = ParameterCovariance.from_fit(res.fit)
     return {"covariance": None if cov is None else covariance_to_dict(cov),
-            "cross_validation": getattr(res, "cross_validation", None) or None}
+            "cross_validation": res.cross_validation or None}
 
 
 def _finite_or_none(v):
