@@ -202,7 +202,6 @@ def test_targets_at_a_joint_limit_are_compensated_next_to_the_program():
     where the nominal model needs a joint beyond it: the compensation must stay on the program's
     branch (not jump to another one far away, track included)."""
     from kincal.compensation.targets import compensate, tcp_models
-    from kincal.io.calfile import as_calibration
     from kincal.kinematics.ik import redundancy_weights, solve_ik
     from kincal.kinematics.transforms import inv_T
 
@@ -210,7 +209,7 @@ def test_targets_at_a_joint_limit_are_compensated_next_to_the_program():
     (meas,), truth = simulate_sets(robot, [60], seed=8)
     from kincal.calibration.calibrate import calibrate
 
-    cal = as_calibration(calibrate(robot, meas, "zrm-mdh"))
+    cal = calibrate(robot, meas, "zrm-mdh")
     rng = np.random.default_rng(3)
     lo, hi = robot.limits.T
     q = rng.uniform(lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo), (120, 7))

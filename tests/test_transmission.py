@@ -11,7 +11,7 @@ from kincal.calibration.compliance import GravityTerm, lumped_bodies
 from kincal.calibration.joint_errors import JointErrorModel
 from kincal.calibration.transmission import TransmissionTerm, amplitude_phase, harmonic_table, transmission_term
 from kincal.cli import main
-from kincal.io.calfile import as_calibration, load_calibration
+from kincal.io.calfile import load_calibration
 from kincal.io.measurements import write_measurements
 from kincal.kinematics.convert import convert
 from kincal.kinematics.transforms import rotation_error
@@ -196,7 +196,7 @@ def test_iso9283_after_uses_the_model_with_the_harmonics(study):
     for key in (True, False):
         r = simulated_evaluation(TX60, 1, study["results"]["on", key], cube=cube, cycles=5, transmission=tr)
         ap[key] = r["after"]["summary"]["AP_p_max_mm"]
-    cal = as_calibration(study["results"]["on", True])
+    cal = study["results"]["on", True]
     from kincal.iso9283.evaluate import evaluate_run, evaluate_with_calibration
 
     assert ap[True] < ap[False], ap

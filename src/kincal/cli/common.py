@@ -196,7 +196,7 @@ def load_any_model(spec: str):
     """Resolve a robot argument: returns ``(robot, calibration)``.
 
     A CAL.json gives its calibrated robot (``None`` without a rigid base) and the
-    :class:`~kincal.io.calfile.Calibration`; a built-in name or robot file gives ``(robot, None)``.
+    :class:`~kincal.calibration.result.Calibration`; a built-in name or robot file gives ``(robot, None)``.
     """
     from ..io.calfile import calibration_if_file
 

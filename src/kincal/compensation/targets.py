@@ -123,7 +123,7 @@ def tcp_models(calibration, flange_T_tool: np.ndarray | None = None,
 
     Parameters
     ----------
-    calibration : kincal.io.calfile.Calibration
+    calibration : kincal.calibration.result.Calibration
     flange_T_tool : (4, 4) array, optional
         User TCP on the real flange (mm). Default: the calibrated target ``flange_T_target``.
     payload_kg : float, optional
@@ -155,7 +155,7 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
 
     Parameters
     ----------
-    calibration : kincal.io.calfile.Calibration
+    calibration : kincal.calibration.result.Calibration
     spec : str
         ``x,y,z,roll,pitch,yaw`` (mm, deg; ``Rz·Ry·Rx``): the tool data relative to the
         controller's flange frame (:func:`kincal.robots.flange.tool_flange` of the nominal
@@ -226,7 +226,7 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
 
     Parameters
     ----------
-    calibration : kincal.io.calfile.Calibration
+    calibration : kincal.calibration.result.Calibration
     base_T_tool_desired : (N, 4, 4) array
         Desired TCP poses in the calibrated robot's base frame (mm).
     q_program : (N, n) array, optional
@@ -352,7 +352,7 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
 
     Parameters
     ----------
-    calibration : kincal.io.calfile.Calibration
+    calibration : kincal.calibration.result.Calibration
     q_program : (N, n) array
         Program joints (controller convention, rad / mm).
     flange_T_tool : (4, 4) array, optional

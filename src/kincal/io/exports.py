@@ -1,7 +1,7 @@
 """Exports that close the loop: a robot's (calibrated) geometry in the forms other tools take.
 
 Every exporter takes a :class:`~kincal.robots.Robot` — a built-in arm, a robot file, or the
-calibrated arm of a CAL.json (:attr:`kincal.io.calfile.Calibration.robot`: the arm in its own base
+calibrated arm of a CAL.json (:attr:`kincal.calibration.result.Calibration.robot`: the arm in its own base
 frame, tool = ``flange_T_target``) — and writes one file (``docs/exports.md``):
 
 =================  ====================  ======================================================
@@ -605,7 +605,7 @@ def export(robot: Robot, fmt: str, path: str | Path, reference: Robot | None = N
     Parameters
     ----------
     robot : Robot
-        The arm to export (a calibration's :attr:`~kincal.io.calfile.Calibration.robot`, a built-in
+        The arm to export (a calibration's :attr:`~kincal.calibration.result.Calibration.robot`, a built-in
         or a robot file).
     fmt : str
         ``table``, ``robot``, ``urdf`` or ``ur-kinematics``.

@@ -19,7 +19,7 @@ def robot_from_spec(spec: str | Path) -> Robot:
     """A built-in robot by name, a robot file (YAML or JSON) or a CAL.json by path.
 
     A CAL.json gives the calibrated arm in the robot's base frame, tool = ``flange_T_target``
-    (:attr:`kincal.io.calfile.Calibration.robot`).
+    (:attr:`kincal.calibration.result.Calibration.robot`).
 
     Raises
     ------

@@ -32,11 +32,11 @@ def _groups(tools: np.ndarray):
 
 
 class CalibrationCompensator:
-    """Compensates program targets with a :class:`~kincal.io.calfile.Calibration`.
+    """Compensates program targets with a :class:`~kincal.calibration.result.Calibration`.
 
     Parameters
     ----------
-    calibration : kincal.io.calfile.Calibration
+    calibration : kincal.calibration.result.Calibration
     position_only : bool, optional
         Compensate positions only (default: the calibration's own ``position_only``): the TCP
         orientation stays what the real arm had without compensation.
