@@ -3,8 +3,8 @@
 From measurements of a robot (:class:`kincal.measurements.Measurements`) to the identified model:
 
 * :mod:`kincal.calibration.calibrate` — the pipeline (register the rig, analyse, identify,
-  convert, validate) and the :class:`CalibrationResult` it returns. The module is listed here as
-  itself, because its main function is also called ``calibrate``:
+  convert, validate) and the :class:`Calibration` it returns (a CAL.json reads back into the
+  same type). The module is listed here as itself, because its main function is also called ``calibrate``:
   ``from kincal.calibration.calibrate import calibrate``; its other names are here too;
 * :mod:`kincal.calibration.identify` — error models, residuals and their Jacobian,
   identifiability (:func:`analyze`), :func:`levenberg_marquardt`, rig registration;
@@ -35,6 +35,7 @@ _HOMES = {
     "joint_error_cv_check": "calibrate",
     "minimum_poses": "calibrate",
     "validate": "calibrate",
+    "Calibration": "result",
     "CalibrationResult": "result",
     "UNDETERMINED_BY_POSITIONS": "result",
     "coordinate_values": "result",

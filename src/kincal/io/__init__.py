@@ -9,7 +9,7 @@ and the domain never knows a file exists. One module per format:
   the format is in ``docs/file-formats.md``;
 * ``kincal.io.tracker`` — laser-tracker point exports joined with a joint file
   (:func:`import_tracker_export`); ``kincal.io.smr`` — three-SMR files (:func:`read_three_smr`);
-* :mod:`kincal.io.calfile` — CAL.json, the calibration file, and its :class:`kincal.io.calfile.Calibration`
+* :mod:`kincal.io.calfile` — CAL.json, the calibration file, and its :class:`kincal.calibration.Calibration`
   (a subpackage with a face of its own: ``from kincal.io.calfile import load_calibration``);
 * ``kincal.io.exports`` — a robot's geometry for other tools (:func:`export`: table, robot file,
   URDF, UR kinematics; ``docs/exports.md``);

@@ -18,7 +18,7 @@ on load, so a hand edit is either used or refused, never silently ignored (``doc
 
 from ._check import GEOMETRY_LIMIT
 from ._convert import convert_calibration, save_converted_calibration
-from ._model import FORMAT, MAX_OUTLIER_LINES, Calibration
+from ._model import FORMAT, MAX_OUTLIER_LINES, Calibration  # noqa: F401  (the calibration layer's type, importable here as before)
 from ._read import (
     MAX_BYTES,
     as_calibration,
@@ -32,7 +32,7 @@ from ._write import calibration_to_dict, save_calibration, summarize_statistics
 
 __all__ = [
     "FORMAT", "GEOMETRY_LIMIT", "MAX_BYTES", "MAX_OUTLIER_LINES",
-    "Calibration", "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",
+    "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",
     "calibration_if_file", "is_calibration_file", "load_calibration", "looks_like_calibration", "save_calibration",
     "save_converted_calibration", "summarize_statistics",
 ]
