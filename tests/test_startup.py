@@ -14,18 +14,15 @@ from pathlib import Path
 
 import pytest
 
-from kincal.cli import term as _TERM
-
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
-_RICH_ENVIRONMENT = _TERM._RICH_ENVIRONMENT
 
 
 def _python(code: str, env: dict | None = None, args: tuple = ()) -> subprocess.CompletedProcess:
-    # (also without the settings that send kincal's output through rich: FORCE_COLOR, TERM=dumb, ...)
+    # (also without KINCAL_RICH, which sends kincal's output through rich off a terminal)
     e = {k: v for k, v in os.environ.items()
          if k not in ("KINCAL_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KINCAL_KERNEL",
-                      "KINCAL_RICH", "TERM", *_RICH_ENVIRONMENT)}
+                      "KINCAL_RICH")}
     e["PYTHONPATH"] = SRC + os.pathsep + e.get("PYTHONPATH", "")
     e.update(env or {})
     p = subprocess.run([sys.executable, "-c", code, *args], env=e, capture_output=True, text=True, timeout=120)
@@ -67,7 +64,7 @@ def test_calibrate_runs_without_scipy_matplotlib_yaml_or_rich(tmp_path):
     assert "numpy" in loaded and (tmp_path / "cal.json").exists()
     # nor numba: a 40-pose calibration stays below kernel.MIN_POSES, so the kernels are not loaded
     # nor PyYAML (built-in robots load from their JSON index), nor rich (off a terminal
-    # kincal.cli.term writes the text and tables itself)
+    # kincal.cli.output writes the text and tables itself)
     unwanted = {"scipy", "matplotlib", "numba", "yaml", "rich"}
     assert not loaded & unwanted, loaded & unwanted
 
@@ -210,9 +207,8 @@ def test_new_file_and_folder_are_exclusive_and_private(tmp_path):
     assert path != str(taken) and taken.exists()
 
 
-# `kincal` / `python -m kincal` end without the interpreter's teardown (cli.app.run), but with
-# everything teardown would do that anyone can see: output flushed, atexit handlers run, threads
-# waited for.
+# `kincal` / `python -m kincal` end the normal way (cli.app.run: sys.exit with the status): output
+# flushed, atexit handlers run, then the interpreter's own teardown; threads waited for.
 _RUN = """
 import atexit, sys, threading, time
 class Teardown:
@@ -233,16 +229,18 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", _RUN, *args], env=e, capture_output=True, text=True, timeout=120)
 
 
-def test_program_exit_keeps_status_output_and_atexit_but_skips_teardown():
+def test_program_exit_keeps_status_output_atexit_and_teardown():
     from kincal.robots.builtin import builtin_names
 
     p = _run("plain", "robots")
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
-    assert lines[-1] == "atexit ran" and "teardown ran" not in p.stdout  # no interpreter teardown
-    assert all(any(f" {name} " in ln for ln in lines) for name in builtin_names())  # every row flushed
+    assert lines[-2:] == ["atexit ran", "teardown ran"]  # atexit handlers, then the interpreter's teardown
+    rows = [ln.split("\t") for ln in lines[:-2]]
+    assert {r[0] for r in rows[1:]} == set(builtin_names())  # every row flushed
     p = _run("plain", "calibrate", "missing.csv", "--robot", "staubli-tx60", "-o", "cal.json")
-    assert p.returncode == 2 and p.stderr.count("kincal: error:") == 1 and p.stdout.strip() == "atexit ran"
+    assert p.returncode == 2 and p.stderr.count("kincal: error:") == 1
+    assert p.stdout.splitlines() == ["atexit ran", "teardown ran"]
 
 
 def test_program_exit_waits_for_running_threads():

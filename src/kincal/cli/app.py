@@ -125,38 +125,6 @@ def main(argv=None) -> int:
 
 def run() -> None:
     """The ``kincal`` program (console script and ``python -m kincal``): :func:`main` on the
-    process's arguments, then the process ends with its status.
-
-    It ends without CPython's interpreter teardown, which frees every object of every loaded module
-    one by one — 30–50 ms after a short command with numpy loaded, a fifth of a 50-pose calibrate
-    (``benchmarks/bench_startup.py``). What teardown would do that matters is done first: stdout
-    and stderr are flushed and the ``atexit`` handlers run (logging, coverage, weak-reference
-    finalizers); kincal's own files are complete by then (every output is closed and published
-    inside its command). Where any of that cannot be ensured — a flush that fails (a closed pipe),
-    a thread still running, no ``atexit._run_exitfuncs`` — it falls back to ``sys.exit``.
-    """
-    import atexit
-    import os
-    import threading
-
-    status = main()
-    # A failed flush (a closed pipe) goes to Python's own shutdown, which reports it as it always did.
-    if not _flushed():
-        sys.exit(status)
-    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
-    if run_exitfuncs is None or threading.active_count() > 1:
-        sys.exit(status)
-    run_exitfuncs()
-    if not _flushed():  # what the handlers printed
-        sys.exit(status)
-    os._exit(status)
-
-
-def _flushed() -> bool:
-    """Flush stdout and stderr; False if either fails."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        return False
-    return True
+    process's arguments, then the process ends with its status (``sys.exit``: Python's own
+    shutdown flushes the output, runs the ``atexit`` handlers and waits for running threads)."""
+    sys.exit(main())

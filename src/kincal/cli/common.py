@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterable
 import click
 
 from ..errors import KincalInputError
-from .term import Console, Table, escape
+from .output import Console, Table, escape
 
 __all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoice", "Table", "check_limits",
            "console", "err_console", "escape", "fail", "load_any_model", "load_robot", "model_table", "note",
@@ -21,7 +21,7 @@ __all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoi
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
 # tests/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
-# without rich altogether (kincal.cli.term).
+# without rich altogether (kincal.cli.output, docs/cli-output.md).
 
 
 console = Console()
