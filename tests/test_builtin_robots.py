@@ -35,10 +35,8 @@ def test_robots_command_loads_no_numpy_and_lists_every_robot():
     text, loaded = json.loads(p.stdout.strip().splitlines()[-1])
     assert not {"numpy", "scipy", "threadpoolctl", "yaml"} & set(loaded)
     for r in builtin_robots.summaries():
-        line = next(ln for ln in text.splitlines() if f" {r.name} " in ln)
-        cells = [c.strip() for c in line.strip("│ \n").split("│")]
-        assert cells[:3] == [r.name, r.convention, str(r.n_joints)]
-        assert r.description.startswith(cells[3])
+        (cells,) = [ln.split("\t") for ln in text.splitlines() if ln.startswith(r.name + "\t")]
+        assert cells == [r.name, r.convention, str(r.n_joints), r.description]
 
 
 def test_committed_index_matches_every_built_in_file():

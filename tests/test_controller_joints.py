@@ -307,8 +307,9 @@ def test_calibrate_warns_on_controller_limits(tmp_path, capsys):
 
 def test_show_prints_the_map_only_when_there_is_one(capsys):
     assert main(["show", FANUC]) == 0
-    out = " ".join(capsys.readouterr().out.split())
+    raw = capsys.readouterr().out
+    out = " ".join(raw.split())
     assert "q_model = C · q_controller + offset" in out and "limits apply to controller values" in out
-    assert "│ J3 │ 0 │ 1 │ 1 │ 0 │ 0 │ 0 │ 0 │ deg │" in out
+    assert "J3\t0\t1\t1\t0\t0\t0\t0\tdeg" in raw.splitlines()
     assert main(["show", "staubli-tx60"]) == 0
     assert "q_controller" not in capsys.readouterr().out
