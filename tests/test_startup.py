@@ -236,7 +236,7 @@ def test_program_exit_keeps_status_output_atexit_and_teardown():
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
     assert lines[-2:] == ["atexit ran", "teardown ran"]  # atexit handlers, then the interpreter's teardown
-    rows = [ln.split("\t") for ln in lines[:-2]]
+    rows = [ln.split("\t") for ln in lines[:-2] if ln]
     assert {r[0] for r in rows[1:]} == set(builtin_names())  # every row flushed
     p = _run("plain", "calibrate", "missing.csv", "--robot", "staubli-tx60", "-o", "cal.json")
     assert p.returncode == 2 and p.stderr.count("kincal: error:") == 1

@@ -10,7 +10,8 @@ itself, laid out for programs rather than eyes (docs/cli-output.md):
 * a message is written as one line, exactly as composed: its console-markup tags (``[bold]``,
   ``[/yellow]``, ...) removed and its escapes (:func:`escape`) undone, never wrapped;
 * a :class:`Table` is written as tab-separated values: ``# title``, the header row, one line per
-  row, ``# caption`` (tabs and line breaks inside a cell become spaces).
+  row, ``# caption``, then an empty line that ends the table (tabs and line breaks inside a cell
+  become spaces).
 
 ``KINCAL_RICH=1`` sends everything to rich even off a terminal (``0``: plain text even on one).
 """
@@ -104,19 +105,34 @@ class Table:
             self.add_column("")
         self.rows.append(["" if c is None else c for c in cells] + [""] * (len(self.headers) - len(cells)))
 
+    @classmethod
+    def from_rich(cls, table) -> Table:
+        """The cells, headers, title and caption of a ``rich.table.Table`` whose cells are strings
+        of markup or ``rich.text.Text`` (a table the library makes for the terminal)."""
+
+        def markup(value) -> str | None:
+            return value if value is None or isinstance(value, str) else escape(str(value))
+
+        t = cls(title=markup(table.title), caption=markup(table.caption))
+        for col in table.columns:
+            t.add_column(markup(col.header) or "", justify=col.justify, no_wrap=col.no_wrap)
+        for row in zip(*(list(col.cells) for col in table.columns)):
+            t.add_row(*(markup(c) for c in row))
+        return t
+
     def __repr__(self) -> str:
         return f"Table(title={self.title!r}, caption={self.caption!r}, headers={self.headers!r}, rows={self.rows!r})"
 
     def tsv(self) -> str:
-        """The table as kincal prints it off a terminal: ``# title``, the header row, the rows and
-        ``# caption``, tab-separated, markup removed, each line ending in ``\\n``."""
+        """The table as kincal prints it off a terminal: ``# title``, the header row, the rows,
+        ``# caption`` and an empty line; cells tab-separated and markup removed."""
         lines = []
         if self.title:
             lines.append("# " + _cell(self.title))
         lines += ["\t".join(_cell(c) for c in row) for row in (self.headers, *self.rows)]
         if self.caption:
             lines.append("# " + _cell(self.caption))
-        return "".join(line + "\n" for line in lines)
+        return "".join(line + "\n" for line in lines) + "\n"
 
     def to_rich(self):
         """The same table as a ``rich.table.Table`` (imports rich)."""

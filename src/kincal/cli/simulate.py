@@ -10,7 +10,7 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import console, err_console, fail, load_robot, parse_region
+from .common import Table, console, err_console, fail, load_robot, parse_region
 
 __all__ = ["simulate_cmd", "demo_cmd"]
 
@@ -192,9 +192,13 @@ def _demo(seed, trials, compliance, workers, scheduler, robot, transmission=Fals
 
         st = transmission_study(seed, robot)
         exp["transmission"] = {k: v for k, v in st.items() if k != "results"}
-    wide = RichConsole(width=max(console.width, 132))
-    wide.print(summary_table(exp, "position"))
-    wide.print(summary_table(exp, "orientation"))
+    if console.is_terminal():
+        wide = RichConsole(width=max(console.width, 132))
+        wide.print(summary_table(exp, "position"))
+        wide.print(summary_table(exp, "orientation"))
+    else:  # the same cells, tab-separated like every table off a terminal
+        console.print(Table.from_rich(summary_table(exp, "position")))
+        console.print(Table.from_rich(summary_table(exp, "orientation")))
     for s in (exp.get("skipped") or {}).values():
         console.print(f"{s['label']}: not applicable to {robot.name} — {s['reason']}", highlight=False)
     if "noise_floor" in exp:
