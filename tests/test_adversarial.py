@@ -621,7 +621,10 @@ def test_sigterm_during_work_leaves_nothing(ws, capsys, monkeypatch):
         os.kill(os.getpid(), signal.SIGTERM)
         return res
 
+    import kincal.calibration.pipeline as pipeline  # (it holds its own name for calibrate)
+
     monkeypatch.setattr(cal_mod, "calibrate", interrupted)
+    monkeypatch.setattr(pipeline, "calibrate", interrupted)
     before = _snapshot(ws)
     code = main(["calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c.json", "--report", "rep"])
     assert code == 143
