@@ -17,9 +17,14 @@ Run from the repository root::
     python benchmarks/bench_startup.py --no-short --sizes 50 5000 100000 --threads 1 2 auto --no-default --repeats 5
     python benchmarks/bench_startup.py --importtime       # also the 12 slowest imports of --help
     git archive COMMIT src | tar -x -C /tmp/before && python benchmarks/bench_startup.py --src /tmp/before/src
+    python benchmarks/bench_startup.py --before /tmp/before/src --sizes 50   # both trees, run in turn
+
+With ``--before SRC`` every command is also timed on the kincal tree ``SRC`` (an older commit),
+the two trees alternating run by run, so that the machine's changing load falls on both alike.
 
 Targets (idle machine): ``kincal --help`` and ``kincal robots`` ≤ 0.15 s; 50-pose ``kincal
-calibrate`` ≤ 0.2 s; 5,000-pose ``kincal calibrate`` ≤ 0.6 s.
+calibrate`` ≤ 0.2 s (issue 17's budget for the whole process: ≤ 0.3 s); 5,000-pose ``kincal
+calibrate`` ≤ 0.6 s.
 """
 
 from __future__ import annotations
@@ -84,15 +89,17 @@ def _blas() -> str:
     return p.stdout.strip() or p.stderr.strip().splitlines()[-1]
 
 
-def _time_group(cases: list[tuple[str, list[str]]], launcher: list[str], env: dict, repeats: int) -> list[tuple]:
-    """(label, median wall, min wall, median CPU) of each case, seconds: one warm-up run each, then
-    ``repeats`` rounds that run every case once in turn, so that a change of the machine's load
-    falls on all the cases of a group alike (the variants of one size are compared within a group)."""
-    for _, args in cases:
+def _time_group(cases: list[tuple], launcher: list[str], envs: list[tuple[str, dict]], repeats: int) -> list[tuple]:
+    """(label, median wall, min wall, median CPU) of each case on each ``(prefix, environment)``,
+    seconds: one warm-up run each, then ``repeats`` rounds that run every case once in turn, so
+    that a change of the machine's load falls on all the cases of a group alike (the variants of
+    one size, and the trees of ``--before``, are compared within a group)."""
+    cases = [(prefix + label, args, env) for label, args in cases for prefix, env in envs]
+    for _, args, env in cases:
         _kincal(launcher, args, env)  # warm-up (and byte-code compilation)
-    runs = {label: [] for label, _ in cases}
+    runs = {label: [] for label, _, _ in cases}
     for _ in range(repeats):
-        for label, args in cases:
+        for label, args, env in cases:
             runs[label].append(_kincal(launcher, args, env))
     out = []
     for label, r in runs.items():
@@ -124,6 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--importtime", action="store_true", help="print the slowest imports of `kincal --help`")
     ap.add_argument("--src", type=Path, default=ROOT / "src",
                     help="kincal source tree to time (default ./src; an extracted older commit: before/after)")
+    ap.add_argument("--before", type=Path, default=None,
+                    help="also time this kincal source tree (an older commit), alternating with --src run by run")
     ap.add_argument("--launcher", choices=["auto", "script", "module"], default="auto",
                     help="start kincal as the installed `kincal` script (auto: where it exists) or `python -m kincal`")
     a = ap.parse_args(argv)
@@ -133,9 +142,13 @@ def main(argv=None) -> int:
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}; median / min of {a.repeats} runs after 1 warm-up "
           "(byte code cached, as installed)")
     started = " ".join([Path(launcher[0]).name, *launcher[1:]])
-    print(f"kincal from {a.src}, started as `{started}`; BLAS: " + _blas())
+    print(f"kincal from {a.src}" + (f" (and 'before': {a.before})" if a.before else "")
+          + f", started as `{started}`; BLAS: " + _blas())
     with tempfile.TemporaryDirectory() as tmp:
         env = _env(str(Path(tmp) / "pycache"), a.src)
+        envs = [("", env)]
+        if a.before:
+            envs = [("before: ", _env(str(Path(tmp) / "pycache-before"), a.before)), ("after:  ", env)]
         meas = {}
         for n in a.sizes:
             meas[n] = str(Path(tmp) / f"meas{n}.csv")
@@ -147,8 +160,8 @@ def main(argv=None) -> int:
             group += [(f"kincal --threads {t} calibrate, {n} poses", ["--threads", str(t), *cal]) for t in a.threads]
             groups.append(group)
         for group in groups:
-            for label, med, best, cpu in _time_group(group, launcher, env, a.repeats):
-                print(f"{label:<44} wall median {med * 1e3:7.1f} ms  min {best * 1e3:7.1f} ms   CPU median "
+            for label, med, best, cpu in _time_group(group, launcher, envs, a.repeats):
+                print(f"{label:<52} wall median {med * 1e3:7.1f} ms  min {best * 1e3:7.1f} ms   CPU median "
                       f"{cpu * 1e3:7.1f} ms", flush=True)
     if a.importtime:
         print("\nslowest imports of `kincal --help` (cumulative µs, one run):")
