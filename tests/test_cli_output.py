@@ -44,10 +44,9 @@ def _kincal(*args: str, cwd=None, **env) -> subprocess.CompletedProcess:
 
 def _on_terminal(*args: str, **env) -> str:
     """kincal's stdout when it is a pseudo-terminal (300 columns wide), ANSI codes removed."""
-    pty = pytest.importorskip("pty")
-    import fcntl
     import struct
-    import termios
+
+    pty, fcntl, termios = (pytest.importorskip(m) for m in ("pty", "fcntl", "termios"))  # (POSIX)
 
     main_fd, child_fd = pty.openpty()
     fcntl.ioctl(child_fd, termios.TIOCSWINSZ, struct.pack("HHHH", 50, 300, 0, 0))
