@@ -17,8 +17,8 @@ from kincal.cli import main
 from kincal.errors import KincalInputError
 from kincal.io.calfile import calibration_from_dict, load_calibration, save_calibration
 from kincal.io.measurements import read_measurements, write_measurements
-from kincal.kinematics.transforms import quat_to_matrix
 from kincal.io.robot_spec import robot_from_spec
+from kincal.kinematics.transforms import quat_to_matrix
 from kincal.robots import load_robot, save_robot
 from kincal.sim.simulate import simulate_sets
 

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.compensation.targets import tcp_models
 from kincal.cli import main
+from kincal.compensation.targets import tcp_models
 from kincal.io.calfile import load_calibration, save_calibration
 from kincal.kinematics.models import frame_from_xyz_rpy
 from kincal.kinematics.transforms import inv_T, matrix_to_quat

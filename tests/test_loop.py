@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 from kincal.calibration.calibrate import calibrate
-from kincal.compensation.targets import parse_tool, tcp_models
 from kincal.cli import main
 from kincal.cli.filter import _default_tool
+from kincal.compensation.targets import parse_tool, tcp_models
 from kincal.errors import KincalInputError
 from kincal.io.calfile import load_calibration, save_calibration
 from kincal.io.programs import parse_program

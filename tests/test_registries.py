@@ -36,12 +36,12 @@ from kincal.calibration.joint_errors import (
 from kincal.calibration.methods import METHOD_REGISTRY, Method
 from kincal.calibration.plan import CRITERIA
 from kincal.calibration.quality import QualityWarning
-from kincal.registry import Registry
 from kincal.cli import cli
 from kincal.io.programs import DIALECTS
 from kincal.kinematics.convert import convert
 from kincal.kinematics.models import CONVENTIONS
 from kincal.kinematics.transforms import rotation_error
+from kincal.registry import Registry
 from kincal.robots import load_robot
 from kincal.sim.simulate import simulate_sets
 
