@@ -29,15 +29,15 @@ Three parts:
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from kincal.kinematics.models import DHModel
 from kincal.robots import load_robot
+from tests.paths import REFERENCE
 
-FIXTURE = Path(__file__).parent / "reference" / "rtb_fk.npz"
+FIXTURE = REFERENCE / "rtb_fk.npz"
 POS_TOL = 1e-9  # mm
 ROT_TOL = 1e-12  # rad
 DEG = np.pi / 180.0

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "kincal"
+from tests import paths
+
+SRC = paths.SRC / "kincal"
 ROOT = SRC.parents[1]
 MAX_LINES = 900
 

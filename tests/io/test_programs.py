@@ -46,8 +46,9 @@ from kincal.io.programs.krl import matrix_to_abc, status_turn
 from kincal.io.programs.rapid import confdata
 from kincal.io.programs.urscript import T_to_pose
 from kincal.robots import load_robot
+from tests import paths
 
-DATA = Path(__file__).parent / "data" / "programs"
+DATA = paths.DATA / "programs"
 SAMPLES = {"weld_cell.mod": "abb-irb1600", "weld_cell_crlf.mod": "abb-irb1600", "pick.src": "kuka-kr6-r900",
            "pick.dat": "kuka-kr6-r900", "palletize.script": "ur5e"}
 HAS_COMPENSATION = importlib.util.find_spec("kincal.compensation.targets") is not None

@@ -6,12 +6,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 from kincal.robots import builtin as builtin_robots
 from kincal.robots import builtin_names, load_robot
+from tests import paths
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(paths.SRC)
 
 
 def test_every_summary_agrees_with_the_full_load():

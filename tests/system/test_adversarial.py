@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from kincal.cli import main
+from tests.paths import DATA, EXAMPLES
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-PROGRAMS = Path(__file__).resolve().parent / "data" / "programs"
+PROGRAMS = DATA / "programs"
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,7 @@ from kincal.io.smr import read_three_smr
 from kincal.io.tracker import read_tracker_export
 from kincal.kinematics.transforms import matrix_to_quat, quat_to_matrix
 from kincal.measurements import Measurements
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+from tests.paths import EXAMPLES
 
 # Six plausible poses in degrees (not all near zero, as in a real data set).
 Q_DEG = [

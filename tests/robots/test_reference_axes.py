@@ -10,16 +10,15 @@ flange pose to 1e-9 mm / 1e-12 rad. The track's URDF is also evaluated here, liv
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from kincal.kinematics.transforms import rotation_error
 from kincal.robots import load_robot
+from tests.paths import REFERENCE
 
-FIXTURE = Path(__file__).parent / "reference" / "axes_fk.npz"
-TRACK_URDF = Path(__file__).parent / "reference" / "tx60_track.urdf"
+FIXTURE = REFERENCE / "axes_fk.npz"
+TRACK_URDF = REFERENCE / "tx60_track.urdf"
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ from kincal.errors import KincalInputError
 from kincal.kinematics.convert import convert
 from kincal.robots import builtin_names, load_robot, robot_from_dict, robot_to_dict, save_robot
 from kincal.robots.safe_load import MAX_BYTES, MAX_DEPTH
+from tests.paths import DOCS
 
 
 def _dict(name="ur5e", to=None) -> dict:
@@ -386,11 +387,10 @@ def test_not_utf8_and_directory(tmp_path):
 def test_every_example_in_the_format_document_is_valid():
     """docs/robot-format.md: every complete YAML example loads, and its controller snippets parse."""
     import re
-    from pathlib import Path
 
     from kincal.robots import controller_from_dict
 
-    doc = (Path(__file__).parents[1] / "docs" / "robot-format.md").read_text(encoding="utf-8")
+    doc = (DOCS / "robot-format.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```yaml\n(.*?)```", doc, flags=re.S)
     full = [yaml.safe_load(b) for b in blocks if b.startswith("format:")]
     snippets = [yaml.safe_load(b)["controller"] for b in blocks if b.startswith("controller:")]

@@ -29,8 +29,8 @@ from kincal.io.measurements import (
 from kincal.io.tracker import import_tracker_export
 from kincal.measurements import Measurements
 from kincal.robots import load_robot
+from tests.paths import EXAMPLES
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PLAIN_DECIMAL = re.compile(r"-?(0|[1-9]\d*)(\.\d*[1-9])?")  # no exponent, no trailing zeros, no "+"
 
 # Half a unit of the last kept decimal, in the file's unit, per quantity.

@@ -88,9 +88,8 @@ def _check_report(folder: Path, tmp_path: Path) -> dict:
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package chromium)")
 def test_calibration_report_in_chromium(tmp_path):
-    from test_report import _simulated_result
-
     from kincal.report import write_calibration_report
+    from tests.report.test_report import _simulated_result
 
     index = write_calibration_report(_simulated_result(), tmp_path / "report")
     _check_report(index.parent, tmp_path)
@@ -98,9 +97,8 @@ def test_calibration_report_in_chromium(tmp_path):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package chromium)")
 def test_experiment_report_in_chromium(tmp_path):
-    from test_report import _synthetic_experiment
-
     from kincal.report import write_experiment_report
+    from tests.report.test_report import _synthetic_experiment
 
     index = write_experiment_report(_synthetic_experiment(), tmp_path / "experiment")
     _check_report(index.parent, tmp_path)

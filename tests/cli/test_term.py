@@ -24,8 +24,9 @@ from rich.markup import escape as rich_escape
 from rich.markup import render as rich_render
 
 from kincal.cli import term
+from tests import paths
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(paths.SRC)
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 

@@ -15,6 +15,7 @@ from kincal.kinematics.transforms import inv_T, matrix_to_quat
 from kincal.robots import load_robot
 from kincal.sim.compensation import edge_joints
 from kincal.sim.simulate import simulate_sets
+from tests.paths import EXAMPLES
 
 Q = [f"q{i}" for i in range(1, 7)]
 
@@ -243,9 +244,7 @@ def test_seed_joints_with_joint_columns_is_refused(cell, capsys):
 
 def test_the_readme_example(cell, capsys):
     """examples/targets.csv: flange poses of a TX60 program with its joints (README tour, --tool flange)."""
-    from pathlib import Path
-
-    example = Path(__file__).resolve().parent.parent / "examples" / "targets.csv"
+    example = EXAMPLES / "targets.csv"
     d = cell["dir"]
     rc = main(["compensate", str(d / "cal.json"), str(example), "--tool", "flange", "-o", str(d / "ex.csv")])
     assert rc == 0, capsys.readouterr()

@@ -15,8 +15,9 @@ from pathlib import Path
 import pytest
 
 from kincal.cli import term as _TERM
+from tests import paths
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(paths.SRC)
 HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
 _RICH_ENVIRONMENT = _TERM._RICH_ENVIRONMENT
 

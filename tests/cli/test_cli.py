@@ -17,6 +17,7 @@ from kincal.kinematics.models import frame_from_xyz_rpy
 from kincal.kinematics.transforms import exp_so3, matrix_to_quat, quat_to_matrix
 from kincal.measurements import Measurements
 from kincal.robots import builtin_names, load_robot
+from tests.paths import EXAMPLES
 
 DEG = np.pi / 180.0
 
@@ -303,12 +304,11 @@ def test_nan_in_csv(tmp_path, capsys, cal_files):
 
 
 def test_import_commands_write_measurement_csv(tmp_path):
-    from pathlib import Path
 
     from kincal.cli import main
     from kincal.io.measurements import read_measurements
 
-    ex = Path(__file__).resolve().parents[1] / "examples"
+    ex = EXAMPLES
     out = tmp_path / "t.csv"
     assert main(["import", "tracker", str(ex / "tracker_export.csv"), str(ex / "joints_for_tracker.csv"),
                  "-o", str(out), "--robot", "staubli-tx60"]) == 0
@@ -320,11 +320,9 @@ def test_import_commands_write_measurement_csv(tmp_path):
 
 
 def test_import_wrong_joint_count_fails_cleanly(tmp_path, capsys):
-    from pathlib import Path
-
     from kincal.cli import main
 
-    ex = Path(__file__).resolve().parents[1] / "examples"
+    ex = EXAMPLES
     bad = tmp_path / "j.csv"
     bad.write_text("Point,q1,q2,q3\nP01,0,0,0\n")
     out = tmp_path / "t.csv"

@@ -11,7 +11,6 @@ reproduce every pose to 1e-9 mm.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,9 +18,10 @@ import pytest
 from kincal.kinematics.models import frame_from_xyz_rpy
 from kincal.kinematics.transforms import rotation_error
 from kincal.robots import load_robot
+from tests.paths import REFERENCE
 
-FIXTURE = Path(__file__).parent / "reference" / "fanuc_r2000ic165f_fk.npz"
-URDF = Path(__file__).parent / "reference" / "fanuc_r2000ic165f.urdf"
+FIXTURE = REFERENCE / "fanuc_r2000ic165f_fk.npz"
+URDF = REFERENCE / "fanuc_r2000ic165f.urdf"
 
 
 @pytest.fixture(scope="module")
