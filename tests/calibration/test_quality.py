@@ -28,7 +28,6 @@ from kincal.kinematics.convert import to_hayati_mdh
 from kincal.kinematics.transforms import exp_so3, make_T
 from kincal.measurements import Measurements
 from kincal.robots import builtin_names, load_robot
-from kincal.sim.simulate import simulate_sets
 
 COMPLETE = ("zrm", "hayati-mdh", "zrm-mdh", "poe")
 #: N = 4R + 2P + 6 counted by hand: 6R arms 30; Panda 7R 34; TX60 on a track 1P + 6R 32; SCARA 3R + 1P 20
@@ -36,12 +35,6 @@ FULL_POSE_COUNT = {"franka-panda": 34, "staubli-tx60-track": 32, "adept-cobra600
 FULL_POSE_COUNT.update({n: 30 for n in builtin_names() if n not in FULL_POSE_COUNT})
 #: Hayati MDH has no β for a prismatic joint: the SCARA's quill ∥ J4 pair is one short
 INCOMPLETE = {("adept-cobra600", "hayati-mdh")}
-
-
-def _sim(name, seed=0, n=50, orientation=True):
-    robot = load_robot(name)
-    (meas,), truth = simulate_sets(robot, [n], seed=seed, orientation=orientation)
-    return robot, meas
 
 
 def _variant(m: Measurements, **kw) -> Measurements:
@@ -62,8 +55,8 @@ def _codes(res):
 
 @pytest.mark.parametrize("name", builtin_names())
 @pytest.mark.parametrize("seed", [0, 1])
-def test_clean_calibration_of_every_arm_is_converged_and_warning_free(name, seed):
-    robot, meas = _sim(name, seed)
+def test_clean_calibration_of_every_arm_is_converged_and_warning_free(name, seed, simulated):
+    robot, meas, _ = simulated(name, seed)
     costs = []
     for method in COMPLETE:
         if (name, method) in INCOMPLETE:
@@ -78,16 +71,16 @@ def test_clean_calibration_of_every_arm_is_converged_and_warning_free(name, seed
 
 
 @pytest.mark.parametrize("name", builtin_names())
-def test_clean_position_only_calibration_is_warning_free(name):
-    robot, meas = _sim(name, 2, orientation=False)
+def test_clean_position_only_calibration_is_warning_free(name, simulated):
+    robot, meas, _ = simulated(name, 2, orientation=False)
     res = calibrate(robot, meas, "zrm-mdh")
     assert res.fit.converged is True
     assert res.analysis.rank == complete_count(robot.model.joint_types, "position") == FULL_POSE_COUNT[name] - 3
     assert res.warnings == [], [str(w) for w in res.warnings]
 
 
-def test_hayati_on_a_scara_is_one_short_and_says_why():
-    robot, meas = _sim("adept-cobra600", 0)
+def test_hayati_on_a_scara_is_one_short_and_says_why(simulated):
+    robot, meas, _ = simulated("adept-cobra600", 0)
     res = calibrate(robot, meas, "hayati-mdh")
     assert res.analysis.rank == 19
     (w,) = res.warnings
@@ -109,8 +102,8 @@ def test_gauss_newton_share_is_the_squared_cosine_with_the_column_space():
     assert _gauss_newton_share(JtJ, np.diag(JtJ), J.T @ r0, float(r0 @ r0)) < 1e-20
 
 
-def test_iteration_limit_is_not_convergence():
-    robot, meas = _sim("staubli-tx60")
+def test_iteration_limit_is_not_convergence(simulated):
+    robot, meas, _ = simulated("staubli-tx60")
     res = calibrate(robot, meas, "zrm", max_iter=1)
     assert res.fit.converged is False
     assert "not-converged" in _codes(res)
@@ -138,8 +131,8 @@ def test_geometry_change_recovers_known_table_edits():
     assert max(same.length_mm, same.axis_rad, same.zero_rad) < 1e-9
 
 
-def test_workspace_scale_of_a_similar_cloud():
-    robot, meas = _sim("ur5e")
+def test_workspace_scale_of_a_similar_cloud(simulated):
+    robot, meas, _ = simulated("ur5e")
     rng = np.random.default_rng(5)
     flange = robot.model.with_frames(tool=np.eye(4)).fk(meas.q)[:, :3, 3]
     T = make_T(exp_so3(rng.normal(size=3)), rng.normal(size=3) * 1000)
@@ -166,8 +159,8 @@ def test_thresholds_scale_with_reach():
     ("deg-as-rad", "angle-unit", "degrees read as radians"),
     ("rad-as-deg", "angle-unit", "radians read as degrees"),
 ])
-def test_unit_faults_are_named(name, fault, code, words):
-    robot, meas = _sim(name, 1)
+def test_unit_faults_are_named(name, fault, code, words, simulated):
+    robot, meas, _ = simulated(name, 1)
     bad = {"metres": lambda: _variant(meas, position=meas.position / 1000.0),
            "inches": lambda: _variant(meas, position=meas.position / 25.4),
            "deg-as-rad": lambda: _variant(meas, q=np.rad2deg(meas.q)),
@@ -182,16 +175,16 @@ def test_unit_faults_are_named(name, fault, code, words):
 
 
 @pytest.mark.parametrize("true,given", [("staubli-tx60", "abb-irb1600"), ("ur5e", "kuka-kr6-r900")])
-def test_wrong_robot_is_named(true, given):
-    _, meas = _sim(true, 2)
+def test_wrong_robot_is_named(true, given, simulated):
+    _, meas, _ = simulated(true, 2)
     res = calibrate(load_robot(given), meas, "zrm")
     assert {"geometry", "wrong-robot"} <= set(_codes(res))
     w = next(w for w in res.warnings if w.code == "wrong-robot")
     assert f"built-in {true}" in w.message and "--robot" in w.message
 
 
-def test_understated_noise_raises_sigma0_and_says_which_noise():
-    robot, meas = _sim("kuka-kr6-r900")
+def test_understated_noise_raises_sigma0_and_says_which_noise(simulated):
+    robot, meas, _ = simulated("kuka-kr6-r900")
     res = calibrate(robot, _variant(meas, sigma_p=meas.sigma_p / 10, sigma_r=meas.sigma_r / 10), "zrm")
     assert _codes(res) == ["sigma0"]
     assert res.fit.sigma0 == pytest.approx(10 * calibrate(robot, meas, "zrm").fit.sigma0, rel=1e-6)
@@ -203,8 +196,8 @@ def test_understated_noise_raises_sigma0_and_says_which_noise():
         assert "kincal's default" in res.warnings[0].message
 
 
-def test_incomplete_models_are_flagged_with_the_reason():
-    robot, meas = _sim("staubli-tx60")
+def test_incomplete_models_are_flagged_with_the_reason(simulated):
+    robot, meas, _ = simulated("staubli-tx60")
     dh = calibrate(robot, meas, "dh")  # J2 ∥ J3: standard DH misses a parameter
     w = next(w for w in dh.warnings if w.code == "incomplete-model")
     assert "rank 29" in w.message and "N = 30" in w.message and "parallel" in w.message
@@ -215,19 +208,19 @@ def test_incomplete_models_are_flagged_with_the_reason():
     assert "--fix" in next(w for w in fixed.warnings if w.code == "incomplete-model").message
 
 
-def test_paper_cpa_warns_on_the_tx60_and_is_refused_elsewhere():
-    robot, meas = _sim("staubli-tx60")
+def test_paper_cpa_warns_on_the_tx60_and_is_refused_elsewhere(simulated):
+    robot, meas, _ = simulated("staubli-tx60")
     res = calibrate(robot, meas, "paper-zrm-mdh")
     assert "conversion-loss" in _codes(res)
     assert 1e-3 < res.conversion_discrepancy[0] < 5.0
     for name in ("ur5e", "abb-irb1600", "puma560"):
-        r, m = _sim(name)
+        r, m, _ = simulated(name)
         with pytest.raises(KincalInputError, match="zrm-mdh"):
             calibrate(r, m, "paper-zrm-mdh")
 
 
-def test_outliers_and_joint_limits_name_the_line():
-    robot, meas = _sim("staubli-tx60")
+def test_outliers_and_joint_limits_name_the_line(simulated):
+    robot, meas, _ = simulated("staubli-tx60")
     p = meas.position.copy()
     p[7] += [3.0, -2.0, 1.0]  # mm, ~200 σ
     res = calibrate(robot, _variant(meas, position=p), "zrm", loss="huber")
@@ -239,8 +232,8 @@ def test_outliers_and_joint_limits_name_the_line():
     assert w.message.startswith("meas.csv, line ") and "outside the joint limits" in w.message
 
 
-def test_check_fit_is_rerunnable_and_thresholds_matter():
-    robot, meas = _sim("puma560")
+def test_check_fit_is_rerunnable_and_thresholds_matter(simulated):
+    robot, meas, _ = simulated("puma560")
     res = calibrate(robot, meas, "zrm")
     assert check_fit(res, meas) == []
     tight = Thresholds(length_mm=1e-6, length_reach_fraction=0.0)
@@ -253,9 +246,9 @@ def test_check_fit_is_rerunnable_and_thresholds_matter():
 
 
 @pytest.fixture(scope="module")
-def meas_files(tmp_path_factory):
+def meas_files(tmp_path_factory, simulated):
     d = tmp_path_factory.mktemp("q")
-    robot, meas = _sim("staubli-tx60", 3)
+    robot, meas, _ = simulated("staubli-tx60", 3)
     write_measurements(d / "good.csv", meas)
     write_measurements(d / "metres.csv", _variant(meas, position=meas.position / 1000))
     return d
@@ -309,8 +302,8 @@ def test_cli_bad_fit_warns_and_strict_exits_3_writing_nothing(meas_files, capsys
     assert any(t.startswith("Warning [length-unit]") and "metres written as mm" in t for t in parser.texts)
 
 
-def test_cli_paper_cpa_on_ur5e_is_an_input_error(tmp_path, capsys):
-    robot, meas = _sim("ur5e")
+def test_cli_paper_cpa_on_ur5e_is_an_input_error(tmp_path, capsys, simulated):
+    robot, meas, _ = simulated("ur5e")
     write_measurements(tmp_path / "m.csv", meas)
     out = tmp_path / "c.json"
     assert main(["calibrate", str(tmp_path / "m.csv"), "--robot", "ur5e", "--method", "paper-zrm-mdh",
@@ -414,8 +407,8 @@ def test_main_caps_warnings_from_one_place(capsys):
     assert lines[-1].endswith("(further warnings from the same place are not shown)")
 
 
-def test_lm_on_degenerate_data_raises_no_python_warning():
-    robot, meas = _sim("ur5e", 2, n=40, orientation=False)
+def test_lm_on_degenerate_data_raises_no_python_warning(simulated):
+    robot, meas, _ = simulated("ur5e", 2, n=40, orientation=False)
     const = Measurements(q=meas.q, position=np.tile(meas.position[:1], (40, 1)))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -429,10 +422,10 @@ def test_lm_on_degenerate_data_raises_no_python_warning():
 
 
 @pytest.mark.parametrize("error_model", ["pose", "position", "paper12"])
-def test_pose_blocks_give_the_same_fit_and_analysis(monkeypatch, error_model):
+def test_pose_blocks_give_the_same_fit_and_analysis(monkeypatch, error_model, simulated):
     import kincal.calibration.identify as identify
 
-    robot, meas = _sim("puma560", 4, n=60)
+    robot, meas, _ = simulated("puma560", 4, n=60)
     if error_model == "position":
         meas = Measurements(q=meas.q, position=meas.position, sigma_p=meas.sigma_p)
     whole = calibrate(robot, meas, "zrm", error_model=error_model)
@@ -456,10 +449,10 @@ def test_pose_blocks_give_the_same_fit_and_analysis(monkeypatch, error_model):
                                rtol=1e-9, atol=1e-9 * np.linalg.norm(A, 2))
 
 
-def test_diagnosis_on_an_even_subset_names_the_same_cause(monkeypatch):
+def test_diagnosis_on_an_even_subset_names_the_same_cause(monkeypatch, simulated):
     import kincal.calibration.quality as quality
 
-    robot, meas = _sim("ur5e", 1)
+    robot, meas, _ = simulated("ur5e", 1)
     monkeypatch.setattr(quality, "_DIAGNOSIS_POSES", 20)
     res = calibrate(robot, _variant(meas, q=np.rad2deg(meas.q)), "zrm")
     assert "angle-unit" in _codes(res)

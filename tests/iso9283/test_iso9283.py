@@ -259,13 +259,11 @@ def test_cli_evaluate_without_calibration_takes_base_frame_positions(tmp_path, t
         assert row["AP_p_mm"] == pytest.approx(np.linalg.norm(T[k, :3, 3].mean(axis=0) - cmd), abs=1e-6)
 
 
-def test_cli_plan_with_calibration_compensates_the_joints(tmp_path):
+def test_cli_plan_with_calibration_compensates_the_joints(tmp_path, simulated):
     from kincal.calibration.calibrate import calibrate
     from kincal.io.calfile import load_calibration, save_calibration
-    from kincal.sim.simulate import simulate_sets
 
-    tx60 = load_robot("staubli-tx60")
-    (meas,), _ = simulate_sets(tx60, [50], seed=2)
+    tx60, meas, _ = simulated("staubli-tx60", seed=2)
     save_calibration(calibrate(tx60, meas, "zrm-mdh"), tmp_path / "CAL.json")
     cube = "-185.464,-370.292,370.281,200"
     for name, extra in (("nominal.csv", []), ("after.csv", ["--cal", str(tmp_path / "CAL.json")])):

@@ -7,40 +7,16 @@ import re
 import numpy as np
 import pytest
 
-from kincal.calibration.calibrate import calibrate
 from kincal.errors import KincalInputError
-from kincal.kinematics.convert import convert
-from kincal.kinematics.transforms import exp_so3, make_T, matrix_to_quat
-from kincal.measurements import Measurements
 from kincal.report import write_calibration_report, write_experiment_report
-from kincal.robots import load_robot
-
-
-def _simulated_result():
-    rng = np.random.default_rng(20210343)
-    robot = load_robot("staubli-tx60")
-    zrm = convert(robot.model, "zrm")
-    delta = np.array([rng.normal(0.0, 0.2) if u == "mm" else rng.normal(0.0, 1e-3) for u in zrm.error_units])
-    true = zrm.retract(delta)
-    tracker_T_base = make_T(exp_so3(rng.normal(0.0, 0.5, 3)), rng.uniform(-2000.0, 2000.0, 3))
-    true = true.with_frames(base=tracker_T_base @ true.base)
-
-    def measure(n):
-        q = rng.uniform(0.6 * robot.limits[:, 0], 0.6 * robot.limits[:, 1], (n, robot.n_joints))
-        T = true.fk(q)
-        p = T[:, :3, 3] + rng.normal(0.0, 0.01, (n, 3))
-        R = T[:, :3, :3] @ np.stack([exp_so3(w) for w in rng.normal(0.0, 2e-5, (n, 3))])
-        return Measurements(q=q, position=p, quaternion=matrix_to_quat(R))
-
-    return calibrate(robot, measure(30), "zrm-mdh", validation=measure(15))
 
 
 def _referenced_images(index_html: str) -> list[str]:
     return re.findall(r'<img src="([^"]+)"', index_html)
 
 
-def test_calibration_report(tmp_path):
-    res = _simulated_result()
+def test_calibration_report(tmp_path, report_calibration):
+    res = report_calibration
     out = tmp_path / "report"
     index = write_calibration_report(res, out)
     assert index == out / "index.html" and index.is_file()

@@ -87,11 +87,10 @@ def _check_report(folder: Path, tmp_path: Path) -> dict:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package chromium)")
-def test_calibration_report_in_chromium(tmp_path):
+def test_calibration_report_in_chromium(tmp_path, report_calibration):
     from kincal.report import write_calibration_report
-    from tests.report.test_report import _simulated_result
 
-    index = write_calibration_report(_simulated_result(), tmp_path / "report")
+    index = write_calibration_report(report_calibration, tmp_path / "report")
     _check_report(index.parent, tmp_path)
 
 
