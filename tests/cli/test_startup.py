@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+from tests import paths
+
+SRC = str(paths.SRC)
 HEAVY = ("numpy", "scipy", "matplotlib", "rich", "threadpoolctl", "yaml")
 
 

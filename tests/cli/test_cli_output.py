@@ -11,7 +11,6 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -20,8 +19,9 @@ import pytest
 from kincal.cli.output import Console, Table, escape, plain_markup
 from kincal.robots import builtin as builtin_robots
 from kincal.robots import load_robot
+from tests import paths
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(paths.SRC)
 #: A console-markup tag of the kinds kincal writes, or any closing tag.
 MARKUP = re.compile(r"\[/?(bold|dim|italic|yellow|red|green|cyan|magenta)\]|\[/\]")
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
