@@ -1,7 +1,7 @@
 """The faster paths give what the reference paths give.
 
 * ``Chain.jacobian_rows(q, columns)``: the selected columns of the full pose Jacobian, which
-  tests/test_models.py checks against finite differences;
+  tests/kinematics/test_models.py checks against finite differences;
 * the identification's normal equations from row groups equal ``JᵀJ`` / ``Jᵀr`` of the whole
   weighted Jacobian (``identification_jacobian``);
 * the Cholesky solve without scipy equals a general solve, and refuses what is not positive definite;

@@ -20,7 +20,7 @@ __all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoi
 
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
-# tests/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
+# tests/cli/test_startup.py and benchmarks/bench_startup.py). Output that is not a terminal is written
 # without rich altogether (kincal.cli.output, docs/cli-output.md).
 
 

@@ -2,7 +2,7 @@
 
 :class:`kincal.kinematics.chain.Chain` computes its forward kinematics and pose Jacobians with a
 pure-numpy product of factors; that path is the reference every kernel here is tested against
-(``tests/test_kernel.py``, to ~1e-13 relative). With numba installed, :func:`use_kernel` is the
+(``tests/kinematics/test_kernel.py``, to ~1e-13 relative). With numba installed, :func:`use_kernel` is the
 one dispatch point that decides whether a call goes here instead (large batches, or any batch
 once the kernels are loaded in the process), so every user of ``Chain`` — identification, the
 simulator, pose planning, IK — takes the kernel without a line of its own.

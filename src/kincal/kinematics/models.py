@@ -507,7 +507,7 @@ class ZRMModel(KinematicModel):
         Identification compiles a chain for every trial step, and at tens of poses the generic
         fold of ~6 factors per joint costs more than the kinematics (0.56 ms of a 1.3 ms LM
         iteration, TX60, 50 poses); this builds the same constants and generators from a few
-        array operations. ``tests/test_models.py`` checks it against the generic fold.
+        array operations. ``tests/kinematics/test_models.py`` checks it against the generic fold.
 
         With ``Q_i = [w1 w2 u_i]`` (joint i's frame, z along its axis), the frame the chain has
         reached just before joint ``i``'s axis markers is ``L_0 = base·Trans(b_1)`` and

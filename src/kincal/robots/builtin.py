@@ -4,7 +4,7 @@ The built-in arms are robot files (``docs/robot-format.md``) shipped in ``kincal
 :func:`kincal.robots.robotfile.load_robot` reads and validates one completely (numpy model included);
 listing them needs only four top-level entries of each file, so :func:`summaries` reads just
 those (no numpy, no models), which keeps ``kincal robots`` a fast command.
-``tests/test_builtin_robots.py`` checks that every summary agrees with the full load, so the
+``tests/robots/test_builtin_robots.py`` checks that every summary agrees with the full load, so the
 two cannot drift apart.
 
 The YAML files are the source (they carry the comments that say where each number comes from);

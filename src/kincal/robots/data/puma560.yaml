@@ -15,7 +15,7 @@ source: |
   Armstrong-Helouvry, "A search for consensus among model parameters reported for the PUMA 560
   robot", ICRA 1994. Releases differ in the limits: roboticstoolbox-python 1.5.0 uses
   qlim J2 [-45, 225], J3 [-225, 45], J4 [-110, 170] deg (as did an older file with d1 = 0.672 m);
-  kincal keeps the 1.1.1 values above (tests/test_reference_rtb.py accepts either set). The MATLAB
+  kincal keeps the 1.1.1 values above (tests/robots/test_reference_rtb.py accepts either set). The MATLAB
   toolbox's mdl_puma560 has
   d1 = 0 (no pedestal), so its z coordinates are 0.67183 m lower.
   No payload/reach/repeatability metadata: I found no checkable source for them.
