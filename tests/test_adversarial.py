@@ -820,3 +820,100 @@ def test_sigterm_at_publication_leaves_nothing(writer, bad_ws, capsys, monkeypat
     assert code == 143, f"{cid}: exit {code}: {err}"
     assert "Traceback" not in out + err
     assert _snapshot(bad_ws) == before
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: trust, round two — program targets built on other targets, joint targets at a
+# wrist singularity, compensate's messages, targets in the wrong unit
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ur_twin(tmp_path_factory):
+    """A UR5e calibration (zrm, seed 11) with the simulator's true arm, and its nominal TCP model."""
+    from kincal.calibration.calibrate import calibrate
+    from kincal.compensation.targets import tcp_models
+    from kincal.io.calfile import load_calibration, save_calibration
+    from kincal.robots import load_robot
+    from kincal.sim.simulate import simulate_sets
+
+    robot = load_robot("ur5e")
+    sets, truth = simulate_sets(robot, (60, 40), seed=11)
+    res = calibrate(robot, sets[0], method="zrm", validation=sets[1])
+    path = tmp_path_factory.mktemp("ur") / "ur5e.json"
+    save_calibration(res, path)
+    cal = load_calibration(path)
+    return path, cal, truth, tcp_models(cal)[1], res.validation["after"]["pos_mean"]
+
+
+def _ur_true_errors(cal, truth, nom, src_text, out_text, q_start):
+    """True position error (mm) of every Cartesian move of a URScript program, before and after
+    filtering: each pose solved on the nominal model from the previous one (as the controller moves)."""
+    from kincal.io.programs import CARTESIAN, parse_program
+    from kincal.kinematics.ik import ik_nearest
+
+    robot = cal.nominal_robot
+    desired = [t.base_T_tool for t in parse_program(src_text, "urscript", robot, "in.script").targets
+               if t.kind == CARTESIAN]
+    errors = []
+    for text in (src_text, out_text):
+        qs, e = [np.asarray(q_start, float)], []
+        cart = [t for t in parse_program(text, "urscript", robot, "x.script").targets if t.kind == CARTESIAN]
+        for t, Td in zip(cart, desired, strict=True):
+            qs.append(ik_nearest(nom, t.base_T_tool[None], qs[-1], limits=robot.limits).q[0])
+            e.append(np.linalg.norm(truth.true_poses(qs[-1][None])[0, :3, 3] - (cal.tracker_T_base @ Td)[:3, 3]))
+        errors.append(np.array(e))
+    return errors
+
+
+def test_urscript_offsets_on_a_compensated_frame_land_on_the_true_arm(ur_twin, tmp_path, capsys):
+    """``movel(A)`` then ``movel(pose_trans(A, p[...]))``: A is rewritten, and the controller builds
+    the offset move on the rewritten A. It used to be compensated for the original A, so the
+    correction was applied twice (1.38 mm off on this twin, 0.006 mm at A itself); chains
+    (``pose_trans(C, ...)`` with C itself written in a frame G) likewise."""
+    from kincal.io.programs.urscript import T_to_pose
+
+    path, cal, truth, nom, validation = ur_twin
+    q0 = np.deg2rad([0, -90, 90, -90, -90, 0]) + np.array([0.2, 0.1, -0.2, 0.1, 0.3, 0.2])
+    A = nom.fk(q0[None])[0]
+    fmt = lambda v: ", ".join(f"{x:.7f}" for x in v)  # noqa: E731
+    src = "\n".join(["def m():", f"  set_tcp(p[{fmt(T_to_pose(nom.tool))}])", f"  global A = p[{fmt(T_to_pose(A))}]",
+                     f"  global C = p[{fmt(T_to_pose(A) + [0.02, 0, -0.03, 0, 0, 0])}]",
+                     "  global G = p[0.01, -0.02, 0.01, 0, 0, 0.05]", f"  movej([{fmt(q0)}])", "  movel(A)",
+                     "  movel(pose_trans(A, p[0, 0, 0.05, 0, 0, 0]))", "  movel(pose_trans(G, C))",
+                     "  movel(pose_trans(C, p[0.03, 0, 0, 0, 0, 0.2]))", "end", ""])
+    (tmp_path / "m.script").write_text(src)
+    assert main(["filter", str(path), str(tmp_path / "m.script"), "-o", str(tmp_path / "o.script")]) == 0
+    capsys.readouterr()
+    before, after = _ur_true_errors(cal, truth, nom, src, (tmp_path / "o.script").read_text(), q0)
+    assert len(after) == 4 and before.min() > 1.0
+    assert after.max() <= 1.2 * validation, after
+
+
+def test_urscript_and_krl_variables_that_are_also_frames_are_flagged():
+    """A URScript pose that is a move target and the TCP, a KRL FRAME that is a move target and the
+    $BASE, and URScript targets built on each other in a cycle: one value cannot serve both, so
+    they are flagged (not rewritten), with the reason."""
+    from kincal.io.programs import IdentityCompensator, filter_program, parse_program
+    from kincal.robots import load_robot
+
+    ur = load_robot("ur5e")
+    text = ("def m():\n  global T = p[0, 0, 0.1, 0, 0, 0]\n  set_tcp(T)\n  movel(T)\n"
+            "  movel(p[-0.4, -0.1, 0.3, 0, 3.14, 0])\nend\n")
+    parsed = parse_program(text, "urscript", ur, "m.script")
+    assert [(t.name, t.status) for t in parsed.flagged] == [("T", "also the TCP (set_tcp on line 3); one value "
+                                                             "cannot be both")]
+    cyc = ("def m():\n  set_tcp(p[0, 0, 0.1, 0, 0, 0])\n  global A = p[-0.4, -0.1, 0.3, 0, 3.14, 0]\n"
+           "  global B = p[0.01, 0, 0, 0, 0, 0]\n  movel(pose_trans(A, B))\n  movel(pose_trans(B, A))\nend\n")
+    parsed = parse_program(cyc, "urscript", ur, "m.script")
+    res = filter_program(cyc, parsed, IdentityCompensator())
+    assert sorted(t.name for t in res.flagged) == ["A", "B"] and not res.targets
+    assert all("cycle" in t.status for t in res.flagged) and res.text == cyc
+    kuka = load_robot("kuka-kr6-r900")
+    src = "DEF t( )\n  $TOOL = $NULLFRAME\n  $BASE = XF\n  LIN XP1\n  LIN XF\nEND\n"
+    dat = ("DEFDAT t\n  DECL FRAME XF={X 500,Y 0,Z 600,A 0,B 90,C 0}\n"
+           "  DECL E6POS XP1={X 10,Y 10,Z 0,A 0,B 0,C 0,S 2,T 2}\nENDDAT\n")
+    parsed = parse_program(dat, "krl", kuka, "t.dat", companion=(src, "t.src"))
+    assert [(t.name, t.status) for t in parsed.flagged] == [
+        ("XF", "also the $BASE of t.src line 3; one value cannot be both a target and the frame of others")]
+    assert [t.name for t in parsed.targets] == ["XP1"]

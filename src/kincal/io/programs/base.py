@@ -93,6 +93,12 @@ class ProgramTarget:
     change : float
         After filtering: how far the written target moved, mm (Cartesian: TCP position) or the
         largest joint change, rad / mm (joint targets).
+    frame_source : (ProgramTarget, callable) or None
+        When this target's frame is the literal of another target (URScript
+        ``pose_trans(A, ...)`` with ``A`` a move target too): that target and the function mapping
+        its numbers' texts (span key → text) to ``base_T_frame``. The controller builds this
+        target on the frame as *written*, so :func:`filter_program` writes this target relative to
+        the filtered frame.
     """
 
     kind: str
@@ -110,6 +116,7 @@ class ProgramTarget:
     status: str = "pending"
     change: float = 0.0
     extra: dict = field(default_factory=dict)
+    frame_source: tuple[ProgramTarget, Callable[[dict[str, str]], np.ndarray]] | None = None
 
     @property
     def label(self) -> str:
@@ -291,14 +298,24 @@ def filter_program(text: str, parsed: ParsedProgram, compensator: Compensator) -
 
     replacements: list[tuple[Span, str]] = []
     kept, flagged = [], list(parsed.flagged)
-    for i, t in enumerate(targets):
+    written: dict[int, dict[str, str]] = {}  # id(target) -> the texts of its numbers after filtering
+    for i in _frames_first(targets, flagged):
+        t = targets[i]
         pose, q, status = answers[i]
         if status != "ok":
             t.status = status
             flagged.append(t)
             continue
+        frame_moved = False
+        if t.frame_source is not None:
+            # Built at run time on another target's literal: on the frame as written now.
+            src, frame_of = t.frame_source
+            texts = written.get(id(src))
+            if texts is not None and any(texts[k] != src.spans[k].text for k in texts):
+                t.base_T_frame = frame_of(texts)
+                frame_moved = True
         if t.kind == CARTESIAN:
-            changed = pose_changed(t.base_T_tool, pose) or (
+            changed = frame_moved or pose_changed(t.base_T_tool, pose) or (
                 q is not None and t.joints is not None and np.max(np.abs(q - t.joints)) > JOINT_TOL)
             t.change = float(np.linalg.norm(pose[:3, 3] - t.base_T_tool[:3, 3]))
         else:
@@ -306,9 +323,43 @@ def filter_program(text: str, parsed: ParsedProgram, compensator: Compensator) -
             t.change = float(np.max(np.abs(q - t.joints)))
         t.status = "ok" if changed else "unchanged"
         kept.append(t)
+        texts = {k: sp.text for k, sp in t.spans.items()}
         if changed:
             for key, new in parsed.writer(t, pose, q).items():
+                texts[key] = new
                 if new != t.spans[key].text:
                     replacements.append((t.spans[key], new))
+        written[id(t)] = texts
+    position = {id(t): i for i, t in enumerate(targets)}
+    kept.sort(key=lambda t: position[id(t)])  # program order
     return FilterResult(_apply(text, replacements), parsed.dialect, kept, flagged, parsed.warnings)
 
+
+def _frames_first(targets: list[ProgramTarget], flagged: list[ProgramTarget]) -> list[int]:
+    """Indices of ``targets`` with every target after the one its frame is built on.
+
+    A target whose frames depend on each other in a cycle cannot be written consistently: it is
+    moved to ``flagged`` (status set) and left out.
+    """
+    index = {id(t): i for i, t in enumerate(targets)}
+    order, state = [], {}  # state: 1 visiting, 2 done
+
+    def visit(i: int) -> bool:
+        if state.get(i) == 2:
+            return True
+        if state.get(i) == 1:
+            return False
+        state[i] = 1
+        src = targets[i].frame_source
+        ok = src is None or id(src[0]) not in index or visit(index[id(src[0])])
+        state[i] = 2
+        if ok:
+            order.append(i)
+        else:
+            targets[i].status = "its frame is built on a target that is built on it (a cycle); not compensated"
+            flagged.append(targets[i])
+        return ok
+
+    for i in range(len(targets)):
+        visit(i)
+    return order

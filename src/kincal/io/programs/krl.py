@@ -231,6 +231,7 @@ def parse_krl(text: str, robot: Robot, file: str = "<program>", companion: tuple
     data: dict[str, np.ndarray | None] = {}  # TOOL_DATA[n] / BASE_DATA[n] assigned in the program
     inline: list[tuple[str, _Agg, str, int, _State]] = []  # (type, aggregate, file, line, state)
     modified: dict[str, str] = {}  # name -> where the code changes a component (XP1.X = ...)
+    as_frame: dict[str, str] = {}  # FRAME variable -> where it is made a $TOOL / $BASE (or TOOL_DATA / BASE_DATA)
 
     for t, f in src:
         mk = masks[f]
@@ -276,6 +277,9 @@ def parse_krl(text: str, robot: Robot, file: str = "<program>", companion: tuple
                 lhs = re.sub(r"\s+", "", am.group(1)).upper()
                 rhs_start = off + am.start(2)
                 rhs = am.group(2).strip()
+                frame_lhs = lhs in ("$TOOL", "$BASE") or lhs.startswith(("TOOL_DATA[", "BASE_DATA["))
+                if frame_lhs and rhs.lower() in values:
+                    as_frame.setdefault(rhs.lower(), f"the {lhs} of {f} line {line}")
                 if lhs in ("$TOOL", "$BASE"):
                     val, why = _eval_frame(t, mk, rhs, rhs_start, data, values)
                     _set(state, lhs[1:], val, rhs, why)
@@ -425,6 +429,12 @@ def parse_krl(text: str, robot: Robot, file: str = "<program>", companion: tuple
         if len(vals) > 1:
             flagged.append(ProgramTarget(CARTESIAN, v.name, line_of(text, v.agg.start), {},
                                          status="declared more than once"))
+            continue
+        if v.uses and v.name.lower() in as_frame:
+            # Rewriting it would move every target taught in that frame with it.
+            flagged.append(ProgramTarget(CARTESIAN, v.name, line_of(text, v.agg.start), {},
+                                         status=f"also {as_frame[v.name.lower()]}; one value cannot be both a "
+                                         "target and the frame of others"))
             continue
         if not v.uses:
             if src or v.type in _CART_TYPES:

@@ -54,6 +54,11 @@ def T_to_pose(T: np.ndarray, near=None) -> np.ndarray:
     return np.concatenate([T[:3, 3] / 1000.0, r])
 
 
+def _pose_of_texts(texts: dict[str, str]) -> np.ndarray:
+    """4×4 (mm) of a pose literal's number texts (keys ``x`` … ``rz``)."""
+    return pose_to_T([float(texts[k]) for k in ("x", "y", "z", "rx", "ry", "rz")])
+
+
 def _literal(text, masked, a, b):
     """``(kind, leaves)`` of a pose literal ``p[...]`` or joint list ``[...]`` spanning [a, b), else None."""
     s = masked[a:b]
@@ -107,7 +112,8 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
     tcp, tcp_why = default_tool, "set_tcp is not called before this move (the TCP would come from the installation)"
     if default_tool is not None and not any(what == "tcp" for _, what, _ in events[:1]):
         warnings.append("the --tool TCP is used until the first set_tcp")
-    uses: dict[int, list] = {}  # offset of the literal -> [(line, kind, leaves, tcp, frame, name)]
+    uses: dict[int, list] = {}  # offset of the literal -> [(line, kind, leaves, tcp, frame, name, frame name)]
+    tcp_names: dict[str, int] = {}  # variable set as the TCP -> first line
     for offset, what, m in events:
         line = line_of(text, offset)
         close = matching(masked, m.end() - 1, "(", ")")
@@ -117,6 +123,8 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
         if what == "tcp":
             a, b = args[0]
             lit = _literal(text, masked, a, b) or value_of(masked[a:b].strip())
+            if lit is not None and not _literal(text, masked, a, b):
+                tcp_names.setdefault(masked[a:b].strip(), line)
             if lit is None or lit[0] != CARTESIAN:
                 tcp, tcp_why = None, f"the TCP set on line {line} ({masked[a:b].strip()}) cannot be evaluated"
                 if default_tool is not None:
@@ -127,7 +135,7 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
             continue
         for a, b in args[:2 if m.group(1) == "movec" else 1]:
             arg = masked[a:b].strip()
-            frame = np.eye(4)
+            frame, frame_name = np.eye(4), None
             ik_call = re.match(r"get_inverse_kin\s*\(", arg)
             if ik_call:
                 # movej(get_inverse_kin(pose, ...)): the joints the controller solves for a pose,
@@ -151,6 +159,8 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
                                            "in this script", file=file, row=line,
                                            hint="assign the frame a p[...] literal or move to a literal pose")
                 frame = pose_to_T([float(x.text) for x in flit[1]])
+                if not _literal(text, masked, *fa):
+                    frame_name = masked[fa[0]:fa[1]].strip()
                 a, b = fb
                 arg = masked[a:b].strip()
             lit = _literal(text, masked, a, b)
@@ -170,13 +180,19 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
             if kind == CARTESIAN and tcp is None:
                 raise KincalInputError(f"cannot compensate {name or 'the target'}: {tcp_why}", file=file, row=line,
                                        hint="call set_tcp(p[...]) with the TCP before the move")
-            uses.setdefault(leaves[0].start, []).append((line, kind, leaves, tcp, frame, name))
+            uses.setdefault(leaves[0].start, []).append((line, kind, leaves, tcp, frame, name, frame_name))
 
     targets = []
     flange_T_tcp0 = np.eye(4)  # UR's DH flange frame is the controller's tool flange (docs/programs.md)
+    frame_names: list[tuple[ProgramTarget, str]] = []
     for us in uses.values():
-        line, kind, leaves, tcp, frame, name = us[0]
+        line, kind, leaves, tcp, frame, name, frame_name = us[0]
         row = line_of(text, leaves[0].start)
+        if name is not None and name in tcp_names:
+            # Rewriting the variable would change the TCP of every move after set_tcp(name).
+            flagged.append(ProgramTarget(kind, name, row, {}, status=f"also the TCP (set_tcp on line "
+                                         f"{tcp_names[name]}); one value cannot be both"))
+            continue
         if len({(None if u[3] is None else u[3].round(9).tobytes(), u[4].round(9).tobytes()) for u in us}) > 1:
             flagged.append(ProgramTarget(kind, name, row, {}, status="used with different TCPs / frames (lines "
                                          + ", ".join(str(u[0]) for u in us) + ")"))
@@ -188,12 +204,20 @@ def parse_urscript(text: str, robot: Robot, file: str = "<program>", default_too
             t = ProgramTarget(CARTESIAN, name, row, spans, base_T_tool=frame @ pose_to_T(vals), flange_T_tool=tool,
                               base_T_frame=frame, seed=np.deg2rad(DEFAULT_SEED_DEG), uses=[u[0] for u in us],
                               extra={"pose": vals})
+            if frame_name is not None:
+                frame_names.append((t, frame_name))
         else:
             if tcp is None:
                 warnings.append(f"line {line}: joint target before any set_tcp; compensated at the tool flange")
             spans = {f"j{k + 1}": x.span() for k, x in enumerate(leaves)}
             t = ProgramTarget(JOINT, name, row, spans, joints=vals, flange_T_tool=tool, uses=[u[0] for u in us])
         targets.append(t)
+
+    # pose_trans(A, ...) with A a target too: the controller builds the move on A as filtered.
+    by_name = {t.name: t for t in targets if t.name is not None and t.kind == CARTESIAN}
+    for t, frame_name in frame_names:
+        if frame_name in by_name:
+            t.frame_source = (by_name[frame_name], _pose_of_texts)
 
     def writer(t: ProgramTarget, base_T_tool, q):
         if t.kind == JOINT:
