@@ -829,21 +829,34 @@ def test_sigterm_at_publication_leaves_nothing(writer, bad_ws, capsys, monkeypat
 
 
 @pytest.fixture(scope="module")
-def ur_twin(tmp_path_factory):
-    """A UR5e calibration (zrm, seed 11) with the simulator's true arm, and its nominal TCP model."""
+def twins(tmp_path_factory):
+    """``twins(name)``: a calibration of the built-in arm (zrm, seed 11) with the simulator's true
+    arm: (CAL.json path, Calibration, truth, nominal TCP model, validation mean error mm); cached."""
     from kincal.calibration.calibrate import calibrate
     from kincal.compensation.targets import tcp_models
     from kincal.io.calfile import load_calibration, save_calibration
     from kincal.robots import load_robot
     from kincal.sim.simulate import simulate_sets
 
-    robot = load_robot("ur5e")
-    sets, truth = simulate_sets(robot, (60, 40), seed=11)
-    res = calibrate(robot, sets[0], method="zrm", validation=sets[1])
-    path = tmp_path_factory.mktemp("ur") / "ur5e.json"
-    save_calibration(res, path)
-    cal = load_calibration(path)
-    return path, cal, truth, tcp_models(cal)[1], res.validation["after"]["pos_mean"]
+    made = {}
+
+    def twin(name):
+        if name not in made:
+            robot = load_robot(name)
+            sets, truth = simulate_sets(robot, (60, 40), seed=11)
+            res = calibrate(robot, sets[0], method="zrm", validation=sets[1])
+            path = tmp_path_factory.mktemp("twin") / f"{name}.json"
+            save_calibration(res, path)
+            cal = load_calibration(path)
+            made[name] = (path, cal, truth, tcp_models(cal)[1], res.validation["after"]["pos_mean"])
+        return made[name]
+
+    return twin
+
+
+@pytest.fixture(scope="module")
+def ur_twin(twins):
+    return twins("ur5e")
 
 
 def _ur_true_errors(cal, truth, nom, src_text, out_text, q_start):
@@ -917,3 +930,29 @@ def test_urscript_and_krl_variables_that_are_also_frames_are_flagged():
     assert [(t.name, t.status) for t in parsed.flagged] == [
         ("XF", "also the $BASE of t.src line 3; one value cannot be both a target and the frame of others")]
     assert [t.name for t in parsed.targets] == ["XP1"]
+
+
+def test_joint_targets_at_a_wrist_singularity_are_compensated_keeping_the_programmed_split(twins, tmp_path, capsys):
+    """KRL's ``XHOME {0, -90, 90, 0, 0, 0}`` (A5 = 0) was flagged singular, so ``filter`` exited 3 on
+    nearly every KRL program. A joint target there is compensated keeping its A4/A6 split (the
+    position exact, the orientation in every direction the wrist can turn); a Cartesian target at
+    the same pose stays flagged (A4 + A6 can be shared any way: the pose does not say how)."""
+    from kincal.compensation.targets import compensate, compensate_joints
+
+    path, cal, truth, nom, validation = twins("kuka-kr6-r900")
+    qs = np.deg2rad([[0, -90, 90, 0, 0, 0], [10, -80, 100, 30, 0, -20], [0, -90, 90, 0, 0.5, 0],
+                     [10.5, -80, 100, 0, 35, -20]])
+    c = compensate_joints(cal, qs)
+    assert list(c.status) == ["ok"] * 4
+    assert np.abs(np.rad2deg(c.dq)).max() < 1.0  # a calibration's correction, no A4/A6 swing
+    desired = cal.tracker_T_base @ nom.fk(qs)
+    before = np.linalg.norm(truth.true_poses(qs)[:, :3, 3] - desired[:, :3, 3], axis=1)
+    after = np.linalg.norm(truth.true_poses(c.q)[:, :3, 3] - desired[:, :3, 3], axis=1)
+    assert before.min() > 1.0 and after.max() <= 1.2 * validation, (before, after)
+    assert compensate(cal, nom.fk(qs[:2]), qs[:2]).status.tolist() == ["singular", "singular"]
+    # The sample KRL module (XHOME and an inline axis target) filters with exit 0.
+    for ext in (".src", ".dat"):
+        shutil.copy(PROGRAMS / f"pick{ext}", tmp_path / f"pick{ext}")
+    (tmp_path / "out").mkdir()
+    assert main(["filter", str(path), str(tmp_path / "pick.dat"), "-o", str(tmp_path / "out" / "pick.dat")]) == 0
+    assert "0 flagged" in capsys.readouterr().out

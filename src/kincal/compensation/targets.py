@@ -367,6 +367,47 @@ def compensate_joints(calibration, q_program: np.ndarray, *, flange_T_tool: np.n
     """
     robot, _ = compensation_robots(calibration)
     qp = _joints(q_program, robot.n_joints, "program joints")
-    _, nom_model = tcp_models(calibration, flange_T_tool)
-    return compensate(calibration, nom_model.fk(robot.to_model_joints(qp)), qp, flange_T_tool=flange_T_tool,
-                      payload_kg=payload_kg, position_only=position_only)
+    cal_model, nom_model = tcp_models(calibration, flange_T_tool, payload_kg)
+    T_d = nom_model.fk(robot.to_model_joints(qp))
+    c = compensate(calibration, T_d, qp, flange_T_tool=flange_T_tool, payload_kg=payload_kg,
+                   position_only=position_only)
+    swing = np.abs(c.dq * joint_scale(cal_model)).max(axis=1) > _MAX_CORRECTION_RAD
+    redo = np.flatnonzero((c.status == "singular") | swing)
+    if position_only or redo.size == 0:
+        return c
+    return _keep_split(c, redo, cal_model, nom_model, T_d, qp, robot)
+
+
+_SPLIT_RCONDS = (1e-3, 1e-2, 5e-2)  # refine_ik's singular-value cuts tried, smallest first
+
+
+def _keep_split(c: Compensation, rows: np.ndarray, cal_model, nom_model, T_d, qp, robot) -> Compensation:
+    """``c`` with ``rows`` (joint targets at or next to a wrist singularity) solved keeping the
+    programmed split of the redundant pair.
+
+    There (A5 ≈ 0: A4 and A6 turn about one line) the exact solution, when there is one, swings
+    A4 against A6 by far more than any calibration's correction, and the Cartesian pose alone does
+    not say how to share A4 + A6. The program's joints do: the least joint motion from them that
+    puts the calibrated TCP on the position and corrects the orientation in every direction the
+    wrist can turn there (:func:`~kincal.kinematics.ik.refine_ik`, its singular-value cut raised
+    until the correction stays a calibration's size). The row is ``ok`` when the position is met
+    and the orientation left about the lost axis is within a calibration's size; its
+    ``rotation_residual_rad`` says how much is left.
+    """
+    opts = {"limits": robot.limits, "joint_map": robot.controller}
+    reach = arm_reach(nom_model, robot.limits)
+    rot_limit = Thresholds().length_limit(reach) / max(reach, 1.0)
+    q, status = c.q.copy(), c.status.copy()
+    pos, rot = c.position_residual_mm.copy(), c.rotation_residual_rad.copy()
+    todo = rows
+    for rcond in _SPLIT_RCONDS:
+        if todo.size == 0:
+            break
+        r = refine_ik(cal_model, T_d[todo], qp[todo], rcond=rcond, **opts)
+        small = np.abs((r.q - qp[todo]) * joint_scale(cal_model)).max(axis=1) <= _MAX_CORRECTION_RAD
+        good = small & (r.position_error_mm <= _TOL_MM) & (r.rotation_error_rad <= rot_limit)
+        g = todo[good]
+        q[g], status[g], pos[g], rot[g] = r.q[good], "ok", r.position_error_mm[good], r.rotation_error_rad[good]
+        todo = todo[~good]
+    return Compensation(q=q, status=status, position_residual_mm=pos, rotation_residual_rad=rot, dq=q - qp,
+                        nominal_T_commanded=nom_model.fk(robot.to_model_joints(q)))
