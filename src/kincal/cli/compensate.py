@@ -35,8 +35,10 @@ EXIT_FLAGGED = 3
                    "the calibrated target")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a calibration "
                                              "with compliance (dynamics form); default the calibration's")
+@click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
+              help="unit of the x,y,z columns (positions plausibly in metres are refused when read as mm)")
 @ANGLE_UNIT
-def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spec, payload, angle_unit):
+def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spec, payload, length_unit, angle_unit):
     """Compensate TARGETS.csv with the calibration CAL.json: commands the real arm follows accurately.
 
     TARGETS.csv has x,y,z (mm) and optionally qw,qx,qy,qz (unit quaternion, scalar first) in the
@@ -56,7 +58,8 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
     import numpy as np
 
     from ..calibration.compliance import parse_mass
-    from ..compensation.targets import compensate, compensate_joints, parse_tool
+    from ..calibration.quality import arm_reach
+    from ..compensation.targets import check_length_unit, compensate, compensate_joints, parse_tool
     from ..io.calfile import load_calibration
     from ..io.measurements import joint_table_columns, read_targets, write_table
     from ..kinematics.transforms import inv_T, make_T, matrix_to_quat, quat_to_matrix
@@ -78,7 +81,11 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
         if tg.position is None:
             comp = compensate_joints(calib, tg.q, flange_T_tool=flange_T_tool, payload_kg=payload_kg)
         else:
-            T = make_T(None if tg.quaternion is None else quat_to_matrix(tg.quaternion), tg.position)
+            position = tg.position * (1000.0 if length_unit == "m" else 1.0)
+            # compensate() checks base-frame targets too; here the file is named, in the frame it is in.
+            check_length_unit(position, arm_reach(robot.model, robot.limits), f"the targets ({frame} frame)",
+                              targets)
+            T = make_T(None if tg.quaternion is None else quat_to_matrix(tg.quaternion), position)
             if frame == "tracker":
                 T = inv_T(calib.tracker_T_base) @ T
             seed = None
@@ -102,36 +109,14 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
             cols += [(c, qt[:, k], "quaternion") for k, c in enumerate(("qw", "qx", "qy", "qz"))]
             cols += status_cols
         write_table(dest, cols)
-    if tg.q is not None and tg.position is not None:
-        _warn_foreign_joints(targets, tg, comp, rev, robot.name)
-    bad = np.flatnonzero(~comp.ok)
-    n = len(comp.status)
-    ok_rows = comp.ok
-    dq_max = np.abs(comp.dq[ok_rows][:, rev]).max() if ok_rows.any() and rev.any() else 0.0
-    console.print(f"compensated {n} target(s) with {cal}: {n - bad.size} ok, {bad.size} flagged; "
-                  f"largest joint correction {np.rad2deg(dq_max):.4f} deg; wrote {output_path}", markup=False)
-    if bad.size:
-        kinds = ", ".join(f"{k} {v}" for k, v in zip(*np.unique(comp.status[bad], return_counts=True)))
-        lines = ", ".join(str(r) for r in tg.rows[bad[:10]]) + (" …" if bad.size > 10 else "")
-        err_console.print(f"[yellow]warning:[/yellow] {escape(targets)}: {bad.size} row(s) not compensated ({kinds}); "
-                          f"line(s) {lines} — see the status column")
-        return EXIT_FLAGGED
-    return 0
-
-
-_FOREIGN_DEG = 1.0  # program joints this far from every nominal solution of their target are not its joints
-
-
-def _warn_foreign_joints(targets, tg, comp, rev, robot_name):
-    """Warn when the q columns are not a nominal solution of x,y,z (a program of another arm or tool)."""
-    import numpy as np
-
-    q_nominal = comp.q - comp.dq
-    off = np.where(rev, np.rad2deg(np.abs(q_nominal - tg.q)), 0.0).max(axis=1)
-    far = np.flatnonzero(off > _FOREIGN_DEG)
-    if far.size:
-        lines = ", ".join(str(r) for r in tg.rows[far[:10]]) + (" …" if far.size > 10 else "")
-        err_console.print(f"[yellow]warning:[/yellow] {escape(targets)}: the q columns of {far.size} row(s) are not a "
-                          f"solution of their x,y,z on {robot_name} with this --tool (up to {off.max():.1f} deg away; "
-                          f"line(s) {lines}); the nominal solution nearest them was used — is the file for this robot "
-                          "and tool?", soft_wrap=True)
+    n, n_ok = len(comp.status), int(comp.ok.sum())
+    if n_ok and rev.any():
+        largest = f"largest joint correction {np.rad2deg(np.abs(comp.dq[comp.ok][:, rev]).max()):.4f} deg"
+    else:
+        largest = "no joint correction (no target compensated)" if not n_ok else "no revolute joint"
+    console.print(f"compensated {n} target(s) with {cal}: {n_ok} ok, {n - n_ok} flagged; {largest}; wrote "
+                  f"{output_path}", markup=False)
+    for w in comp.warnings:  # the library's warnings, rows named by their lines in TARGETS
+        err_console.print(f"[yellow]warning:[/yellow] {escape(targets)}: {escape(w.message(tg.rows, 'line'))}",
+                          soft_wrap=True)
+    return 0 if n_ok == n else EXIT_FLAGGED

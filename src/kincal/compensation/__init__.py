@@ -7,6 +7,7 @@ gives the frames.
 
 from .targets import (
                       Compensation,
+                      CompensationWarning,
                       compensate,
                       compensate_joints,
                       compensation_robots,
@@ -15,5 +16,5 @@ from .targets import (
                       tcp_models,
 )
 
-__all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "parse_tool",
-           "tcp_models"]
+__all__ = ["Compensation", "CompensationWarning", "compensate", "compensate_joints", "compensation_robots",
+           "flange_alignment", "parse_tool", "tcp_models"]

@@ -21,7 +21,7 @@ Frames (see ``docs/compensation.md``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,12 +33,41 @@ from ..kinematics.transforms import inv_T, is_rigid, make_T
 from ..robots.flange import tool_flange
 from ..units import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
-__all__ = ["Compensation", "compensate", "compensate_joints", "compensation_robots", "flange_alignment", "tcp_models",
-           "parse_tool"]
+__all__ = ["Compensation", "CompensationWarning", "compensate", "compensate_joints", "compensation_robots",
+           "flange_alignment", "tcp_models", "parse_tool", "check_length_unit"]
 
 _ALIGNMENT_SAMPLES = 256
 _MAX_CORRECTION_RAD = np.deg2rad(5.0)  # a joint correction beyond this is a singular swing, not a calibration's
 _TOL_MM = 1e-6  # the IK's default position tolerance, the one every compensated row is held to
+
+
+@dataclass(frozen=True, eq=False)
+class CompensationWarning:
+    """A warning about some rows of a :class:`Compensation`.
+
+    Attributes
+    ----------
+    kind : str
+        ``"flagged"`` (rows not compensated) or ``"foreign-joints"`` (program joints that are not a
+        solution of their target on this robot and TCP).
+    text : str
+        The message, without the rows it is about.
+    rows : (k,) ndarray of int
+        0-based rows.
+    """
+
+    kind: str
+    text: str
+    rows: np.ndarray
+
+    def message(self, labels=None, noun: str = "row") -> str:
+        """The message naming its rows by ``labels[row]`` (default: 1-based row numbers), at most ten."""
+        labels = self.rows + 1 if labels is None else np.asarray(labels)[self.rows]
+        where = ", ".join(str(v) for v in labels[:10]) + (" …" if len(labels) > 10 else "")
+        return f"{self.text} ({noun}(s) {where})"
+
+    def __str__(self) -> str:
+        return self.message()
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +88,9 @@ class Compensation:
     nominal_T_commanded : (N, 4, 4) ndarray
         Nominal ``base_T_tool`` of ``q``: the filtered target to send to a controller that keeps
         its nominal model (mm).
+    warnings : tuple of CompensationWarning
+        What to check before using the answer (rows not compensated, program joints of another
+        robot or tool); ``str(w)`` is the message. ``kincal compensate`` prints exactly these.
     """
 
     q: np.ndarray
@@ -67,6 +99,7 @@ class Compensation:
     rotation_residual_rad: np.ndarray
     dq: np.ndarray
     nominal_T_commanded: np.ndarray
+    warnings: tuple[CompensationWarning, ...] = field(default=())
 
     @property
     def ok(self) -> np.ndarray:
@@ -209,6 +242,46 @@ def _check_poses(T, n_rows=None):
     return T
 
 
+# Every target this close to its frame's origin (a fraction of the reach) is a file in metres; every
+# one this far (a multiple of the reach) a file in micrometres: no real program looks like either.
+_METRES_FRACTION = 0.01
+_MICROMETRES_FACTOR = 100.0
+
+
+def check_length_unit(positions_mm: np.ndarray, reach_mm: float, where: str = "the targets",
+                      file: str | None = None) -> None:
+    """Refuse target positions that are plausibly in another unit than mm.
+
+    Parameters
+    ----------
+    positions_mm : (N, 3) array
+        The positions as read (mm), in the frame they are given in.
+    reach_mm : float
+        The arm's reach (:func:`kincal.calibration.quality.arm_reach`).
+
+    Raises
+    ------
+    KincalInputError
+        Every position within 1 % of the reach of the frame's origin (metres read as mm: an arm's
+        targets are not all inside its base, nor a tracker's inside the tracker), or every one
+        farther than 100 × the reach (micrometres).
+    """
+    p = np.atleast_2d(np.asarray(positions_mm, float))
+    if not len(p) or not np.all(np.isfinite(p)):
+        return
+    d = np.linalg.norm(p, axis=1)
+    if d.max() <= _METRES_FRACTION * reach_mm:
+        raise KincalInputError(
+            f"every position of {where} is within {d.max():.3g} mm of the frame's origin, {d.max() / reach_mm:.2%} "
+            f"of the arm's reach ({reach_mm:.0f} mm)", file=file, column="x",
+            hint="positions look like metres; kincal expects mm (kincal compensate --length-unit m reads metres)")
+    if d.min() >= _MICROMETRES_FACTOR * reach_mm:
+        raise KincalInputError(
+            f"every position of {where} is {d.min() / reach_mm:.0f} × the arm's reach ({reach_mm:.0f} mm) or more "
+            "from the frame's origin", file=file, column="x",
+            hint="positions look like micrometres; kincal expects mm (divide by 1000)")
+
+
 def _joints(q, n, what):
     q = np.atleast_2d(np.asarray(q, dtype=float))
     if q.ndim != 2 or q.shape[1] != n:
@@ -252,11 +325,17 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
     -------
     Compensation
         Rows the calibrated model cannot reach to 1e-6 mm / 1e-6 rad keep their best joints and a
-        status other than ``ok``.
+        status other than ``ok``; ``warnings`` says what to check.
+
+    Raises
+    ------
+    KincalInputError
+        Targets plausibly not in mm (:func:`check_length_unit`).
     """
     robot, nominal = compensation_robots(calibration)
     n = robot.n_joints
     T_d = _check_poses(base_T_tool_desired)
+    check_length_unit(T_d[:, :3, 3], arm_reach(nominal.model, robot.limits), "the targets (base frame)")
     cal_model, nom_model = tcp_models(calibration, flange_T_tool, payload_kg)
     # Both solves run in controller joints: the limits are the controller's, and so are q in and out.
     opts = {"limits": robot.limits, "joint_map": robot.controller}
@@ -316,9 +395,35 @@ def compensate(calibration, base_T_tool_desired: np.ndarray, q_program: np.ndarr
         pos = solve_ik(cal_model, T_d[bad], q_nom[bad], position_only=True, reference=q_ref[bad],
                        weights=redundancy_weights(cal_model, q_ref[bad], True, robot.controller), **opts)
         cal = _merge(cal, pos, bad[pos.ok], pos.ok, cal_model, T_d, robot)
-    return Compensation(q=cal.q, status=cal.status, position_residual_mm=cal.position_error_mm,
+    warnings = ()
+    if q_program is not None and not program_solves.all():
+        # Program joints farther from their target than a real arm can be from its nominal: the
+        # data is another robot's, tool's or frame's (at a singularity a nominal solution can be
+        # degrees away from the joints the arm has, so the test is on the pose, not the joints).
+        away = np.flatnonzero(~program_solves)
+        e = pose_error(nom_model, T_d[away], robot.to_model_joints(qp[away]))
+        off = f"up to {np.linalg.norm(e[:, :3], axis=1).max():.1f} mm"
+        if not position_only:
+            off += f", {np.rad2deg(np.linalg.norm(e[:, 3:], axis=1).max()):.1f} deg"
+        warnings = (CompensationWarning(
+            "foreign-joints", f"the joints given with {away.size} target(s) do not put {nominal.name} with this "
+            f"TCP on their target ({off} away); the nominal solution nearest them was used — are the targets "
+            "for this robot, tool and frame?", away),)
+    comp = Compensation(q=cal.q, status=cal.status, position_residual_mm=cal.position_error_mm,
                         rotation_residual_rad=cal.rotation_error_rad, dq=cal.q - q_nom,
-                        nominal_T_commanded=nom_model.fk(robot.to_model_joints(cal.q)))
+                        nominal_T_commanded=nom_model.fk(robot.to_model_joints(cal.q)), warnings=warnings)
+    return _with_flagged_warning(comp)
+
+
+def _with_flagged_warning(c: Compensation) -> Compensation:
+    """``c`` with its ``flagged`` warning (rows not ``ok``) made from its status."""
+    kept = tuple(w for w in c.warnings if w.kind != "flagged")
+    bad = np.flatnonzero(~c.ok)
+    if bad.size:
+        kinds = ", ".join(f"{k} {v}" for k, v in zip(*np.unique(c.status[bad], return_counts=True)))
+        kept += (CompensationWarning("flagged", f"{bad.size} target(s) not compensated ({kinds}): their joints are "
+                                     "the best found, not a solution — see the status", bad),)
+    return replace(c, warnings=kept)
 
 
 def _within_calibration(model, limits, T_d, q, robot, position_only: bool) -> np.ndarray:
@@ -409,5 +514,6 @@ def _keep_split(c: Compensation, rows: np.ndarray, cal_model, nom_model, T_d, qp
         g = todo[good]
         q[g], status[g], pos[g], rot[g] = r.q[good], "ok", r.position_error_mm[good], r.rotation_error_rad[good]
         todo = todo[~good]
-    return Compensation(q=q, status=status, position_residual_mm=pos, rotation_residual_rad=rot, dq=q - qp,
-                        nominal_T_commanded=nom_model.fk(robot.to_model_joints(q)))
+    return _with_flagged_warning(Compensation(
+        q=q, status=status, position_residual_mm=pos, rotation_residual_rad=rot, dq=q - qp,
+        nominal_T_commanded=nom_model.fk(robot.to_model_joints(q)), warnings=c.warnings))
