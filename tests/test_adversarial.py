@@ -956,3 +956,81 @@ def test_joint_targets_at_a_wrist_singularity_are_compensated_keeping_the_progra
     (tmp_path / "out").mkdir()
     assert main(["filter", str(path), str(tmp_path / "pick.dat"), "-o", str(tmp_path / "out" / "pick.dat")]) == 0
     assert "0 flagged" in capsys.readouterr().out
+
+
+def _meas_rows(path: Path):
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _write_rows(path: Path, header, rows) -> None:
+    path.write_text(",".join(header) + "\n" + "".join(",".join(str(v) for v in r) + "\n" for r in rows))
+
+
+def test_compensate_targets_in_another_length_unit_are_refused(ws, capsys):
+    """Targets in metres read as mm were all `ok` (points inside the robot's base); in micrometres
+    all unreachable. Both are refused with one error line naming the file and the unit option, in
+    the base and the tracker frame; ``--length-unit m`` reads metres."""
+    from kincal.compensation.targets import compensate
+    from kincal.errors import KincalInputError
+    from kincal.io.calfile import load_calibration
+    from kincal.kinematics.transforms import inv_T
+
+    cal = load_calibration(ws / "cal.json")
+    rows = _meas_rows(ws / "meas.csv")[:8]
+    tracker = np.array([[float(r[k]) for k in "xyz"] for r in rows])
+    base = (inv_T(cal.tracker_T_base) @ np.c_[tracker, np.ones(len(tracker))].T).T[:, :3]
+    _write_rows(ws / "m.csv", "xyz", base / 1000.0)
+    _write_rows(ws / "mt.csv", "xyz", tracker / 1000.0)
+    _write_rows(ws / "um.csv", "xyz", base * 1000.0)
+    for argv, fragment in [(("m.csv",), "--length-unit m"), (("mt.csv", "--frame", "tracker"), "--length-unit m"),
+                           (("um.csv",), "micrometres")]:
+        line = _run_case(Case("unit", ("compensate", "cal.json", *argv, "-o", "j.csv"), 2, argv[0]), ws, capsys)
+        assert fragment in line and "look like" in line
+    assert main(["compensate", "cal.json", "m.csv", "--length-unit", "m", "-o", "j.csv"]) == 0
+    assert main(["compensate", "cal.json", "mt.csv", "--length-unit", "m", "--frame", "tracker", "-o", "j.csv"]) == 0
+    capsys.readouterr()
+    T = np.tile(np.eye(4), (len(base), 1, 1))
+    T[:, :3, 3] = base / 1000.0
+    with pytest.raises(KincalInputError, match="look like metres"):
+        compensate(cal, T, position_only=True)  # the Python API refuses them too
+
+
+def test_compensate_messages_say_what_happened_and_come_from_the_library(ws, capsys):
+    """`largest joint correction 0.0000 deg` when no row was compensated; the warning `is the file
+    for this robot and tool?` on the robot's own measured data (joints degrees from the nominal
+    solution next to a singularity, the pose within a calibration's size); the Python
+    ``compensate()`` silent where the CLI warned. Now the library returns the warnings and the
+    CLI prints exactly those."""
+    from kincal.compensation.targets import compensate
+    from kincal.io.calfile import load_calibration
+    from kincal.io.measurements import read_targets
+    from kincal.kinematics.transforms import inv_T, make_T, quat_to_matrix
+
+    # The robot's own measurements, in their frame: no warning.
+    assert main(["compensate", "cal.json", "meas.csv", "--frame", "tracker", "-o", "j.csv"]) == 0
+    out, err = capsys.readouterr()
+    assert "warning" not in err and "40 ok" in out
+    # In the wrong frame every row is unreachable: no "largest correction 0.0000".
+    assert main(["compensate", "cal.json", "meas.csv", "-o", "j.csv"]) == 3
+    out, err = capsys.readouterr()
+    assert "0.0000 deg" not in out and "no joint correction (no target compensated)" in out
+    # Joints of other rows (another program's): the library's warnings, as the CLI prints them.
+    rows = _meas_rows(ws / "meas.csv")
+    header = list(rows[0])
+    for k in range(0, len(rows) - 1, 2):
+        for j in range(1, 7):
+            rows[k][f"q{j}"], rows[k + 1][f"q{j}"] = rows[k + 1][f"q{j}"], rows[k][f"q{j}"]
+    _write_rows(ws / "swapped.csv", header, [[r[h] for h in header] for r in rows])
+    code = main(["compensate", "cal.json", "swapped.csv", "--frame", "tracker", "-o", "j.csv"])
+    err = capsys.readouterr().err
+    cal = load_calibration(ws / "cal.json")
+    tg = read_targets(ws / "swapped.csv", n_joints=6)
+    c = compensate(cal, inv_T(cal.tracker_T_base) @ make_T(quat_to_matrix(tg.quaternion), tg.position), tg.q)
+    assert c.warnings and c.warnings[0].kind == "foreign-joints" and len(c.warnings[0].rows) == len(rows)
+    assert "for this robot, tool and frame" in str(c.warnings[0])
+    printed = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert printed == [f"warning: swapped.csv: {w.message(tg.rows, 'line')}" for w in c.warnings]
+    assert code == (3 if (~c.ok).any() else 0)
