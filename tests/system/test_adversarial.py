@@ -823,3 +823,217 @@ def test_sigterm_at_publication_leaves_nothing(writer, bad_ws, capsys, monkeypat
     assert code == 143, f"{cid}: exit {code}: {err}"
     assert "Traceback" not in out + err
     assert _snapshot(bad_ws) == before
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: trust, round two — program targets built on other targets, joint targets at a
+# wrist singularity, compensate's messages, targets in the wrong unit
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def twins(tmp_path_factory):
+    """``twins(name)``: a calibration of the built-in arm (zrm, seed 11) with the simulator's true
+    arm: (CAL.json path, Calibration, truth, nominal TCP model, validation mean error mm); cached."""
+    from kincal.calibration.calibrate import calibrate
+    from kincal.compensation.targets import tcp_models
+    from kincal.io.calfile import load_calibration, save_calibration
+    from kincal.robots import load_robot
+    from kincal.sim.simulate import simulate_sets
+
+    made = {}
+
+    def twin(name):
+        if name not in made:
+            robot = load_robot(name)
+            sets, truth = simulate_sets(robot, (60, 40), seed=11)
+            res = calibrate(robot, sets[0], method="zrm", validation=sets[1])
+            path = tmp_path_factory.mktemp("twin") / f"{name}.json"
+            save_calibration(res, path)
+            cal = load_calibration(path)
+            made[name] = (path, cal, truth, tcp_models(cal)[1], res.validation["after"]["pos_mean"])
+        return made[name]
+
+    return twin
+
+
+@pytest.fixture(scope="module")
+def ur_twin(twins):
+    return twins("ur5e")
+
+
+def _ur_true_errors(cal, truth, nom, src_text, out_text, q_start):
+    """True position error (mm) of every Cartesian move of a URScript program, before and after
+    filtering: each pose solved on the nominal model from the previous one (as the controller moves)."""
+    from kincal.io.programs import CARTESIAN, parse_program
+    from kincal.kinematics.ik import ik_nearest
+
+    robot = cal.nominal_robot
+    desired = [t.base_T_tool for t in parse_program(src_text, "urscript", robot, "in.script").targets
+               if t.kind == CARTESIAN]
+    errors = []
+    for text in (src_text, out_text):
+        qs, e = [np.asarray(q_start, float)], []
+        cart = [t for t in parse_program(text, "urscript", robot, "x.script").targets if t.kind == CARTESIAN]
+        for t, Td in zip(cart, desired, strict=True):
+            qs.append(ik_nearest(nom, t.base_T_tool[None], qs[-1], limits=robot.limits).q[0])
+            e.append(np.linalg.norm(truth.true_poses(qs[-1][None])[0, :3, 3] - (cal.tracker_T_base @ Td)[:3, 3]))
+        errors.append(np.array(e))
+    return errors
+
+
+def test_urscript_offsets_on_a_compensated_frame_land_on_the_true_arm(ur_twin, tmp_path, capsys):
+    """``movel(A)`` then ``movel(pose_trans(A, p[...]))``: A is rewritten, and the controller builds
+    the offset move on the rewritten A. It used to be compensated for the original A, so the
+    correction was applied twice (1.38 mm off on this twin, 0.006 mm at A itself); chains
+    (``pose_trans(C, ...)`` with C itself written in a frame G) likewise."""
+    from kincal.io.programs.urscript import T_to_pose
+
+    path, cal, truth, nom, validation = ur_twin
+    q0 = np.deg2rad([0, -90, 90, -90, -90, 0]) + np.array([0.2, 0.1, -0.2, 0.1, 0.3, 0.2])
+    A = nom.fk(q0[None])[0]
+    fmt = lambda v: ", ".join(f"{x:.7f}" for x in v)  # noqa: E731
+    src = "\n".join(["def m():", f"  set_tcp(p[{fmt(T_to_pose(nom.tool))}])", f"  global A = p[{fmt(T_to_pose(A))}]",
+                     f"  global C = p[{fmt(T_to_pose(A) + [0.02, 0, -0.03, 0, 0, 0])}]",
+                     "  global G = p[0.01, -0.02, 0.01, 0, 0, 0.05]", f"  movej([{fmt(q0)}])", "  movel(A)",
+                     "  movel(pose_trans(A, p[0, 0, 0.05, 0, 0, 0]))", "  movel(pose_trans(G, C))",
+                     "  movel(pose_trans(C, p[0.03, 0, 0, 0, 0, 0.2]))", "end", ""])
+    (tmp_path / "m.script").write_text(src)
+    assert main(["filter", str(path), str(tmp_path / "m.script"), "-o", str(tmp_path / "o.script")]) == 0
+    capsys.readouterr()
+    before, after = _ur_true_errors(cal, truth, nom, src, (tmp_path / "o.script").read_text(), q0)
+    assert len(after) == 4 and before.min() > 1.0
+    assert after.max() <= 1.2 * validation, after
+
+
+def test_urscript_and_krl_variables_that_are_also_frames_are_flagged():
+    """A URScript pose that is a move target and the TCP, a KRL FRAME that is a move target and the
+    $BASE, and URScript targets built on each other in a cycle: one value cannot serve both, so
+    they are flagged (not rewritten), with the reason."""
+    from kincal.io.programs import IdentityCompensator, filter_program, parse_program
+    from kincal.robots import load_robot
+
+    ur = load_robot("ur5e")
+    text = ("def m():\n  global T = p[0, 0, 0.1, 0, 0, 0]\n  set_tcp(T)\n  movel(T)\n"
+            "  movel(p[-0.4, -0.1, 0.3, 0, 3.14, 0])\nend\n")
+    parsed = parse_program(text, "urscript", ur, "m.script")
+    assert [(t.name, t.status) for t in parsed.flagged] == [("T", "also the TCP (set_tcp on line 3); one value "
+                                                             "cannot be both")]
+    cyc = ("def m():\n  set_tcp(p[0, 0, 0.1, 0, 0, 0])\n  global A = p[-0.4, -0.1, 0.3, 0, 3.14, 0]\n"
+           "  global B = p[0.01, 0, 0, 0, 0, 0]\n  movel(pose_trans(A, B))\n  movel(pose_trans(B, A))\nend\n")
+    parsed = parse_program(cyc, "urscript", ur, "m.script")
+    res = filter_program(cyc, parsed, IdentityCompensator())
+    assert sorted(t.name for t in res.flagged) == ["A", "B"] and not res.targets
+    assert all("cycle" in t.status for t in res.flagged) and res.text == cyc
+    kuka = load_robot("kuka-kr6-r900")
+    src = "DEF t( )\n  $TOOL = $NULLFRAME\n  $BASE = XF\n  LIN XP1\n  LIN XF\nEND\n"
+    dat = ("DEFDAT t\n  DECL FRAME XF={X 500,Y 0,Z 600,A 0,B 90,C 0}\n"
+           "  DECL E6POS XP1={X 10,Y 10,Z 0,A 0,B 0,C 0,S 2,T 2}\nENDDAT\n")
+    parsed = parse_program(dat, "krl", kuka, "t.dat", companion=(src, "t.src"))
+    assert [(t.name, t.status) for t in parsed.flagged] == [
+        ("XF", "also the $BASE of t.src line 3; one value cannot be both a target and the frame of others")]
+    assert [t.name for t in parsed.targets] == ["XP1"]
+
+
+def test_joint_targets_at_a_wrist_singularity_are_compensated_keeping_the_programmed_split(twins, tmp_path, capsys):
+    """KRL's ``XHOME {0, -90, 90, 0, 0, 0}`` (A5 = 0) was flagged singular, so ``filter`` exited 3 on
+    nearly every KRL program. A joint target there is compensated keeping its A4/A6 split (the
+    position exact, the orientation in every direction the wrist can turn); a Cartesian target at
+    the same pose stays flagged (A4 + A6 can be shared any way: the pose does not say how)."""
+    from kincal.compensation.targets import compensate, compensate_joints
+
+    path, cal, truth, nom, validation = twins("kuka-kr6-r900")
+    qs = np.deg2rad([[0, -90, 90, 0, 0, 0], [10, -80, 100, 30, 0, -20], [0, -90, 90, 0, 0.5, 0],
+                     [10.5, -80, 100, 0, 35, -20]])
+    c = compensate_joints(cal, qs)
+    assert list(c.status) == ["ok"] * 4
+    assert np.abs(np.rad2deg(c.dq)).max() < 1.0  # a calibration's correction, no A4/A6 swing
+    desired = cal.tracker_T_base @ nom.fk(qs)
+    before = np.linalg.norm(truth.true_poses(qs)[:, :3, 3] - desired[:, :3, 3], axis=1)
+    after = np.linalg.norm(truth.true_poses(c.q)[:, :3, 3] - desired[:, :3, 3], axis=1)
+    assert before.min() > 1.0 and after.max() <= 1.2 * validation, (before, after)
+    assert compensate(cal, nom.fk(qs[:2]), qs[:2]).status.tolist() == ["singular", "singular"]
+    # The sample KRL module (XHOME and an inline axis target) filters with exit 0.
+    for ext in (".src", ".dat"):
+        shutil.copy(PROGRAMS / f"pick{ext}", tmp_path / f"pick{ext}")
+    (tmp_path / "out").mkdir()
+    assert main(["filter", str(path), str(tmp_path / "pick.dat"), "-o", str(tmp_path / "out" / "pick.dat")]) == 0
+    assert "0 flagged" in capsys.readouterr().out
+
+
+def _meas_rows(path: Path):
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _write_rows(path: Path, header, rows) -> None:
+    path.write_text(",".join(header) + "\n" + "".join(",".join(str(v) for v in r) + "\n" for r in rows))
+
+
+def test_compensate_targets_in_another_length_unit_are_refused(ws, capsys):
+    """Targets in metres read as mm were all `ok` (points inside the robot's base); in micrometres
+    all unreachable. Both are refused with one error line naming the file and the unit option, in
+    the base and the tracker frame; ``--length-unit m`` reads metres."""
+    from kincal.compensation.targets import compensate
+    from kincal.errors import KincalInputError
+    from kincal.io.calfile import load_calibration
+    from kincal.kinematics.transforms import inv_T
+
+    cal = load_calibration(ws / "cal.json")
+    rows = _meas_rows(ws / "meas.csv")[:8]
+    tracker = np.array([[float(r[k]) for k in "xyz"] for r in rows])
+    base = (inv_T(cal.tracker_T_base) @ np.c_[tracker, np.ones(len(tracker))].T).T[:, :3]
+    _write_rows(ws / "m.csv", "xyz", base / 1000.0)
+    _write_rows(ws / "mt.csv", "xyz", tracker / 1000.0)
+    _write_rows(ws / "um.csv", "xyz", base * 1000.0)
+    for argv, fragment in [(("m.csv",), "--length-unit m"), (("mt.csv", "--frame", "tracker"), "--length-unit m"),
+                           (("um.csv",), "micrometres")]:
+        line = _run_case(Case("unit", ("compensate", "cal.json", *argv, "-o", "j.csv"), 2, argv[0]), ws, capsys)
+        assert fragment in line and "look like" in line
+    assert main(["compensate", "cal.json", "m.csv", "--length-unit", "m", "-o", "j.csv"]) == 0
+    assert main(["compensate", "cal.json", "mt.csv", "--length-unit", "m", "--frame", "tracker", "-o", "j.csv"]) == 0
+    capsys.readouterr()
+    T = np.tile(np.eye(4), (len(base), 1, 1))
+    T[:, :3, 3] = base / 1000.0
+    with pytest.raises(KincalInputError, match="look like metres"):
+        compensate(cal, T, position_only=True)  # the Python API refuses them too
+
+
+def test_compensate_messages_say_what_happened_and_come_from_the_library(ws, capsys):
+    """`largest joint correction 0.0000 deg` when no row was compensated; the warning `is the file
+    for this robot and tool?` on the robot's own measured data (joints degrees from the nominal
+    solution next to a singularity, the pose within a calibration's size); the Python
+    ``compensate()`` silent where the CLI warned. Now the library returns the warnings and the
+    CLI prints exactly those."""
+    from kincal.compensation.targets import compensate
+    from kincal.io.calfile import load_calibration
+    from kincal.io.measurements import read_targets
+    from kincal.kinematics.transforms import inv_T, make_T, quat_to_matrix
+
+    # The robot's own measurements, in their frame: no warning.
+    assert main(["compensate", "cal.json", "meas.csv", "--frame", "tracker", "-o", "j.csv"]) == 0
+    out, err = capsys.readouterr()
+    assert "warning" not in err and "40 ok" in out
+    # In the wrong frame every row is unreachable: no "largest correction 0.0000".
+    assert main(["compensate", "cal.json", "meas.csv", "-o", "j.csv"]) == 3
+    out, err = capsys.readouterr()
+    assert "0.0000 deg" not in out and "no joint correction (no target compensated)" in out
+    # Joints of other rows (another program's): the library's warnings, as the CLI prints them.
+    rows = _meas_rows(ws / "meas.csv")
+    header = list(rows[0])
+    for k in range(0, len(rows) - 1, 2):
+        for j in range(1, 7):
+            rows[k][f"q{j}"], rows[k + 1][f"q{j}"] = rows[k + 1][f"q{j}"], rows[k][f"q{j}"]
+    _write_rows(ws / "swapped.csv", header, [[r[h] for h in header] for r in rows])
+    code = main(["compensate", "cal.json", "swapped.csv", "--frame", "tracker", "-o", "j.csv"])
+    err = capsys.readouterr().err
+    cal = load_calibration(ws / "cal.json")
+    tg = read_targets(ws / "swapped.csv", n_joints=6)
+    c = compensate(cal, inv_T(cal.tracker_T_base) @ make_T(quat_to_matrix(tg.quaternion), tg.position), tg.q)
+    assert c.warnings and c.warnings[0].kind == "foreign-joints" and len(c.warnings[0].rows) == len(rows)
+    assert "for this robot, tool and frame" in str(c.warnings[0])
+    printed = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert printed == [f"warning: swapped.csv: {w.message(tg.rows, 'line')}" for w in c.warnings]
+    assert code == (3 if (~c.ok).any() else 0)
