@@ -19,7 +19,11 @@ from ..kinematics.transforms import is_rigid
 
 __all__ = [
     "CHARACTERISTIC_LENGTH_MM",
+    "FLOOR_TOL_MM",
     "Region",
+    "SamplingError",
+    "link_points",
+    "segments_cross_box",
     "paper_cube",
     "paper_regions",
     "travel_centre",
@@ -31,6 +35,8 @@ __all__ = [
 #: Length (mm) that makes the joint Jacobian's position rows commensurate with its rotation rows
 #: in the singularity test of :func:`sample_poses`: a 1 m lever, the size of a small arm's reach.
 CHARACTERISTIC_LENGTH_MM = 1000.0
+#: How far (mm) below the floor a point of the arm may lie and still count as on it (rounding).
+FLOOR_TOL_MM = 1e-6
 
 
 def frozen_transform(T, name: str) -> np.ndarray:
@@ -101,6 +107,24 @@ class Region:
         """Upper corner (3,), mm."""
         return np.asarray(self.centre) + 0.5 * np.broadcast_to(np.asarray(self.side, float), (3,))
 
+    @classmethod
+    def from_corners(cls, a, b, name: str = "") -> Region:
+        """The box with opposite corners ``a`` and ``b`` (3 numbers each, mm, any order).
+
+        Raises
+        ------
+        ValueError
+            If the corners are not finite or the box is flat along an axis.
+        """
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if a.shape != (3,) or b.shape != (3,) or not np.all(np.isfinite(a) & np.isfinite(b)):
+            raise ValueError(f"a box's corners must be 3 finite numbers each (mm), got {a!r}, {b!r}")
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        if np.any(hi <= lo):
+            axis = "xyz"[int(np.argmax(hi <= lo))]
+            raise ValueError(f"the box is flat along {axis} (both corners at {axis} = {lo['xyz'.index(axis)]:g} mm)")
+        return cls(tuple((lo + hi) / 2), tuple(hi - lo), name)
+
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Boolean (N,): which points (N, 3), mm, lie inside the box (boundary included)."""
         p = np.asarray(points, float)
@@ -111,6 +135,78 @@ class Region:
         c = ", ".join(f"{x:g}" for x in self.centre)
         s = f"{self.side:g}" if np.ndim(self.side) == 0 else " × ".join(f"{x:g}" for x in self.side)
         return f"{self.name + ' ' if self.name else ''}box centred at ({c}) mm, side {s} mm"
+
+
+class SamplingError(ValueError):
+    """:func:`sample_poses` found fewer configurations than asked for.
+
+    Attributes
+    ----------
+    found, wanted, tries : int
+        Configurations accepted, asked for, and drawn.
+    rejected : dict
+        Draws each test rejected, in the order the tests run: ``region``, ``floor``, ``keep_out``,
+        ``wrist``, ``singular``, ``accept`` (a draw is counted by the first test it fails).
+    """
+
+    def __init__(self, message: str, found: int, wanted: int, tries: int, rejected: dict):
+        super().__init__(message)
+        self.found, self.wanted, self.tries, self.rejected = found, wanted, tries, dict(rejected)
+
+
+def link_points(model: KinematicModel, q: np.ndarray) -> np.ndarray:
+    """(N, n + 2, 3): the base origin, each joint's point, the tool point — the arm as a polyline, mm.
+
+    A joint's point is the origin of its frame (:meth:`~kincal.kinematics.chain.Chain.joint_frames`),
+    a point on its axis; with the base origin and the tool point (``model.fk``) the polyline follows
+    the arm's centre line as closely as the model's frames do (an offset the convention puts off the
+    metal, e.g. a DH common normal, is followed as the model has it). ``q``: model joint values.
+    """
+    q = np.asarray(q, float)
+    origins = model.chain.joint_frames(q)[:, :, :3, 3]
+    base = np.broadcast_to(model.base[:3, 3], (len(q), 1, 3))
+    return np.concatenate([base, origins, model.fk(q)[:, None, :3, 3]], axis=1)
+
+
+def segments_cross_box(a: np.ndarray, b: np.ndarray, box: Region) -> np.ndarray:
+    """Boolean (...,): which segments ``a``–``b`` (..., 3), mm, touch the box (slab test, boundary included)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    lo, hi = box.lower, box.upper
+    flat = np.abs(d) < 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (lo - a) / d, (hi - a) / d
+    inside = (a >= lo) & (a <= hi)  # for an axis the segment does not move along
+    t_in = np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+    t_out = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+    enter, leave = np.maximum(t_in.max(axis=-1), 0.0), np.minimum(t_out.min(axis=-1), 1.0)
+    return enter <= leave
+
+
+#: Leading points of :func:`link_points` no joint moves (the base origin and joint 1's point): the
+#: floor and keep-out tests skip them (a box on the robot's foot is refused up front).
+_FIXED_POINTS = 2
+
+
+def _floor_and_keep_out(model: KinematicModel, arm: KinematicModel, qm: np.ndarray, floor_mm: float | None,
+                        keep_out) -> tuple[np.ndarray, np.ndarray]:
+    """(above the floor, clear of the keep-out boxes), (N,) each: the arm's points (``link_points`` of
+    ``arm`` — the robot with its own tool) and the target (``model``'s tool point) tested."""
+    pts = link_points(arm, qm)
+    target = model.fk(qm)[:, None, :3, 3]
+    pts = np.concatenate([pts, target], axis=1)[:, _FIXED_POINTS:]
+    above = np.ones(len(qm), bool) if floor_mm is None else np.all(pts[..., 2] >= floor_mm - FLOOR_TOL_MM, axis=1)
+    clear = np.ones(len(qm), bool)
+    for box in keep_out:
+        clear &= ~np.any(box.contains(pts), axis=1)
+        if pts.shape[1] > 1:
+            clear &= ~np.any(segments_cross_box(pts[:, :-1], pts[:, 1:], box), axis=1)
+    return above, clear
+
+
+def _rejections(rejected: dict) -> str:
+    """``"region 9120, floor 310"``: the tests that rejected draws, with their counts."""
+    return ", ".join(f"{k.replace('_', '-')} {v}" for k, v in rejected.items() if v) or "none"
 
 
 def paper_cube() -> Region:
@@ -199,7 +295,7 @@ def jacobian_min_singular_value(model: KinematicModel, q: np.ndarray, length_mm:
 def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_model: KinematicModel | None = None,
                  min_wrist_sin: float = 0.1, min_singular_value: float = 0.005, limit_margin: float = 0.0,
                  target: np.ndarray | None = None, max_tries: int = 1_000_000, batch: int = 4096,
-                 return_stats: bool = False, accept=None):
+                 return_stats: bool = False, accept=None, floor_mm: float | None = None, keep_out=()):
     """Random joint configurations inside the limits, with the target in a region, away from singularities.
 
     Controller joint values are drawn uniformly within the joint limits (which are controller
@@ -218,7 +314,16 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
       of the shoulder singularity (wrist centre near the J1 axis) or within a sine of 0.1 of the
       elbow (stretched or folded arm) or wrist singularity.
 
-    Self-collisions and collisions with the floor or cell are not checked.
+    * with ``floor_mm``, every point of the arm that a joint moves — the joint points and the tool
+      point of :func:`link_points`, and the target — lies at or above the plane ``z = floor_mm``
+      (base frame): the floor the robot stands on is ``floor_mm = 0`` when its base frame is at its
+      foot, as for the built-in arms. The base origin and joint 1's point, which no joint moves,
+      are not tested;
+    * no point or segment of that polyline enters a box of ``keep_out`` (fixtures, the tracker's
+      stand, a wall: :class:`Region` boxes, base frame).
+
+    The polyline through the joint points is the arm's centre line, not its surface: keep a margin
+    (raise the floor, enlarge the boxes) for the links' thickness. Self-collisions are not checked.
 
     Parameters
     ----------
@@ -243,8 +348,12 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
     batch : int
         Configurations drawn per batch (changes the random stream, not the distribution).
     return_stats : bool
-        Also return ``{"tries": …, "accepted": …, "acceptance": …}`` (accepted counts every
+        Also return ``{"tries": …, "accepted": …, "acceptance": …, "rejected": …}`` (accepted counts every
         configuration that passed, which can exceed ``n`` in the last batch).
+    floor_mm : float, optional
+        Height of the floor in the base frame, mm (None: no floor).
+    keep_out : sequence of Region
+        Boxes the arm must stay out of, base frame, mm.
     accept : callable, optional
         A further test ``accept(q_model, base_T_target) -> (N,) bool`` on the configurations that
         passed the others (model joint values; ``base_T_target``: (N, 4, 4), mm, of the model used for
@@ -261,51 +370,71 @@ def sample_poses(robot, n: int, rng=None, region: Region | None = None, true_mod
 
     Raises
     ------
-    ValueError
+    SamplingError
         If fewer than ``n`` configurations pass after ``max_tries`` draws (region out of reach,
-        thresholds too strict), or the limits shrunk by the margin are empty.
+        thresholds too strict, the floor or keep-out boxes in the way); it carries how many passed.
+    ValueError
+        If the limits shrunk by the margin are empty, or a keep-out box holds the robot's foot.
     """
     rng = np.random.default_rng(rng)
-    model = robot.model if true_model is None else true_model
-    if target is not None:
-        model = model.with_frames(tool=model.tool @ frozen_transform(target, "target"))
+    arm = robot.model if true_model is None else true_model
+    model = arm if target is None else arm.with_frames(tool=arm.tool @ frozen_transform(target, "target"))
     lim = np.asarray(robot.limits, float)
     lo, hi = lim[:, 0] + limit_margin, lim[:, 1] - limit_margin
     if np.any(lo >= hi):
         raise ValueError(f"limit_margin {limit_margin} leaves no room between the joint limits of {robot.name}")
     if n < 0 or max_tries < 1 or batch < 1:
         raise ValueError("n must be ≥ 0, max_tries and batch ≥ 1")
+    keep_out = tuple(keep_out)
+    if keep_out:
+        foot = link_points(arm, robot.to_model_joints(np.clip(np.zeros((1, len(lo))), lo, hi)))[:, :_FIXED_POINTS]
+        for box in keep_out:
+            if np.any(box.contains(foot)) or np.any(segments_cross_box(foot[:, :-1], foot[:, 1:], box)):
+                raise ValueError(f"the keep-out {box.describe()} holds the foot of {robot.name} (its base column), "
+                                 "so every configuration is in it")
+    checks_arm = floor_mm is not None or bool(keep_out)
+    rejected = dict.fromkeys(("region", "floor", "keep_out", "wrist", "singular", "accept"), 0)
     kept, count, tries, accepted = [], 0, 0, 0
+
+    def drop(keep, why):
+        rejected[why] += int(len(keep) - np.count_nonzero(keep))
+        return q[keep], qm[keep]
+
     while count < n and tries < max_tries:
         m = min(batch, max_tries - tries)
         q = rng.uniform(lo, hi, size=(m, len(lo)))  # controller values: the limits are theirs
         qm = robot.to_model_joints(q)
         tries += m
         if region is not None:
-            keep = region.contains(model.fk(qm)[:, :3, 3])
-            q, qm = q[keep], qm[keep]
+            q, qm = drop(region.contains(model.fk(qm)[:, :3, 3]), "region")
+        if len(q) and checks_arm:
+            above, clear = _floor_and_keep_out(model, arm, qm, floor_mm, keep_out)
+            q, qm, clear = q[above], qm[above], clear[above]
+            rejected["floor"] += int(len(above) - np.count_nonzero(above))
+            q, qm = drop(clear, "keep_out")
         if len(q) and min_wrist_sin > 0:
             w = _wrist_measure(model.chain.joint_frames(qm), model.joint_types)
             if w is not None:
-                q, qm = q[w >= min_wrist_sin], qm[w >= min_wrist_sin]
+                q, qm = drop(w >= min_wrist_sin, "wrist")
         if len(q) and min_singular_value > 0:
-            keep = jacobian_min_singular_value(model, qm, CHARACTERISTIC_LENGTH_MM) >= min_singular_value
-            q, qm = q[keep], qm[keep]
+            q, qm = drop(jacobian_min_singular_value(model, qm, CHARACTERISTIC_LENGTH_MM) >= min_singular_value,
+                         "singular")
         if len(q) and accept is not None:
-            keep = np.asarray(accept(qm, model.fk(qm)), dtype=bool)
-            q, qm = q[keep], qm[keep]
+            q, qm = drop(np.asarray(accept(qm, model.fk(qm)), dtype=bool), "accept")
         accepted += len(q)
         kept.append(q)
         count += len(q)
     if count < n:
         where = region.describe() if region is not None else "anywhere in the workspace"
-        raise ValueError(
+        limits = (f"{', above the floor z = ' + format(floor_mm, 'g') + ' mm' if floor_mm is not None else ''}"
+                  f"{', clear of ' + str(len(keep_out)) + ' keep-out box(es)' if keep_out else ''}")
+        raise SamplingError(
             f"sample_poses: only {count} of {n} configurations of {robot.name} accepted after {tries} random draws "
-            f"(target {where}, |wrist sin| ≥ {min_wrist_sin}, Jacobian σ_min ≥ {min_singular_value}"
-            f"{', and the given acceptance test' if accept is not None else ''}); the region "
-            f"is probably (mostly) out of reach: move it closer to the robot, enlarge it, relax the thresholds or "
-            f"raise max_tries")
+            f"(target {where}{limits}, |wrist sin| ≥ {min_wrist_sin}, Jacobian σ_min ≥ {min_singular_value}"
+            f"{', and the given acceptance test' if accept is not None else ''}; rejected: {_rejections(rejected)}); "
+            f"the region is probably (mostly) out of reach: move it closer to the robot, enlarge it, relax the "
+            f"thresholds or raise max_tries", count, n, tries, rejected)
     q = np.concatenate(kept, axis=0)[:n] if kept else np.empty((0, len(lo)))
     if return_stats:
-        return q, {"tries": tries, "accepted": accepted, "acceptance": accepted / tries}
+        return q, {"tries": tries, "accepted": accepted, "acceptance": accepted / tries, "rejected": rejected}
     return q
