@@ -42,11 +42,11 @@ from ..kinematics.convert import convert
 from ..kinematics.transforms import matrix_to_quat
 from ..measurements import Measurements
 from ..robots import Robot
-from ..robots.workspace import Region, sample_poses
+from ..robots.workspace import Region, SamplingError, link_points, sample_poses
 from .calibrate import minimum_poses
 from .identify import Identifiability, Weights, analyze, column_scale, identification_jacobian
 
-__all__ = ["CRITERIA", "TARGET_ACCEPTANCE_DEG", "SHORTLIST", "Tracker", "candidate_poses", "select_poses",
+__all__ = ["CRITERIA", "FLOOR_MM", "TARGET_ACCEPTANCE_DEG", "SHORTLIST", "Tracker", "candidate_poses", "select_poses",
            "Plan", "plan_poses", "design_measurements", "i_optimal_bound"]
 
 #: Criteria the planner maximises (names as in :func:`~kincal.calibration.identify.observability_indices`).
@@ -54,6 +54,9 @@ CRITERIA = ("O1", "D", "O3", "O4", "I")
 #: Acceptance half-angles of common laser-tracker targets, degrees: a Leica T-MAC's orientation
 #: probe is seen within about ±30° of its axis; a plain 1.5" SMR in a nest within about ±60°.
 TARGET_ACCEPTANCE_DEG = {"t-mac": 30.0, "smr": 60.0}
+#: The floor a plan keeps the arm above by default: the base plane (z = 0 mm in the base frame, the
+#: robot's foot for the built-in arms). ``floor_mm=None`` turns it off (a ceiling- or wall-mounted arm).
+FLOOR_MM = 0.0
 #: Candidates (largest determinant gain first) whose exact O3 / O4 is evaluated per exchange step.
 SHORTLIST = 64
 #: Candidates the identifiable parameter set is decided on (a random part of the pool).
@@ -116,11 +119,7 @@ class Tracker:
         return _polyline_distance(pts, np.asarray(self.position)) >= self.clearance_mm
 
 
-def _link_points(model, q: np.ndarray) -> np.ndarray:
-    """(N, n+2, 3): base origin, the joint points, the tool point — the arm as a polyline, mm."""
-    origins = model.chain.joint_frames(q)[:, :, :3, 3]
-    base = np.broadcast_to(model.base[:3, 3], (len(q), 1, 3))
-    return np.concatenate([base, origins, model.fk(q)[:, None, :3, 3]], axis=1)
+_link_points = link_points  # the arm as a polyline (kincal.robots.workspace)
 
 
 def _polyline_distance(pts: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -147,19 +146,22 @@ def _check_tracker_outside(robot: Robot, model, tracker: Tracker) -> None:
 
 def candidate_poses(robot: Robot, n: int, rng=None, region=None, flange_T_target: np.ndarray | None = None,
                     tracker: Tracker | None = None, limit_margin: float = np.deg2rad(5.0), option: str = "--region",
-                    **sampling) -> np.ndarray:
+                    floor_mm: float | None = FLOOR_MM, keep_out=(), **sampling) -> np.ndarray:
     """Candidate configurations for a plan: controller joint values, rad / mm, shape (n, n_joints).
 
     Uniform in the joint limits shrunk by ``limit_margin`` (rad; default 5°), the target
-    (``robot.model``'s tool point, then ``flange_T_target``) inside ``region`` and away from
-    singularities — the simulator's :func:`~kincal.sim.simulate.sample_poses` with its thresholds
-    (``**sampling``) — and, with a ``tracker``, facing it within its acceptance angle and range with
-    the links clear of it. ``option`` names the region in the error message.
+    (``robot.model``'s tool point, then ``flange_T_target``) inside ``region``, the arm above the
+    floor ``floor_mm`` (base frame, mm; default the base plane z = 0, None: no floor) and out of the
+    ``keep_out`` boxes, away from singularities — :func:`~kincal.robots.workspace.sample_poses` with
+    its thresholds (``**sampling``) — and, with a ``tracker``, facing it within its acceptance angle
+    and range with the links clear of it. ``option`` names the region in the error message.
 
     Raises
     ------
     KincalInputError
-        Nothing (or too little) of the region is reachable, or nothing there is visible from the tracker.
+        Too little of the region is reachable above the floor and clear of the boxes, or visible from
+        the tracker (the message says how many candidates were found), or a keep-out box holds the
+        robot's foot.
     """
     model = robot.model if flange_T_target is None else robot.model.with_frames(
         tool=robot.model.tool @ flange_T_target)
@@ -173,15 +175,34 @@ def candidate_poses(robot: Robot, n: int, rng=None, region=None, flange_T_target
     sampling.setdefault("max_tries", max(1_000_000, 50 * n))
     try:
         return sample_poses(robot, n, rng, region=region, target=flange_T_target, limit_margin=limit_margin,
-                            accept=accept, **sampling)
-    except ValueError:
+                            accept=accept, floor_mm=floor_mm, keep_out=keep_out, **sampling)
+    except SamplingError as e:
         where = region.describe() if region is not None else "anywhere in the workspace"
         seen = (f", facing the tracker at ({', '.join(f'{v:g}' for v in tracker.position)}) mm within "
                 f"±{tracker.acceptance_deg:g}°" if tracker is not None else "")
-        raise KincalInputError(f"{option}: fewer than {n} reachable configurations of {robot.name} with the target "
-                               f"in the {where}{seen} after {sampling['max_tries']} random draws",
-                               hint="move the region closer to the robot or enlarge it"
-                                    + (", or move the tracker / raise --acceptance-deg" if tracker else "")) from None
+        floor = f", above the floor z = {floor_mm:g} mm" if floor_mm is not None else ""
+        boxes = f", clear of {len(keep_out)} keep-out box(es)" if keep_out else ""
+        why = ", ".join(f"{_REJECTED[k]} {v}" for k, v in e.rejected.items() if v)
+        hint = (f"plan from the {e.found} found (--candidates {e.found}) or " if e.found else "") + \
+            "move the region closer to the robot or enlarge it"
+        if e.rejected["floor"]:
+            hint += ", lower the floor (--floor Z in mm, or --floor off)"
+        if e.rejected["keep_out"]:
+            hint += ", shrink or drop a --keep-out box"
+        if tracker is not None:
+            hint += ", or move the tracker / raise --acceptance-deg"
+        raise KincalInputError(f"{option}: found only {e.found} of {n} candidate configurations of {robot.name} with "
+                               f"the target in the {where}{floor}{boxes}{seen} in {e.tries} random draws (rejected: "
+                               f"{why})", hint=hint) from None
+    except ValueError as e:  # a keep-out box on the robot's foot
+        raise KincalInputError(f"--keep-out: {e}", hint="give keep-out boxes in the base frame, mm, away from the "
+                                                        "robot's base") from None
+
+
+#: How a candidate-pool error names each test that rejected draws.
+_REJECTED = {"region": "target outside the region", "floor": "arm below the floor",
+             "keep_out": "arm in a keep-out box", "wrist": "wrist singular", "singular": "ill-conditioned",
+             "accept": "not visible from the tracker"}
 
 
 def design_measurements(model, q: np.ndarray, position_only: bool = False, sigma_p_mm: float = 0.02,
@@ -433,7 +454,7 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
                candidates: int | np.ndarray = 20_000, region=None, tracker: Tracker | None = None,
                flange_T_target: np.ndarray | None = None, convention: str = "zrm", sigma_p_mm: float = 0.02,
                sigma_r_rad: float = 1.7e-4, seed=0, n_random: int = 20, limit_margin: float = np.deg2rad(5.0),
-               accuracy_region: Region | None = None) -> Plan:
+               accuracy_region: Region | None = None, floor_mm: float | None = FLOOR_MM, keep_out=()) -> Plan:
     """Plan ``n_poses`` measurement configurations for calibrating ``robot``.
 
     Parameters
@@ -471,6 +492,12 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
         errors and the bound average the position variance over :data:`ACCURACY_POSES` reachable
         configurations with the target there, instead of over the candidates. The rule it serves:
         measure wherever the tracker sees the target (``region``), be accurate where the robot works.
+    floor_mm : float or None
+        The arm's moving points and the target stay at or above ``z = floor_mm`` (base frame, mm) in
+        the candidates and the accuracy region's configurations: default :data:`FLOOR_MM`, the base
+        plane; None for no floor.
+    keep_out : sequence of Region
+        Boxes (base frame, mm) no point or segment of the arm's polyline may enter.
 
     Raises
     ------
@@ -490,7 +517,7 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
         if candidates < 1:
             raise KincalInputError(f"--candidates {candidates}: must be ≥ 1")
         q_pool = candidate_poses(robot, int(candidates), rng, region=region, flange_T_target=flange_T_target,
-                                 tracker=tracker, limit_margin=limit_margin)
+                                 tracker=tracker, limit_margin=limit_margin, floor_mm=floor_mm, keep_out=keep_out)
     else:
         q_pool = np.asarray(candidates, float)
     # Candidates are controller values (the limits are theirs); the Jacobians need the model's joints.
@@ -518,7 +545,8 @@ def plan_poses(robot: Robot, n_poses: int, criterion: str = "O1", position_only:
         Jp = J[:, :3] * w.sigma_p[:, None, None]
     else:
         q_acc = candidate_poses(robot, min(len(q_pool), ACCURACY_POSES), rng, region=accuracy_region,
-                                flange_T_target=flange_T_target, limit_margin=0.0, option="--accuracy-region")
+                                flange_T_target=flange_T_target, limit_margin=0.0, option="--accuracy-region",
+                                floor_mm=floor_mm, keep_out=keep_out)
         acc = design_measurements(model, robot.to_model_joints(q_acc), True)
         Jp = identification_jacobian(model, acc, Weights(np.ones(len(q_acc)), np.ones(len(q_acc))),
                                      "position")[:, :, cols]

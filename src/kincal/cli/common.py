@@ -15,8 +15,8 @@ from .term import Console, Table, escape
 
 __all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoice", "Table", "check_limits",
            "console", "err_console", "escape", "fail", "load_any_model", "load_robot", "model_table", "note",
-           "one_line", "parse_payload", "parse_region", "read_joint_file", "replaced", "say", "warn",
-           "write_pose_file"]
+           "one_line", "parse_box", "parse_floor", "parse_payload", "parse_region", "read_joint_file", "replaced",
+           "say", "warn", "write_pose_file"]
 
 # numpy, rich and the command modules' own dependencies are imported where they are used, not
 # here: `kincal --help` and a command's start-up would otherwise pay for all of them (see
@@ -207,11 +207,10 @@ def load_any_model(spec: str):
 
 
 def parse_region(spec: str | None, boxes=None, option: str = "--region"):
-    """``--region`` (or ``option``): ``cube:CX,CY,CZ,SIDE`` (mm, base frame) or a named box; the named
-    boxes and the default are the paper's, or those of ``boxes``, an arm's
-    :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
-    from ..robots.workspace import Region, paper_cube, paper_regions
-    from .values import LENGTH_LIMIT_MM, number_list
+    """``--region`` (or ``option``): ``cube:CX,CY,CZ,SIDE``, ``box:X0,Y0,Z0,X1,Y1,Z1`` (two opposite
+    corners; mm, base frame) or a named box; the named boxes and the default are the paper's, or
+    those of ``boxes``, an arm's :func:`kincal.sim.workspace.experiment_regions` (the paper's on the TX60)."""
+    from ..robots.workspace import paper_cube, paper_regions
 
     if boxes is not None and (spec is None or spec in boxes.regions):
         return boxes.cube if spec is None else boxes.regions[spec]
@@ -219,12 +218,50 @@ def parse_region(spec: str | None, boxes=None, option: str = "--region"):
         return paper_cube()
     if spec in paper_regions():
         return paper_regions()[spec]
-    kind, _, rest = spec.partition(":")
-    if kind != "cube" or not rest:
+    kind = spec.partition(":")[0]
+    if kind not in ("cube", "box") or not spec.partition(":")[2]:
         names = boxes.regions if boxes is not None else paper_regions()
-        raise KincalInputError(f"{option} {spec!r}: expected cube:CX,CY,CZ,SIDE (mm) or one of {', '.join(names)}")
-    cx, cy, cz, side = number_list(rest, 4, option, (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
-    if side <= 0.0:
-        raise KincalInputError(f"{option} {spec!r}: the side must be > 0 mm",
-                               hint="give CX,CY,CZ,SIDE in mm, base frame")
-    return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))
+        raise KincalInputError(f"{option} {spec!r}: expected cube:CX,CY,CZ,SIDE or box:X0,Y0,Z0,X1,Y1,Z1 (mm) or "
+                               f"one of {', '.join(names)}")
+    return parse_box(spec, option)
+
+
+def parse_box(spec: str, option: str):
+    """``cube:CX,CY,CZ,SIDE`` or ``box:X0,Y0,Z0,X1,Y1,Z1`` (mm, base frame) → a
+    :class:`~kincal.robots.workspace.Region`; anything else is an input error naming ``option``."""
+    from ..robots.workspace import Region
+    from .values import LENGTH_LIMIT_MM, number_list
+
+    kind, _, rest = spec.partition(":")
+    if kind == "cube" and rest:
+        cx, cy, cz, side = number_list(rest, 4, option, (LENGTH_LIMIT_MM, "mm"), example="cube:500,0,500,400")
+        if side <= 0.0:
+            raise KincalInputError(f"{option} {spec!r}: the side must be > 0 mm",
+                                   hint="give CX,CY,CZ,SIDE in mm, base frame")
+        return Region(centre=(float(cx), float(cy), float(cz)), side=float(side))
+    if kind == "box" and rest:
+        v = number_list(rest, 6, option, (LENGTH_LIMIT_MM, "mm"), example="box:300,-400,0,900,400,600")
+        try:
+            return Region.from_corners(v[:3], v[3:])
+        except ValueError as e:
+            raise KincalInputError(f"{option} {spec!r}: {e}",
+                                   hint="give two opposite corners X0,Y0,Z0,X1,Y1,Z1 in mm, base frame") from None
+    raise KincalInputError(f"{option} {spec!r}: expected box:X0,Y0,Z0,X1,Y1,Z1 or cube:CX,CY,CZ,SIDE (mm, base frame)")
+
+
+def parse_floor(spec: str, option: str = "--floor") -> float | None:
+    """``--floor``: a height in mm (base frame) or ``off`` → mm or None."""
+    import math
+
+    from .values import LENGTH_LIMIT_MM
+
+    if spec.strip().lower() in ("off", "none"):
+        return None
+    try:
+        z = float(spec)
+    except ValueError:
+        z = math.nan
+    if not math.isfinite(z) or abs(z) > LENGTH_LIMIT_MM:
+        raise KincalInputError(f"{option} {spec!r}: expected a height in mm (robot base frame) or 'off'",
+                               hint=f"e.g. {option} 0 (the base plane), {option} -500 (a pedestal), {option} off")
+    return z

@@ -10,7 +10,7 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import LibraryChoice, console, load_robot, parse_region
+from .common import LibraryChoice, console, load_robot, parse_box, parse_floor, parse_region
 from .values import LENGTH_LIMIT_MM, FiniteFloatRange, number_list
 
 __all__ = ["plan_cmd", "accuracy_cmd"]
@@ -34,8 +34,14 @@ def _criteria():
 @click.option("--poses", required=True, type=click.IntRange(1, 1_000_000), help="number of poses to plan")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="JOINTS.csv to write (q1..qN, deg)")
-@click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE in mm (robot base frame), or centre/up/down/left/"
-                                             "right; default: anywhere the arm reaches")
+@click.option("--region", default=None, help="cube:CX,CY,CZ,SIDE or box:X0,Y0,Z0,X1,Y1,Z1 in mm (robot base frame), "
+                                             "or centre/up/down/left/right; default: anywhere the arm reaches")
+@click.option("--floor", default="0", show_default=True,
+              help="floor height Z in mm (robot base frame) that the arm's joint points, flange and target stay "
+                   "above, or 'off'; 0 is the base plane (the foot of the built-in arms)")
+@click.option("--keep-out", "keep_out", multiple=True, metavar="BOX",
+              help="box:X0,Y0,Z0,X1,Y1,Z1 (or cube:CX,CY,CZ,SIDE) in mm, robot base frame, that no joint point or "
+                   "link of the arm may enter (repeatable); keep a margin for the links' thickness")
 @click.option("--criterion", type=LibraryChoice(_criteria), default="O1", show_default=True,
               help="observability index of the scaled identification Jacobian to maximise (I: minimise the "
                    "predicted mean position variance over the candidates)")
@@ -49,11 +55,11 @@ def _criteria():
 @click.option("--target", default="0,0,0", show_default=True,
               help="target position X,Y,Z in the flange frame, mm (it faces along the flange z axis)")
 @click.option("--accuracy-region", default=None,
-              help="where the calibrated arm must be accurate (cube:CX,CY,CZ,SIDE in mm or a named region): I and "
+              help="where the calibrated arm must be accurate (cube:…, box:… in mm or a named region): I and "
                    "the predicted errors average over it; default: over the candidates (--region)")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0))
-def plan_cmd(robot, poses, output, region, criterion, position_only, candidates, tracker, acceptance_deg, target,
-             accuracy_region, seed):
+def plan_cmd(robot, poses, output, region, floor, keep_out, criterion, position_only, candidates, tracker,
+             acceptance_deg, target, accuracy_region, seed):
     """Plan POSES measurement configurations of ROBOT that identify its geometry best."""
     from ..calibration.plan import Tracker, plan_poses
     from ..io.measurements import write_joints
@@ -67,13 +73,18 @@ def plan_cmd(robot, poses, output, region, criterion, position_only, candidates,
         boxes = experiment_regions(r) if region or accuracy_region else None  # named boxes: only for the options
         reg = parse_region(region, boxes) if region else None
         acc = parse_region(accuracy_region, boxes, "--accuracy-region") if accuracy_region else None
+        floor_mm = parse_floor(floor)
+        avoid = tuple(parse_box(b, "--keep-out") for b in keep_out)
         trk = Tracker(tuple(_parse_xyz(tracker, "--tracker")), acceptance_deg=acceptance_deg) if tracker else None
         flange_T_target = make_T(None, _parse_xyz(target, "--target"))
         p = plan_poses(r, poses, criterion=criterion, position_only=position_only, candidates=candidates,
-                       region=reg, tracker=trk, flange_T_target=flange_T_target, seed=seed, accuracy_region=acc)
+                       region=reg, tracker=trk, flange_T_target=flange_T_target, seed=seed, accuracy_region=acc,
+                       floor_mm=floor_mm, keep_out=avoid)
         write_joints(dest, p.q, joint_types=r.model.joint_types)
     where = reg.describe() if reg else "anywhere in reach"
     seen = f", visible from the tracker at {tracker} mm within ±{acceptance_deg:g}°" if trk else ""
+    seen += f", above the floor z = {floor_mm:g} mm" if floor_mm is not None else ", no floor"
+    seen += f", clear of {len(avoid)} keep-out box(es)" if avoid else ""
     rnd = p.random_index
     console.print(f"[bold]{r.name}[/bold]: {poses} poses from {p.n_candidates} candidates ({where}{seen}), "
                   f"{p.error_model} residuals, {len(p.identifiable)} identifiable parameters, plan rank "
