@@ -21,9 +21,13 @@ def import_grp():
 @click.argument("joints_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--robot", default=None, help="check the joint count against this robot")
+@click.option("--euler", type=click.Choice(["fixed-xyz", "moving-xyz", "ignore"]), default=None,
+              help="convention of Rx/Ry/Rz orientation columns: fixed-xyz R = Rz·Ry·Rx (about the tracker's "
+                   "axes, roll-pitch-yaw), moving-xyz R = Rx·Ry·Rz (about the target's moving axes), ignore "
+                   "(import positions only); required when the export has Rx/Ry/Rz and no Q0..Q3")
 @ANGLE_UNIT
-def import_tracker_cmd(tracker_file, joints_file, output, robot, angle_unit):
-    """A laser-tracker export (X/Y/Z [unit], U(95), Q0..Q3; CSV or XLSX) joined with a joint file."""
+def import_tracker_cmd(tracker_file, joints_file, output, robot, euler, angle_unit):
+    """A laser-tracker export (X/Y/Z [unit], U(95), Q0..Q3 or Rx/Ry/Rz; CSV or XLSX) joined with a joint file."""
     from ..io.measurements import write_measurements
     from ..io.tracker import import_tracker_export
 
@@ -31,7 +35,8 @@ def import_tracker_cmd(tracker_file, joints_file, output, robot, angle_unit):
         dest = out.file(output, "-o")
         r = load_robot(robot) if robot else None
         result = import_tracker_export(tracker_file, joints_file, n_joints=r.n_joints if r else None,
-                                       joint_types=r.model.joint_types if r else None, angle_unit=angle_unit)
+                                       joint_types=r.model.joint_types if r else None, angle_unit=angle_unit,
+                                       euler=euler)
         m = result.measurements
         columns = write_measurements(dest, m)
     for line in result.warnings():

@@ -10,6 +10,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from kincal.errors import KincalInputError
+from kincal.kinematics.transforms import matrix_to_quat, rotx, roty, rotz
 from kincal.measurements import Measurements
 
 from .columns import (
@@ -28,9 +29,31 @@ from .columns import (
 )
 from .table import TRACKER_KEYS, Column, Table, gc_paused, name_key, parse_groups, read_table
 
-__all__ = ["PointRef", "TrackerImport", "import_tracker_export", "read_tracker_export"]
+__all__ = ["EULER_CONVENTIONS", "PointRef", "TrackerImport", "import_tracker_export", "read_tracker_export"]
 
 _LENGTH_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4}
+_ANGLE_UNITS = {"deg": np.pi / 180.0, "degree": np.pi / 180.0, "degrees": np.pi / 180.0, "°": np.pi / 180.0,
+                "rad": 1.0, "radian": 1.0, "radians": 1.0}
+#: Header names (normalized) of Euler-angle orientation columns, by the axis they turn about.
+_EULER_KEYS = {"rx": 0, "ry": 1, "rz": 2, "rotx": 0, "roty": 1, "rotz": 2}
+#: Quaternion columns named by component instead of Q0..Q3 (scalar first either way).
+_QUATERNION_ALIASES = ("qw", "qx", "qy", "qz")
+
+
+def _fixed_xyz(a):
+    return rotz(a[:, 2]) @ roty(a[:, 1]) @ rotx(a[:, 0])
+
+
+def _moving_xyz(a):
+    return rotx(a[:, 0]) @ roty(a[:, 1]) @ rotz(a[:, 2])
+
+
+#: How Rx, Ry, Rz columns turn into a rotation (tracker frame ← target frame), by ``euler`` name:
+#: ``fixed-xyz`` turns by Rx about the tracker's x axis, then Ry about its y axis, then Rz about its
+#: z axis, R = Rz·Ry·Rx (roll-pitch-yaw, the convention of kincal's robot files, and of Spatial
+#: Analyzer's "Fixed XYZ"); ``moving-xyz`` turns about the target's own axes as they move, x then
+#: y' then z'', R = Rx·Ry·Rz. ``ignore`` imports positions only (an explicit choice, named in a warning).
+EULER_CONVENTIONS = {"fixed-xyz": _fixed_xyz, "moving-xyz": _moving_xyz, "ignore": None}
 
 
 class PointRef(NamedTuple):
@@ -66,10 +89,12 @@ class TrackerImport:
     joined_by: str
     points_without_pose: tuple[PointRef, ...] = ()
     poses_without_point: tuple[PointRef, ...] = ()
+    notes: tuple[str, ...] = ()
 
     def warnings(self) -> list[str]:
-        """One line per kind of unmatched row, naming every one of them."""
-        lines = []
+        """One line per kind of unmatched row, naming every one of them (after ``notes``: columns of the
+        tracker file that were not imported, and why)."""
+        lines = list(self.notes)
         for refs, what in (
             (self.points_without_pose, "tracker point{s} without a pose in the joint file, not imported"),
             (self.poses_without_point, "joint row{s} without a tracker point, not imported"),
@@ -87,6 +112,7 @@ def read_tracker_export(
     n_joints: int | None = None,
     joint_types: Sequence[str] | None = None,
     angle_unit: str = "deg",
+    euler: str | None = None,
 ) -> Measurements:
     """Read a laser-tracker point export together with the robot's joint file.
 
@@ -96,7 +122,9 @@ def read_tracker_export(
     Parameters, return value and errors are those of
     :func:`import_tracker_export`.
     """
-    result = import_tracker_export(tracker_path, joints_path, n_joints, joint_types, angle_unit)
+    result = import_tracker_export(tracker_path, joints_path, n_joints, joint_types, angle_unit, euler)
+    for line in result.notes:
+        warnings.warn(line, UserWarning, stacklevel=2)
     if result.poses_without_point:
         warnings.warn(result.warnings()[-1], UserWarning, stacklevel=2)
     return result.measurements
@@ -108,6 +136,7 @@ def import_tracker_export(
     n_joints: int | None = None,
     joint_types: Sequence[str] | None = None,
     angle_unit: str = "deg",
+    euler: str | None = None,
 ) -> TrackerImport:
     """Join a laser-tracker point export with the robot's joint file.
 
@@ -124,8 +153,18 @@ def import_tracker_export(
     U(95) or U95         optional expanded uncertainty (k = 2) of the position;
                          ``sigma_p = U / 2``
     Q0, Q1, Q2, Q3       optional orientation (6-DoF probe), unit quaternion,
-                         scalar first (all four or none)
+                         scalar first (all four or none); also named
+                         Qw, Qx, Qy, Qz
+    Rx, Ry, Rz           optional orientation as Euler angles (also RotX …),
+                         ``[deg]`` (the default) or ``[rad]``: imported only
+                         with ``euler`` naming their convention
+                         (:data:`EULER_CONVENTIONS`); without it the file is
+                         refused, never read as position-only
     ===================  ====================================================
+
+    With both quaternion and Euler columns the quaternions are the orientation
+    and the Euler columns are named in a warning (``notes``); ``euler`` must
+    not be given then.
 
     Length units are given in brackets or parentheses after the name, e.g.
     ``X [mm]``, ``X [m]``, ``X (in)``; supported are mm, cm, m and in.
@@ -155,6 +194,9 @@ def import_tracker_export(
         Joint types; also fixes `n_joints`.  Default: all revolute.
     angle_unit : {'deg', 'rad'}, default 'deg'
         Unit of the revolute ``q`` columns of the joint file.
+    euler : {'fixed-xyz', 'moving-xyz', 'ignore'}, optional
+        Convention of the tracker file's Rx, Ry, Rz columns (:data:`EULER_CONVENTIONS`);
+        ``ignore`` imports positions only. Required when the file has them and no quaternion.
 
     Returns
     -------
@@ -162,7 +204,8 @@ def import_tracker_export(
         ``measurements``: the matched poses in the order of the joint file,
         positions in mm in the tracker frame; ``source`` is the tracker file,
         ``rows`` its line numbers and ``names`` the point names (None when
-        neither file names its rows).  Plus the unmatched rows of each file.
+        neither file names its rows).  Plus the unmatched rows of each file
+        and ``notes`` on orientation columns not imported.
 
     Raises
     ------
@@ -188,6 +231,10 @@ def import_tracker_export(
     tracker_cols = _tracker_columns(tracker)
     position_cols = required_columns(tracker, tracker_cols, ("x", "y", "z"))
     quat_cols = optional_column_group(tracker, tracker_cols, ("q0", "q1", "q2", "q3"), "quaternion")
+    aliases = _quaternion_alias_columns(tracker)
+    if quat_cols is None and aliases:
+        quat_cols = optional_column_group(tracker, aliases, _QUATERNION_ALIASES, "quaternion")
+    euler_cols, convert_euler, notes = _euler_columns(tracker, euler, quat_cols)
     uncertainty_col = tracker_cols.get("u(95)") or tracker_cols.get("u95")
     tracker_name = _name_column(tracker)
 
@@ -217,16 +264,19 @@ def import_tracker_export(
 
     (q,) = parse_groups(joints, joint_records, joint_cols)
     q = joint_values_to_internal(joints, q, joint_cols, joint_types, angle_unit)
-    position, quat, uncertainty = parse_groups(
+    position, quat, uncertainty, angles = parse_groups(
         tracker,
         tracker_records,
         position_cols,
         quat_cols,
         None if uncertainty_col is None else [uncertainty_col],
+        euler_cols if convert_euler is not None else None,
     )
     position = position * np.array([c.factor for c in position_cols])
     if quat is not None:
         quat = unit_quaternions(tracker, tracker_records, quat, quat_cols)
+    elif angles is not None:
+        quat = matrix_to_quat(convert_euler(angles * np.array([c.factor for c in euler_cols])))
     sigma_p = None
     if uncertainty is not None:
         sigma_p = positive_uncertainties(tracker, tracker_records, uncertainty[:, 0], uncertainty_col)
@@ -246,7 +296,67 @@ def import_tracker_export(
         joint_types=joint_types,
         names=names,
     )
-    return TrackerImport(measurements, joined_by, tuple(points_without_pose), tuple(poses_without_point))
+    return TrackerImport(measurements, joined_by, tuple(points_without_pose), tuple(poses_without_point),
+                         tuple(notes))
+
+
+def _quaternion_alias_columns(table: Table) -> dict[str, Column]:
+    """Qw, Qx, Qy, Qz columns of a tracker export, keyed ``qw`` … ``qz``."""
+    found = {}
+    for i, name in enumerate(table.header):
+        key = name_key(name)
+        if key in _QUATERNION_ALIASES and key not in found:
+            found[key] = Column(i, name)
+    return found
+
+
+def _euler_columns(table: Table, euler: str | None, quat_cols) -> tuple[list[Column] | None, object, list[str]]:
+    """The Rx, Ry, Rz columns (factor: their unit to rad), the function turning them into rotations
+    (None: not imported) and the warning lines, after checking them against ``euler``."""
+    if euler is not None and euler not in EULER_CONVENTIONS:
+        raise ValueError(f"euler must be one of {', '.join(EULER_CONVENTIONS)}, got {euler!r}")
+    cols: dict[int, Column] = {}
+    for i, name in enumerate(table.header):
+        match = UNIT_SUFFIX.fullmatch(name)
+        key, unit = (name_key(match[1]), match[2]) if match else (name_key(name), None)
+        axis = _EULER_KEYS.get(key)
+        if axis is None or axis in cols:
+            continue
+        factor = _ANGLE_UNITS.get((unit or "deg").strip().lower())
+        if factor is None:
+            raise KincalInputError(f"unknown angle unit {unit!r}", file=table.file, row=table.header_line, column=name,
+                                   hint="use [deg] or [rad] (no unit means degrees)")
+        cols[axis] = Column(i, name, factor)
+    choices = " or ".join(f"--euler {k}" for k in EULER_CONVENTIONS if k != "ignore")
+    if not cols:
+        if euler is not None:
+            raise KincalInputError(f"--euler {euler}: the tracker file has no Rx, Ry, Rz columns", file=table.file,
+                                   row=table.header_line, hint="drop --euler")
+        return None, None, []
+    first = cols[min(cols)]
+    if len(cols) < 3:
+        missing = ", ".join("R" + "xyz"[a] for a in range(3) if a not in cols)
+        raise KincalInputError(f"orientation columns Rx, Ry, Rz must be given together; missing {missing}",
+                               file=table.file, row=table.header_line, column=first.name,
+                               hint="add the missing column(s) or remove the others")
+    ordered = [cols[a] for a in range(3)]
+    names = ", ".join(c.name for c in ordered)
+    if quat_cols is not None:
+        if euler is not None:
+            raise KincalInputError(f"--euler {euler}: the tracker file gives the orientation twice, as a quaternion "
+                                   f"({', '.join(c.name for c in quat_cols)}) and as Euler angles ({names})",
+                                   file=table.file, row=table.header_line, column=first.name,
+                                   hint="drop --euler to use the quaternion")
+        return None, None, [f"{table.file}: columns {names} not imported: the orientation is read from the "
+                            f"quaternion ({', '.join(c.name for c in quat_cols)})"]
+    if euler is None:
+        raise KincalInputError(f"orientation columns {names} (Euler angles) found, but not their convention",
+                               file=table.file, row=table.header_line, column=first.name,
+                               hint=f"give {choices} (docs/file-formats.md), or --euler ignore to import "
+                                    "positions only")
+    if EULER_CONVENTIONS[euler] is None:
+        return ordered, None, [f"{table.file}: columns {names} not imported (--euler ignore): position-only poses"]
+    return ordered, EULER_CONVENTIONS[euler], []
 
 
 def _tracker_columns(table: Table) -> dict[str, Column]:
