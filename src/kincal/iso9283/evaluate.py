@@ -23,7 +23,8 @@ from .metrics import MIN_CYCLES, distance_characteristics, orientation_angles, p
 from .plan import DISTANCE_PAIR
 
 __all__ = ["IsoRun", "read_run", "check_run", "evaluate_model", "evaluate_run", "FORMAT",
-           "SPREAD_LIMIT_MM", "JOINT_SPREAD_LIMIT_DEG", "nominal_in_tracker", "evaluate_with_calibration",
+           "SPREAD_LIMIT_MM", "JOINT_SPREAD_LIMIT_DEG", "NO_SCATTER_MM", "COMMANDED_TOL_MM",
+           "nominal_in_tracker", "evaluate_with_calibration",
            "as_calibration"]
 
 FORMAT = "kincal-iso9283/1"
@@ -34,6 +35,14 @@ SPREAD_LIMIT_MM = 5.0
 #: Largest difference of a commanded joint value from the median of its pose's cycles, degrees
 #: (mm for prismatic joints): the same pose is commanded with the same joints every cycle.
 JOINT_SPREAD_LIMIT_DEG = 0.5
+#: Largest scatter (mm) of a pose's cycles that counts as none: every cycle repeats one position to
+#: the last digit written. A measured run never does (a tracker resolves ~1e-3 mm and the arm
+#: scatters by micrometres); the commanded plan (``kincal iso9283 plan``'s file) always does.
+NO_SCATTER_MM = 1e-9
+#: Measured positions closer than this (mm) to the commanded ones at every row are the commands themselves.
+COMMANDED_TOL_MM = 1e-6
+_PLAN_HINT = ("run the plan on the robot and evaluate the tracker's readings of it (pose_id, cycle, q1..qN, x, y, z "
+              "…), or 'kincal simulate --iso9283' for a twin's run")
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,12 +58,16 @@ class IsoRun:
     cycle : (N,) int ndarray
         Cycle number of each row.
     approach_from : tuple of str or None
+    step_column : bool
+        The file has the ``step`` column of ``kincal iso9283 plan``'s output (named in the error
+        when the run turns out to be that plan).
     """
 
     meas: Measurements
     pose_id: tuple
     cycle: np.ndarray
     approach_from: tuple | None = None
+    step_column: bool = False
 
     @property
     def poses(self) -> list[str]:
@@ -109,12 +122,14 @@ def read_run(path, robot, angle_unit: str = "deg") -> IsoRun:
         ids.append(pid)
         cycles.append(int(text))
     approach = None if app is None else tuple(f[app[0]].strip() for _, f in table.records)
-    return IsoRun(meas=meas, pose_id=tuple(ids), cycle=np.array(cycles, dtype=np.int64), approach_from=approach)
+    return IsoRun(meas=meas, pose_id=tuple(ids), cycle=np.array(cycles, dtype=np.int64), approach_from=approach,
+                  step_column=_text_column(table, "step", False) is not None)
 
 
 def check_run(run: IsoRun, robot, min_cycles: int = MIN_CYCLES) -> int:
-    """Check that every pose has the cycles 1 … n once each, n ≥ ``min_cycles``, and that no row
-    looks like a value in other units. Returns n.
+    """Check that every pose has the cycles 1 … n once each, n ≥ ``min_cycles``, that no row
+    looks like a value in other units, and that the positions scatter (a pose whose cycles all
+    repeat one position, :data:`NO_SCATTER_MM`, is a plan of commanded poses, not a measurement). Returns n.
 
     Raises
     ------
@@ -173,6 +188,14 @@ def check_run(run: IsoRun, robot, min_cycles: int = MIN_CYCLES) -> int:
                                    "commanded with the same joints every cycle); mixed units (radians among "
                                    "degrees?) or a wrong pose_id", file=file, row=int(m.rows[idx[r]]),
                                    column=f"q{c + 1}", hint="give all joint values in one unit and check the pose_id")
+    for pose in run.poses:
+        idx = run.rows_of(pose)
+        if np.ptp(m.position[idx], axis=0).max() <= NO_SCATTER_MM:
+            marker = " (it has the plan's 'step' column)" if run.step_column else ""
+            raise KincalInputError(f"pose {pose}: all {len(idx)} cycles repeat the same position to the last digit "
+                                   f"(no scatter at all): the file looks like the commanded plan "
+                                   f"('kincal iso9283 plan'){marker}, not a measured run", file=file,
+                                   row=int(m.rows[idx[0]]), column="x", hint=_PLAN_HINT)
     return n
 
 
@@ -242,6 +265,11 @@ def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base) -> dict:
                 row.update({f"AD_{k2}_deg": float(np.rad2deg(v)) for k2, v in zip("abc", dc.AD_abc)})
                 row.update({f"RD_{k2}_deg": float(np.rad2deg(v)) for k2, v in zip("abc", dc.RD_abc)})
             distances.append(row)
+    gap = max(float(np.abs(np.asarray(r["attained_minus_command_mm"])).max()) for r in poses)
+    if gap < COMMANDED_TOL_MM:
+        raise KincalInputError(f"every measured position equals its command pose to {gap:.1g} mm: the file holds the "
+                               "commanded poses (a plan), not measurements", file=m.source, column="x",
+                               hint=_PLAN_HINT)
     summary = {"AP_p_max_mm": max(r["AP_p_mm"] for r in poses), "RP_l_max_mm": max(r["RP_l_mm"] for r in poses)}
     std = [d for d in distances if d["standard_pair"]]
     if std:
