@@ -820,3 +820,205 @@ def test_sigterm_at_publication_leaves_nothing(writer, bad_ws, capsys, monkeypat
     assert code == 143, f"{cid}: exit {code}: {err}"
     assert "Traceback" not in out + err
     assert _snapshot(bad_ws) == before
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: plans above the floor, tracker orientation columns, a plan evaluated as a run
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture()
+def t21_ws(tmp_path, monkeypatch) -> Path:
+    """A small folder of its own (the shared workspace's calibrations are not needed here)."""
+    import csv
+
+    from kincal.kinematics.transforms import matrix_to_rpy, quat_to_matrix
+
+    monkeypatch.chdir(tmp_path)
+    for name in ("tracker_export.csv", "joints_for_tracker.csv"):
+        shutil.copy(EXAMPLES / name, tmp_path / name)
+    rows = list(csv.reader((EXAMPLES / "tracker_export.csv").open()))
+    fixed, moving = [], []
+    for r in rows[1:]:
+        if not r[5]:  # the reference point has no orientation
+            fixed.append(r[:4] + ["", "", ""])
+            moving.append(r[:4] + ["", "", ""])
+            continue
+        R = quat_to_matrix(np.array([float(x) for x in r[5:9]]))
+        fixed.append(r[:4] + [f"{v:.10f}" for v in np.rad2deg(matrix_to_rpy(R))])
+        # R = Rx(a)·Ry(b)·Rz(c) ⇔ Rᵀ = Rz(−c)·Ry(−b)·Rx(−a): roll-pitch-yaw of Rᵀ, negated.
+        moving.append(r[:4] + [f"{-v:.10f}" for v in np.rad2deg(matrix_to_rpy(R.T))])
+    head = ["Point", "X [mm]", "Y [mm]", "Z [mm]", "Rx [deg]", "Ry [deg]", "Rz [deg]"]
+    for name, body, h in (("euler.csv", fixed, head), ("euler-moving.csv", moving, head),
+                          ("euler-rad.csv", [r[:4] + [f"{np.deg2rad(float(v)):.12f}" if v else "" for v in r[4:]]
+                                             for r in fixed], head[:4] + ["Rx [rad]", "Ry [rad]", "Rz [rad]"]),
+                          ("euler-partial.csv", [r[:6] for r in fixed], head[:6]),
+                          ("euler-grad.csv", fixed, head[:4] + ["Rx [grad]", "Ry [grad]", "Rz [grad]"])):
+        with (tmp_path / name).open("w", newline="") as f:
+            csv.writer(f).writerows([h, *body])
+    qrows = list(csv.reader((EXAMPLES / "tracker_export.csv").open()))
+    both = [qrows[0] + head[4:]] + [q + e[4:] for q, e in zip(qrows[1:], fixed, strict=True)]
+    with (tmp_path / "quat-and-euler.csv").open("w", newline="") as f:
+        csv.writer(f).writerows(both)
+    assert main(["iso9283", "plan", "staubli-tx60", "-o", "iso-plan.csv"]) == 0
+    return tmp_path
+
+
+T21_CASES = [
+    # plan: regions, floor, keep-out boxes
+    Case("plan-box-flat", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--region",
+                           "box:300,-300,200,300,300,700"), fragment="flat along x"),
+    Case("plan-box-3-values", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--region", "box:1,2,3"),
+         fragment="--region"),
+    Case("plan-region-kind", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--region", "ball:1,2,3,4"),
+         fragment="box:X0,Y0,Z0,X1,Y1,Z1"),
+    Case("plan-floor-text", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--floor", "abc"),
+         fragment="--floor 'abc'"),
+    Case("plan-floor-nan", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--floor", "nan"),
+         fragment="--floor 'nan'"),
+    Case("plan-keep-out-on-the-foot", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--keep-out",
+                                       "box:-100,-100,0,100,100,100"), fragment="foot of abb-irb1600"),
+    Case("plan-keep-out-bad", ("plan", "abb-irb1600", "--poses", "40", "-o", "p.csv", "--keep-out", "0,0,0,1,1,1"),
+         fragment="--keep-out"),
+    Case("plan-region-below-the-floor", ("plan", "abb-irb1600", "--poses", "40", "--candidates", "200", "-o", "p.csv",
+                                         "--region", "box:400,-300,-600,900,300,-100"), fragment="found only 0 of 200"),
+    # tracker exports: Euler columns are never dropped silently
+    Case("tracker-euler-no-convention", ("import", "tracker", "euler.csv", "joints_for_tracker.csv", "-o", "m.csv"),
+         fragment="euler.csv, line 1, column Rx [deg]"),
+    Case("tracker-euler-partial", ("import", "tracker", "euler-partial.csv", "joints_for_tracker.csv", "-o", "m.csv",
+                                   "--euler", "fixed-xyz"), fragment="missing Rz"),
+    Case("tracker-euler-unit", ("import", "tracker", "euler-grad.csv", "joints_for_tracker.csv", "-o", "m.csv",
+                                "--euler", "fixed-xyz"), fragment="column Rx [grad]"),
+    Case("tracker-euler-without-columns", ("import", "tracker", "tracker_export.csv", "joints_for_tracker.csv", "-o",
+                                           "m.csv", "--euler", "fixed-xyz"), fragment="no Rx, Ry, Rz columns"),
+    Case("tracker-euler-and-quaternion", ("import", "tracker", "quat-and-euler.csv", "joints_for_tracker.csv", "-o",
+                                          "m.csv", "--euler", "moving-xyz"), fragment="orientation twice"),
+    # an ISO 9283 plan is not a measured run
+    Case("iso9283-plan-as-run", ("iso9283", "evaluate", "iso-plan.csv", "--robot", "staubli-tx60", "-o", "r.json"),
+         fragment="iso-plan.csv, line 2, column x"),
+]
+
+
+@pytest.mark.parametrize("case", T21_CASES, ids=lambda c: c.id)
+def test_issue21_bad_inputs(case, t21_ws, capsys):
+    _run_case(case, t21_ws, capsys)
+
+
+def test_plan_keeps_the_arm_above_the_floor_and_out_of_keep_out_boxes(tmp_path, monkeypatch, capsys):
+    """``plan`` put 13 of 40 IRB 1600 poses with the flange below its base plane (down to
+    z = −368 mm); every joint point, the flange and the target now stay above the floor, and no
+    segment of the arm enters a ``--keep-out`` box."""
+    from kincal.calibration.plan import candidate_poses
+    from kincal.io.measurements import read_joints
+    from kincal.robots import load_robot
+    from kincal.robots.workspace import Region, link_points, segments_cross_box
+
+    monkeypatch.chdir(tmp_path)
+    irb = load_robot("abb-irb1600")
+    free = candidate_poses(irb, 2000, 0, floor_mm=None)
+    pts = link_points(irb.model, irb.to_model_joints(free))
+    assert (pts[..., 2].min(axis=1) < -1.0).mean() > 0.03  # without a floor, 5.7 % of the candidates reach under it
+    box = Region.from_corners((500, -300, 200), (900, 300, 700))
+    for extra, floor in (((), 0.0), (("--floor", "150"), 150.0)):
+        argv = ["plan", "abb-irb1600", "--poses", "40", "--candidates", "1500", "-o", "p.csv", "--target", "0,0,100",
+                "--keep-out", "box:500,-300,200,900,300,700", *extra]
+        assert main(argv) == 0, capsys.readouterr().err
+        assert f"above the floor z = {floor:g} mm, clear of 1 keep-out box" in capsys.readouterr().out
+        q, _ = read_joints("p.csv", n_joints=6)
+        model = irb.model.with_frames(tool=irb.model.tool @ np.array(
+            [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 100.0], [0, 0, 0, 1]]))
+        qm = irb.to_model_joints(q)
+        arm = np.concatenate([link_points(irb.model, qm), model.fk(qm)[:, None, :3, 3]], axis=1)[:, 2:]
+        assert arm[..., 2].min() >= floor - 1e-6
+        assert not segments_cross_box(arm[:, :-1], arm[:, 1:], box).any()
+        assert not box.contains(arm).any()
+    assert main(["plan", "abb-irb1600", "--poses", "40", "--candidates", "300", "-o", "p.csv", "--floor", "off"]) == 0
+    assert "no floor" in capsys.readouterr().out
+
+
+def test_region_with_too_few_candidates_says_how_many(capsys):
+    """A region that holds some but too few candidates names the count found and how to plan from it."""
+    from kincal.calibration.plan import candidate_poses
+    from kincal.errors import KincalInputError
+    from kincal.robots import load_robot
+    from kincal.robots.workspace import Region
+
+    irb = load_robot("abb-irb1600")
+    low = Region.from_corners((200, -200, 0), (1000, 200, 200))
+    with pytest.raises(KincalInputError) as e:
+        candidate_poses(irb, 2000, 0, region=low, floor_mm=150.0, max_tries=200_000)
+    msg = str(e.value) + " " + (e.value.hint or "")
+    found = int(msg.split("found only ")[1].split()[0])
+    assert 0 < found < 2000 and f"--candidates {found}" in msg
+    assert "arm below the floor" in msg and "--floor" in msg
+    # The same candidates are drawn when asked for the number found: the floor only removes draws.
+    assert len(candidate_poses(irb, found, 0, region=low, floor_mm=150.0, max_tries=200_000)) == found
+
+
+def test_box_region_is_the_box_of_its_corners():
+    from kincal.cli.common import parse_region
+
+    r = parse_region("box:900,300,700,300,-300,200")
+    assert np.allclose(r.lower, (300, -300, 200)) and np.allclose(r.upper, (900, 300, 700))
+    assert parse_region("cube:600,0,450,500").contains(np.array([[600.0, 0, 450]]))[0]
+
+
+def test_floor_does_not_change_a_plan_that_never_went_below_it():
+    """The floor only removes candidates: where none was under it, the candidate pool is unchanged."""
+    from kincal.calibration.plan import candidate_poses
+    from kincal.robots import load_robot
+    from kincal.robots.workspace import Region
+
+    tx60 = load_robot("staubli-tx60")
+    high = Region((500.0, 0.0, 700.0), 300.0)
+    assert np.array_equal(candidate_poses(tx60, 200, 3, region=high), candidate_poses(tx60, 200, 3, region=high,
+                                                                                     floor_mm=None))
+
+
+@pytest.mark.parametrize("name,euler", [("euler.csv", "fixed-xyz"), ("euler-moving.csv", "moving-xyz"),
+                                        ("euler-rad.csv", "fixed-xyz")])
+def test_tracker_euler_columns_are_imported_as_orientation(t21_ws, capsys, name, euler):
+    """``import tracker`` read an export with Rx/Ry/Rz as position-only poses; with the convention
+    named they are the same orientations as the export's quaternions."""
+    import pandas as pd
+
+    assert main(["import", "tracker", "tracker_export.csv", "joints_for_tracker.csv", "-o", "ref.csv"]) == 0
+    assert main(["import", "tracker", name, "joints_for_tracker.csv", "-o", "e.csv", "--euler", euler]) == 0
+    assert "full poses" in capsys.readouterr().out
+    ref, got = pd.read_csv("ref.csv"), pd.read_csv("e.csv")
+    cols = ["qw", "qx", "qy", "qz"]
+    dot = np.abs(np.sum(ref[cols].to_numpy() * got[cols].to_numpy(), axis=1))
+    assert np.allclose(dot, 1.0, atol=1e-9)
+    # The other convention gives other orientations: the choice matters and is not guessed.
+    other = "moving-xyz" if euler == "fixed-xyz" else "fixed-xyz"
+    assert main(["import", "tracker", name, "joints_for_tracker.csv", "-o", "o.csv", "--euler", other]) == 0
+    dot = np.abs(np.sum(ref[cols].to_numpy() * pd.read_csv("o.csv")[cols].to_numpy(), axis=1))
+    assert dot.min() < 0.999
+
+
+def test_tracker_orientation_columns_dropped_only_with_a_warning(t21_ws, capsys):
+    assert main(["import", "tracker", "euler.csv", "joints_for_tracker.csv", "-o", "p.csv", "--euler", "ignore"]) == 0
+    out, err = capsys.readouterr()
+    assert "position-only poses" in out and "Rx [deg], Ry [deg], Rz [deg] not imported (--euler ignore)" in err
+    assert main(["import", "tracker", "quat-and-euler.csv", "joints_for_tracker.csv", "-o", "q.csv"]) == 0
+    out, err = capsys.readouterr()
+    assert "full poses" in out and "not imported: the orientation is read from the quaternion" in err
+
+
+def test_iso9283_positions_equal_to_the_commands_are_refused(tmp_path):
+    """A run whose cycles scatter in the joints but whose positions are the commanded ones exactly
+    (the plan's poses copied as 'measured') is refused, not given AP = 0."""
+    from kincal.errors import KincalInputError
+    from kincal.iso9283.evaluate import IsoRun, evaluate_model
+    from kincal.iso9283.plan import largest_cube, make_plan
+    from kincal.measurements import Measurements
+    from kincal.robots import load_robot
+
+    tx60 = load_robot("staubli-tx60")
+    plan = make_plan(tx60, largest_cube(tx60), 30)
+    q = plan.q + np.random.default_rng(0).normal(0, 1e-6, plan.q.shape)  # controller jitter, µrad
+    T = tx60.model.fk(tx60.to_model_joints(q))
+    meas = Measurements(q=q, position=T[:, :3, 3], source="copied.csv", rows=np.arange(2, len(q) + 2))
+    run = IsoRun(meas=meas, pose_id=plan.pose_id, cycle=plan.cycle)
+    with pytest.raises(KincalInputError, match="equals the command pose of its row"):
+        evaluate_model(run, tx60, tx60.model, np.eye(4))

@@ -39,7 +39,8 @@ JOINT_SPREAD_LIMIT_DEG = 0.5
 #: the last digit written. A measured run never does (a tracker resolves ~1e-3 mm and the arm
 #: scatters by micrometres); the commanded plan (``kincal iso9283 plan``'s file) always does.
 NO_SCATTER_MM = 1e-9
-#: Measured positions closer than this (mm) to the commanded ones at every row are the commands themselves.
+#: Measured positions closer than this (mm) at every row to the command pose of the row's own joints are
+#: the commands themselves.
 COMMANDED_TOL_MM = 1e-6
 _PLAN_HINT = ("run the plan on the robot and evaluate the tracker's readings of it (pose_id, cycle, q1..qN, x, y, z "
               "…), or 'kincal simulate --iso9283' for a twin's run")
@@ -265,10 +266,11 @@ def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base) -> dict:
                 row.update({f"AD_{k2}_deg": float(np.rad2deg(v)) for k2, v in zip("abc", dc.AD_abc)})
                 row.update({f"RD_{k2}_deg": float(np.rad2deg(v)) for k2, v in zip("abc", dc.RD_abc)})
             distances.append(row)
-    gap = max(float(np.abs(np.asarray(r["attained_minus_command_mm"])).max()) for r in poses)
+    # Every row at the command model's pose of its own joints: computed poses (a plan), not measured ones.
+    gap = float(np.abs((base_T_tracker @ command_model.fk(qm))[:, :3, 3] - p_att).max())
     if gap < COMMANDED_TOL_MM:
-        raise KincalInputError(f"every measured position equals its command pose to {gap:.1g} mm: the file holds the "
-                               "commanded poses (a plan), not measurements", file=m.source, column="x",
+        raise KincalInputError(f"every measured position equals the command pose of its row's joints to {gap:.1g} mm: "
+                               "the file holds commanded poses (a plan), not measurements", file=m.source, column="x",
                                hint=_PLAN_HINT)
     summary = {"AP_p_max_mm": max(r["AP_p_mm"] for r in poses), "RP_l_max_mm": max(r["RP_l_mm"] for r in poses)}
     std = [d for d in distances if d["standard_pair"]]
