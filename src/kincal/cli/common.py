@@ -6,12 +6,14 @@ user's input print one line (file, line, column, what to do) and exit with statu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 
 import click
 
 from ..errors import KincalInputError
 from .term import Console, Table, escape
+from .values import LENGTH_LIMIT_MM, number_list
 
 __all__ = ["ANGLE_UNIT", "CONVENTION", "FRAME", "TOOL_ORIENTATION", "LibraryChoice", "Table", "check_limits",
            "console", "err_console", "escape", "fail", "load_any_model", "load_robot", "model_table", "note",
@@ -230,7 +232,6 @@ def parse_box(spec: str, option: str):
     """``cube:CX,CY,CZ,SIDE`` or ``box:X0,Y0,Z0,X1,Y1,Z1`` (mm, base frame) → a
     :class:`~kincal.robots.workspace.Region`; anything else is an input error naming ``option``."""
     from ..robots.workspace import Region
-    from .values import LENGTH_LIMIT_MM, number_list
 
     kind, _, rest = spec.partition(":")
     if kind == "cube" and rest:
@@ -251,10 +252,6 @@ def parse_box(spec: str, option: str):
 
 def parse_floor(spec: str, option: str = "--floor") -> float | None:
     """``--floor``: a height in mm (base frame) or ``off`` → mm or None."""
-    import math
-
-    from .values import LENGTH_LIMIT_MM
-
     if spec.strip().lower() in ("off", "none"):
         return None
     try:
