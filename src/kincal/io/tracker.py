@@ -51,7 +51,8 @@ def _moving_xyz(a):
 #: How Rx, Ry, Rz columns turn into a rotation (tracker frame ← target frame), by ``euler`` name:
 #: ``fixed-xyz`` turns by Rx about the tracker's x axis, then Ry about its y axis, then Rz about its
 #: z axis, R = Rz·Ry·Rx (roll-pitch-yaw, the convention of kincal's robot files); ``moving-xyz``
-#: turns about the target's own axes as they move, x then y' then z'', R = Rx·Ry·Rz. ``ignore`` imports positions only (an explicit choice, named in a warning).
+#: turns about the target's own axes as they move, x then y' then z'', R = Rx·Ry·Rz. ``ignore``
+#: imports positions only (an explicit choice, named in a warning).
 EULER_CONVENTIONS = {"fixed-xyz": _fixed_xyz, "moving-xyz": _moving_xyz, "ignore": None}
 
 
