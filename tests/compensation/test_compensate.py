@@ -119,9 +119,12 @@ def test_bad_inputs(twin):
     with pytest.raises(ValueError, match="non-finite"):
         compensate(cal, np.full((1, 4, 4), np.nan))
     far = np.eye(4)[None].copy()
-    far[0, 0, 3] = 1e5
+    far[0, 0, 3] = 5e3  # 7.5 reaches: out of reach (100 reaches and more reads as micrometres, refused)
     comp = compensate(cal, far)
     assert comp.status[0] == "unreachable"
+    far[0, 0, 3] = 1e5
+    with pytest.raises(KincalInputError, match="micrometres"):
+        compensate(cal, far)
 
 
 def test_user_tcp_must_be_rigid(twin):

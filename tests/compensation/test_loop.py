@@ -105,7 +105,10 @@ def test_wrist_singular_joint_target_stays_next_to_the_program(cals, name):
     assert np.linalg.norm(before[:3]) > 0.05 and np.linalg.norm(after[:3]) < 1e-6
     assert comp.position_residual_mm[0] < 1e-6
     assert np.linalg.norm(after[3:]) <= np.linalg.norm(before[3:])
-    assert comp.status[0] == ("ok" if comp.rotation_residual_rad[0] <= 1e-6 else "singular")
+    # A joint target there has a well-defined compensation (issue 21: KUKA HOME must not be flagged):
+    # ok, with the orientation left about the lost axis reported, never more than before.
+    assert comp.status[0] == "ok"
+    assert comp.rotation_residual_rad[0] <= np.linalg.norm(before[3:]) + 1e-12
     # That axis: the joint Jacobian (A4 / A6 aligned) produces no rotation about it.
     J = calibrated.joint_jacobian(to_model(comp.q))[0]
     axis = after[3:] / np.linalg.norm(after[3:])
