@@ -14,7 +14,10 @@ from .errors import KincalInputError
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["LENGTH_LIMIT_MM", "ANGLE_LIMIT_DEG", "number_list"]
+__all__ = ["LENGTH_LIMIT_MM", "ANGLE_LIMIT_DEG", "LENGTH_UNITS", "number_list"]
+
+#: Length units a file's positions may be given in, as millimetres per unit (kincal works in mm).
+LENGTH_UNITS = {"mm": 1.0, "m": 1000.0}
 
 #: Largest length accepted on the command line, mm: 100 m is beyond any robot cell (as for --region).
 LENGTH_LIMIT_MM = 1e5

@@ -38,12 +38,14 @@ from kincal.calibration.plan import CRITERIA
 from kincal.calibration.quality import QualityWarning
 from kincal.cli import cli
 from kincal.io.programs import DIALECTS
+from kincal.io.tracker import EULER_CONVENTIONS
 from kincal.kinematics.convert import convert
 from kincal.kinematics.models import CONVENTIONS
 from kincal.kinematics.transforms import rotation_error
 from kincal.registry import Registry
 from kincal.robots import load_robot
 from kincal.sim.simulate import simulate_sets
+from kincal.units import LENGTH_UNITS
 
 TX60 = load_robot("staubli-tx60")
 SCALE_URAD = 3000.0  # the toy's true value: joint 2 turns 0.3 % more than its encoder says
@@ -221,6 +223,7 @@ def test_registry_refuses_a_second_entry_under_one_name_and_names_follow_it():
 LIBRARY_LISTS = {
     "--method": METHODS, "--error-model": ERROR_MODELS, "--loss": LOSSES, "--compliance-form": FORM_CHOICES,
     "--to": tuple(CONVENTIONS), "--model": tuple(CONVENTIONS), "--criterion": CRITERIA, "--dialect": tuple(DIALECTS),
+    "--length-unit": tuple(LENGTH_UNITS), "--euler": tuple(EULER_CONVENTIONS),
 }
 #: Choice options with no library constant yet (frames, output kinds, angle units).
 NO_LIBRARY_CONSTANT = {"--angle-unit", "--frame", "--output"}

@@ -45,9 +45,6 @@ _HOMES = {
     "METHOD_REGISTRY": "methods",
     "Method": "methods",
     # identification
-    "ERROR_MODELS": "identify",
-    "ERROR_MODEL_REGISTRY": "identify",
-    "ErrorModel": "identify",
     "get_error_model": "identify",
     "LOSSES": "identify",
     "Weights": "identify",

@@ -25,16 +25,15 @@ on the scaled matrix).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import KincalError, KincalInputError
+from ..instruments.tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel
 from ..kinematics.models import KinematicModel
-from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error, skew
+from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error
 from ..measurements import Measurements
-from ..registry import Registry
 
 __all__ = [
     "ERROR_MODELS",
@@ -51,67 +50,15 @@ __all__ = [
     "observability_indices",
     "FitResult",
     "levenberg_marquardt",
+    "lm_iterate",
+    "LMRun",
+    "covariance_summary",
     "register_rig",
     "fit_rig",
     "error_statistics",
     "ConvergenceError",
 ]
 
-@dataclass(frozen=True)
-class ErrorModel:
-    """One way of turning a measured pose into residual rows (the module docstring lists the built-in ones).
-
-    Every error model starts with the 3 position rows ``(p_meas − p_model) / σ_p``; the rest are
-    rotation rows divided by σ_r.
-
-    Attributes
-    ----------
-    name : str
-        What ``error_model=`` and ``--error-model`` take.
-    rows : int
-        Residual rows per pose (3 position rows, then ``rows − 3`` rotation rows).
-    equations : int
-        Independent equations one pose gives (``paper12``'s 12 rows hold 6): what
-        :func:`~kincal.calibration.calibrate.minimum_poses` counts.
-    rotation_residual : callable or None
-        ``(R_meas, R_model) -> (N, rows − 3)``, the unweighted rotation rows from the measured and
-        predicted rotations (N, 3, 3); None for position rows only.
-    rotation_jacobian : callable or None
-        ``(model, q, Jr) -> list of (N, 3, m)``: the prediction Jacobian of the rotation rows, in
-        groups of 3 rows, from ``Jr`` (N, 3, m), the rotation-vector rows already weighted by 1/σ_r.
-    """
-
-    name: str
-    rows: int
-    equations: int
-    rotation_residual: Callable | None = None
-    rotation_jacobian: Callable | None = None
-
-    @property
-    def orientation(self) -> bool:
-        """Whether the residuals use the measured orientation (the ``qw, qx, qy, qz`` columns)."""
-        return self.rotation_residual is not None
-
-
-def _matrix_columns(Rm: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``paper12``'s rotation rows: Δn, Δo, Δa, the differences of the rotation matrices' columns."""
-    return (Rm - R).transpose(0, 2, 1).reshape(-1, 9)
-
-
-def _matrix_column_rows(model: KinematicModel, q: np.ndarray, Jr: np.ndarray) -> list[np.ndarray]:
-    # d(column c of R) = δθ × R[:, c] = −[R[:, c]]× δθ
-    R = model.fk(q)[:, :3, :3]
-    return [-skew(R[:, :, c]) @ Jr for c in range(3)]
-
-
-#: The error models by name, in the order :data:`ERROR_MODELS` lists them.
-ERROR_MODEL_REGISTRY: Registry[ErrorModel] = Registry("error model")
-ERROR_MODEL_REGISTRY.register(ErrorModel("pose", 6, 6, rotation_error, lambda model, q, Jr: [Jr]))
-ERROR_MODEL_REGISTRY.register(ErrorModel("position", 3, 3))
-ERROR_MODEL_REGISTRY.register(ErrorModel("paper12", 12, 6, _matrix_columns, _matrix_column_rows))
-
-#: Names of the registered error models (a live view of :data:`ERROR_MODEL_REGISTRY`).
-ERROR_MODELS = ERROR_MODEL_REGISTRY.names
 
 
 class ConvergenceError(KincalError):
@@ -493,6 +440,109 @@ def _gauss_newton_share(JtJ: np.ndarray, D: np.ndarray, g: np.ndarray, cost: flo
     return share if np.isfinite(share) else np.inf
 
 
+@dataclass
+class LMRun:
+    """What :func:`lm_iterate` ends with (see there)."""
+
+    state: object
+    r: object
+    per: np.ndarray
+    w: np.ndarray
+    cost: float
+    cost0: float
+    total: np.ndarray
+    steps: int
+    converged: bool
+    message: str
+    JtJ: np.ndarray | None
+
+
+def covariance_summary(JtJ: np.ndarray, cost: float, dof: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(σ0, std, correlation)`` of a least-squares fit from its final ``JᵀWJ`` (m × m), its cost
+    and its degrees of freedom (rows − m; at least 1 is used): σ0 = √(cost / dof), the covariance
+    ``σ0² (JᵀWJ)⁻¹`` (std inf, correlation the identity when it is singular)."""
+    m = len(JtJ)
+    sigma0 = float(np.sqrt(cost / max(dof, 1)))
+    try:
+        cov = np.linalg.inv(JtJ) * sigma0**2
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        corr = cov / np.outer(np.where(std > 0, std, 1), np.where(std > 0, std, 1))
+    except np.linalg.LinAlgError:
+        std, corr = np.full(m, np.inf), np.eye(m)
+    return sigma0, std, corr
+
+
+def lm_iterate(state, evaluate, normal_equations, retract, m: int, k, loss: str = "linear",
+               loss_scale: float = 3.0, max_iter: int = 100, tol: float = 1e-10) -> LMRun:
+    """The Levenberg–Marquardt iteration of :func:`levenberg_marquardt`, on any parameter state.
+
+    ``evaluate(state) -> (r, per)``: the weighted residuals (passed on untouched) and each
+    observation's sum of squares (N,); ``normal_equations(state, w, r) -> (JᵀWJ, JᵀWr)`` with
+    ``J`` the residual Jacobian by the ``m`` free values and ``w`` (N,) observation weights;
+    ``retract(state, step) -> state`` applies a step (m,). ``k``: residual rows per observation
+    (a number or (N,)), for the robust loss. ``JtJ`` of the result is that of the final state
+    when the iteration stopped on it, else None (the caller relinearises).
+    """
+    r, per = evaluate(state)
+    N = len(per)
+
+    def pose_w(per_pose):
+        if loss == "linear":
+            return np.ones(N)
+        z = np.sqrt(per_pose / k) / loss_scale
+        return _ROBUST[loss](z)
+
+    w = pose_w(per)
+    cost0 = float(per.sum())
+    cost = float((w * per).sum())
+    mu = 1e-3
+    total = np.zeros(m)
+    converged, message, steps = False, f"stopped: maximum number of iterations ({max_iter}) reached", 0
+    final_JtJ = None
+    for _ in range(max_iter):
+        JtJ, g = normal_equations(state, w, r)
+        D = np.maximum(np.diag(JtJ), 1e-12 * max(np.diag(JtJ).max(), 1e-300))
+        share = _gauss_newton_share(JtJ, D, g, cost)
+        if share < tol:
+            converged, message = True, f"converged in {steps} iterations (gradient vanishes)"
+            final_JtJ = JtJ  # of this very state and these weights: the covariance's linearisation
+            break
+        improved = False
+        for _ in range(30):
+            try:
+                # Cholesky: the damped matrix is positive definite or the step is retried with more
+                # damping; (unlike solve) it does not warn about conditioning the damping handles.
+                step = -_cholesky_solve(JtJ + mu * np.diag(D), g)
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            trial = retract(state, step)
+            r_t, per_t = evaluate(trial)
+            cost_t = float((w * per_t).sum())
+            if cost_t < cost:
+                improved = True
+                break
+            mu *= 10.0
+        if not improved:
+            final_JtJ = JtJ  # the state did not move
+            converged = share < _SQRT_EPS
+            message = (f"converged in {steps} iterations: no step reduces the cost further" if converged
+                       else f"stopped after {steps} iterations: no step reduces the cost, yet a Gauss–Newton "
+                            f"step would remove {share:.2g} of it (ill-conditioned or non-smooth problem)")
+            break
+        steps += 1
+        rel_cost = (cost - cost_t) / max(cost, 1e-300)
+        rel_step = np.linalg.norm(step * np.sqrt(D)) / (np.linalg.norm(total * np.sqrt(D)) + 1e-12)
+        state, r, per, total = trial, r_t, per_t, total + step
+        w = pose_w(per)
+        cost = float((w * per).sum())
+        mu = max(mu / 10.0, 1e-12)
+        if rel_cost < tol or rel_step < tol:
+            converged, message = True, f"converged in {steps} iterations"
+            break
+    return LMRun(state, r, per, w, cost, cost0, total, steps, bool(converged), message, final_JtJ)
+
+
 def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights: Weights | None = None,
                         error_model: str = "pose", max_iter: int = 100, tol: float = 1e-10,
                         loss: str = "linear", loss_scale: float = 3.0, outlier_sigma: float = 5.0,
@@ -536,73 +586,18 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
         r = _residuals(mdl, meas, weights, em, Rm)
         return r, np.sum(r * r, axis=1)
 
-    def pose_w(per_pose):
-        if loss == "linear":
-            return np.ones(N)
-        z = np.sqrt(per_pose / k) / loss_scale
-        return _ROBUST[loss](z)
+    def retract(mdl, step):
+        delta = np.zeros(len(names))
+        delta[cols] = step
+        return mdl.retract(delta)
 
-    r, per = evaluate(model)
-    w = pose_w(per)
-    cost0 = float(per.sum())
-    cost = float((w * per).sum())
-    mu = 1e-3
-    total = np.zeros(m)
-    converged, message, steps = False, f"stopped: maximum number of iterations ({max_iter}) reached", 0
-    final_JtJ = None
-    for _ in range(max_iter):
-        JtJ, g = _normal_equations(model, meas, weights, em, cols, w, r)
-        D = np.maximum(np.diag(JtJ), 1e-12 * max(np.diag(JtJ).max(), 1e-300))
-        share = _gauss_newton_share(JtJ, D, g, cost)
-        if share < tol:
-            converged, message = True, f"converged in {steps} iterations (gradient vanishes)"
-            final_JtJ = JtJ  # of this very model and these weights: the covariance's linearisation
-            break
-        improved = False
-        for _ in range(30):
-            try:
-                # Cholesky: the damped matrix is positive definite or the step is retried with more
-                # damping; (unlike solve) it does not warn about conditioning the damping handles.
-                step = -_cholesky_solve(JtJ + mu * np.diag(D), g)
-            except np.linalg.LinAlgError:
-                mu *= 10.0
-                continue
-            delta = np.zeros(len(names))
-            delta[cols] = step
-            trial = model.retract(delta)
-            r_t, per_t = evaluate(trial)
-            cost_t = float((w * per_t).sum())
-            if cost_t < cost:
-                improved = True
-                break
-            mu *= 10.0
-        if not improved:
-            final_JtJ = JtJ  # the model did not move
-            converged = share < _SQRT_EPS
-            message = (f"converged in {steps} iterations: no step reduces the cost further" if converged
-                       else f"stopped after {steps} iterations: no step reduces the cost, yet a Gauss–Newton "
-                            f"step would remove {share:.2g} of it (ill-conditioned or non-smooth problem)")
-            break
-        steps += 1
-        rel_cost = (cost - cost_t) / max(cost, 1e-300)
-        rel_step = np.linalg.norm(step * np.sqrt(D)) / (np.linalg.norm(total * np.sqrt(D)) + 1e-12)
-        model, r, per, total = trial, r_t, per_t, total + step
-        w = pose_w(per)
-        cost = float((w * per).sum())
-        mu = max(mu / 10.0, 1e-12)
-        if rel_cost < tol or rel_step < tol:
-            converged, message = True, f"converged in {steps} iterations"
-            break
+    lm = lm_iterate(model, evaluate, lambda mdl, w, r: _normal_equations(mdl, meas, weights, em, cols, w, r),
+                    retract, m, k, loss, loss_scale, max_iter, tol)
+    model, per, w, cost, cost0, total, steps, converged, message, final_JtJ = (
+        lm.state, lm.per, lm.w, lm.cost, lm.cost0, lm.total, lm.steps, lm.converged, lm.message, lm.JtJ)
     # Covariance from the final linearisation.
     JtJ = _normal_equations(model, meas, weights, em, cols, w, None)[0] if final_JtJ is None else final_JtJ
-    dof = max(N * k - m, 1)
-    sigma0 = float(np.sqrt(cost / dof))
-    try:
-        cov = np.linalg.inv(JtJ) * sigma0**2
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        corr = cov / np.outer(np.where(std > 0, std, 1), np.where(std > 0, std, 1))
-    except np.linalg.LinAlgError:
-        std, corr = np.full(m, np.inf), np.eye(m)
+    sigma0, std, corr = covariance_summary(JtJ, cost, N * k - m)
     z = np.sqrt(per / k)
     scale = 1.4826 * np.median(z) if loss != "linear" else max(np.sqrt(np.mean(per) / k), 1e-300)
     outliers = tuple(int(meas.rows[i]) for i in np.flatnonzero(z > outlier_sigma * max(scale, 1e-300)))

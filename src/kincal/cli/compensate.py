@@ -6,6 +6,7 @@ import click
 
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
+from ..units import LENGTH_UNITS
 from .app import cli
 from .common import ANGLE_UNIT, FRAME, console, err_console, escape
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
@@ -35,7 +36,7 @@ EXIT_FLAGGED = 3
                    "the calibrated target")
 @click.option("--payload", default=None, help="payload of the moment with its unit (e.g. 1.2kg), for a calibration "
                                              "with compliance (dynamics form); default the calibration's")
-@click.option("--length-unit", type=click.Choice(["mm", "m"]), default="mm", show_default=True,
+@click.option("--length-unit", type=click.Choice(list(LENGTH_UNITS)), default="mm", show_default=True,
               help="unit of the x,y,z columns (positions plausibly in metres are refused when read as mm)")
 @ANGLE_UNIT
 def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spec, payload, length_unit, angle_unit):
@@ -81,7 +82,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
         if tg.position is None:
             comp = compensate_joints(calib, tg.q, flange_T_tool=flange_T_tool, payload_kg=payload_kg)
         else:
-            position = tg.position * (1000.0 if length_unit == "m" else 1.0)
+            position = tg.position * LENGTH_UNITS[length_unit]
             # compensate() checks base-frame targets too; here the file is named, in the frame it is in.
             check_length_unit(position, arm_reach(robot.model, robot.limits), f"the targets ({frame} frame)",
                               targets)

@@ -6,7 +6,13 @@ import click
 
 from ..io.outputs import Outputs
 from .app import cli
-from .common import ANGLE_UNIT, console, load_robot, replaced, warn
+from .common import ANGLE_UNIT, LibraryChoice, console, load_robot, replaced, warn
+
+
+def _euler_conventions():
+    from ..io.tracker import EULER_CONVENTIONS
+
+    return EULER_CONVENTIONS
 
 __all__ = ["import_grp", "import_tracker_cmd", "import_smr_cmd"]
 
@@ -21,7 +27,7 @@ def import_grp():
 @click.argument("joints_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MEAS.csv to write")
 @click.option("--robot", default=None, help="check the joint count against this robot")
-@click.option("--euler", type=click.Choice(["fixed-xyz", "moving-xyz", "ignore"]), default=None,
+@click.option("--euler", type=LibraryChoice(_euler_conventions), default=None,
               help="convention of Rx/Ry/Rz orientation columns: fixed-xyz R = Rz·Ry·Rx (about the tracker's "
                    "axes, roll-pitch-yaw), moving-xyz R = Rx·Ry·Rz (about the target's moving axes), ignore "
                    "(import positions only); required when the export has Rx/Ry/Rz and no Q0..Q3")

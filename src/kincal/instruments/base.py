@@ -1,0 +1,121 @@
+"""The observation protocol: what identification needs from any instrument.
+
+An instrument observes one frame of the arm per row of its data — the tracker's target, the
+ballbar's ball, the probe's tip — whose pose in the instrument's world the model predicts,
+``world_T_frame(q) = model.fk(q)`` (the model's ``base`` is ``world_T_base``, its ``tool``
+``flange_T_frame``). An :class:`Observations` batch turns predicted frames into weighted residual
+rows, and gives their derivatives:
+
+* with respect to the observed frame — ``(A_p, A_r)``, the residual rows' derivatives (N, k, 3)
+  by a small displacement ``δp`` (mm) of the frame's origin and a small rotation ``δθ`` (rad) of
+  the frame, both in the world frame. The chain's Jacobian does the rest: the residual Jacobian
+  by the model's error coordinates is ``A_p Jp + A_r Jr``
+  (:meth:`kincal.kinematics.models.KinematicModel.jacobian_rows`);
+* with respect to the instrument's own unknowns, its *nuisance* parameters (a pivot's centre, a
+  plane, a camera's pose): (N, k, n_nuisance).
+
+Rows are already divided by their standard deviation, so stacked blocks of different
+instruments weigh as their noise says. Identification stacks blocks and never names an
+instrument; a new instrument is one module with an :class:`Observations` subclass and one
+:data:`INSTRUMENTS` registration.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from ..registry import Registry
+
+__all__ = ["Nuisance", "Observations", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument"]
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """An instrument's own unknowns: a flat, named vector.
+
+    Attributes
+    ----------
+    names : tuple of str
+        One per value (``pivot.A.x``).
+    units : tuple of str
+        ``mm`` or ``rad`` per value.
+    values : ndarray, shape (n,)
+        The current estimate.
+    """
+
+    names: tuple[str, ...] = ()
+    units: tuple[str, ...] = ()
+    values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self):
+        v = np.array(self.values, dtype=float).reshape(-1)
+        if not (len(self.names) == len(self.units) == len(v)):
+            raise ValueError(f"nuisance: {len(self.names)} names, {len(self.units)} units, {len(v)} values")
+        v.setflags(write=False)
+        object.__setattr__(self, "values", v)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def with_values(self, values) -> Nuisance:
+        """The same unknowns with new ``values``."""
+        return Nuisance(self.names, self.units, values)
+
+
+class Observations(ABC):
+    """A batch of N observations of one instrument (the protocol every instrument implements).
+
+    Subclasses are small immutable dataclasses holding the data (model joint values ``q`` (N, n):
+    rad / mm, the measured quantities, their σ) and define :attr:`instrument`, :attr:`rows` and
+    :attr:`orientation` (class attributes, or properties where they depend on the batch).
+    """
+
+    #: The instrument's registered name.
+    instrument: ClassVar[str]
+    #: Residual rows per observation (a class attribute, or a property where it depends on the batch).
+    rows: int
+    #: Whether the residuals depend on the observed frame's orientation (else ``A_r`` is None).
+    orientation: bool
+    #: Model joint values of the observations (N, n), rad / mm.
+    q: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of observations."""
+        return int(self.q.shape[0])
+
+    def nuisance(self, T: np.ndarray) -> Nuisance:
+        """The instrument's unknowns, initialised from predicted frames ``T`` (N, 4, 4); none by default."""
+        return Nuisance()
+
+    @abstractmethod
+    def residuals(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
+        """Weighted residuals (N, k), measured minus predicted, in units of σ, of the frames ``T`` (N, 4, 4)."""
+
+    @abstractmethod
+    def frame_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(A_p, A_r)``: the weighted residuals' derivatives (N, k, 3) by ``δp`` (mm) and ``δθ``
+        (rad) of the observed frames ``T``, world frame; ``A_r`` None when :attr:`orientation` is False."""
+
+    def nuisance_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
+        """The weighted residuals' derivatives (N, k, len(nuisance)) by the nuisance values."""
+        return np.zeros((self.n, self.rows, len(nuisance)))
+
+    def equations(self) -> int:
+        """Independent equations one observation gives (what a minimum pose count counts)."""
+        return self.rows
+
+
+#: The instruments by name (their :class:`Observations` classes).
+INSTRUMENTS: Registry[type[Observations]] = Registry("instrument", key="instrument")
+#: Names of the registered instruments (a live view).
+INSTRUMENT_NAMES = INSTRUMENTS.names
+
+
+def register_instrument(cls: type[Observations]) -> type[Observations]:
+    """Add the :class:`Observations` subclass ``cls`` to :data:`INSTRUMENTS` under its ``instrument``."""
+    return INSTRUMENTS.register(cls)
