@@ -46,6 +46,7 @@ __all__ = [
     "identification_jacobian",
     "Identifiability",
     "analyze",
+    "rank_analysis",
     "column_scale",
     "observability_indices",
     "FitResult",
@@ -334,6 +335,16 @@ def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None =
              else [names.index(n) for n in priority if n in free])
     em = get_error_model(error_model, meas)
     A = _scaled_r_factor(model, meas, weights, em, order)  # stands in for the (N·k, m) matrix
+    return rank_analysis(A, names, order, meas.n_poses * em.rows, error_model, rank_tol)
+
+
+def rank_analysis(A: np.ndarray, names, order: list[int], n_rows: int, error_model: str,
+                  rank_tol: float = 1e-7) -> Identifiability:
+    """:class:`Identifiability` of an identification Jacobian whose columns are ``order`` (indices
+    into ``names``, most wanted first), given by ``A`` with its columns in that order — the matrix
+    itself (L, m) or any matrix with the same ``AᵀA``, e.g. its R factor — with ``n_rows`` = L
+    rows; ``error_model`` names the rows.
+    """
     norms, zero = column_scale(A)  # a column's norm in R is its norm in the full matrix
     As = A / norms
     As[:, zero] = 0.0
@@ -355,7 +366,7 @@ def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None =
     s_all = np.linalg.svd(As, compute_uv=False)
     rank = int(np.sum(s_all > rank_tol * max(s_all.max(), 1e-300)))
     s = np.linalg.svd(As[:, kept_idx], compute_uv=False) if kept_idx else np.zeros(1)
-    L = meas.n_poses * em.rows
+    L = n_rows
     smin, smax = s.min(), s.max()
     obs = observability_indices(s, L)
     kept = tuple(names[order[j]] for j in kept_idx)

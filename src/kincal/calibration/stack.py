@@ -1,0 +1,181 @@
+"""Identification from a stack of observation blocks of any instruments (:mod:`kincal.instruments`).
+
+The unknowns are the model's free error coordinates followed by every block's nuisance values
+(pivot centres, planes, ...). Each block gives weighted residual rows and their derivatives by
+its observed frame ``(A_p, A_r)`` and by its nuisance; the chain's Jacobian ``(Jp, Jr)`` turns
+the former into columns of the error coordinates: ``A_p Jp + A_r Jr``. Nothing here names an
+instrument: the rank analysis (:func:`~kincal.calibration.identify.rank_analysis`) and the
+Levenberg–Marquardt iteration (:func:`~kincal.calibration.identify.lm_iterate`) are the ones the
+tracker pipeline uses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..instruments.base import Nuisance, Observations
+from ..kinematics.models import KinematicModel
+from .identify import FitResult, Identifiability, _priority, covariance_summary, lm_iterate, rank_analysis
+
+__all__ = ["Stack", "StackFit", "block_rows", "analyze_stack", "fit_stack"]
+
+
+@dataclass(frozen=True)
+class Stack:
+    """Observation blocks and their nuisance values: the state identification moves.
+
+    Attributes
+    ----------
+    blocks : tuple of Observations
+    nuisances : tuple of Nuisance
+        One per block, in the same order.
+    """
+
+    blocks: tuple[Observations, ...]
+    nuisances: tuple[Nuisance, ...]
+
+    @classmethod
+    def start(cls, model: KinematicModel, blocks: Sequence[Observations]) -> Stack:
+        """The blocks with each one's nuisance initialised from ``model``'s predicted frames."""
+        blocks = tuple(blocks)
+        if not blocks:
+            raise ValueError("no observations")
+        return cls(blocks, tuple(b.nuisance(model.fk(b.q)) for b in blocks))
+
+    @property
+    def nuisance_names(self) -> tuple[str, ...]:
+        """Every block's nuisance names; repeated names are told apart by their block (``#2.``)."""
+        out = []
+        for i, nu in enumerate(self.nuisances):
+            out += [n if len(self.nuisances) == 1 else f"#{i + 1}.{n}" for n in nu.names]
+        return tuple(out)
+
+    @property
+    def n_rows(self) -> int:
+        """Residual rows of all blocks."""
+        return sum(b.n * b.rows for b in self.blocks)
+
+    def retract(self, step: np.ndarray) -> Stack:
+        """The nuisance values moved by ``step`` (additive: they are points, offsets, lengths)."""
+        out, s = [], 0
+        for nu in self.nuisances:
+            out.append(nu.with_values(nu.values + step[s:s + len(nu)]))
+            s += len(nu)
+        return Stack(self.blocks, tuple(out))
+
+
+def block_rows(model: KinematicModel, block: Observations, nuisance: Nuisance, cols=None):
+    """``(r, J_model, J_nuisance)`` of one block: weighted residuals (N·k,), their Jacobian by the
+    model's error coordinates ``cols`` (indices into ``error_names``, default all) (N·k, m) and by
+    the block's nuisance values (N·k, len(nuisance))."""
+    T = model.fk(block.q)
+    r = block.residuals(T, nuisance)
+    A_p, A_r = block.frame_jacobian(T, nuisance)
+    Jp, Jr = model.jacobian_rows(block.q, cols)
+    J = A_p @ Jp
+    if A_r is not None:
+        J = J + A_r @ Jr
+    k = r.shape[1]
+    return r.reshape(-1), J.reshape(len(T) * k, -1), block.nuisance_jacobian(T, nuisance).reshape(len(T) * k, -1)
+
+
+def _jacobian(model: KinematicModel, stack: Stack, cols) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked residuals (L,) and Jacobian (L, m + n_nuisance) of all blocks."""
+    n_nu = sum(len(nu) for nu in stack.nuisances)
+    rs, Js, s = [], [], 0
+    for block, nu in zip(stack.blocks, stack.nuisances):
+        r, Jm, Jn = block_rows(model, block, nu, cols)
+        Jfull = np.zeros((len(r), Jm.shape[1] + n_nu))
+        Jfull[:, :Jm.shape[1]] = Jm
+        Jfull[:, Jm.shape[1] + s:Jm.shape[1] + s + len(nu)] = Jn
+        s += len(nu)
+        rs.append(r)
+        Js.append(Jfull)
+    return np.concatenate(rs), np.vstack(Js)
+
+
+def analyze_stack(model: KinematicModel, blocks: Sequence[Observations], free: set[str] | None = None,
+                  rank_tol: float = 1e-7, stack: Stack | None = None) -> Identifiability:
+    """Identifiability of ``model``'s error coordinates and the blocks' nuisance values.
+
+    The QR's priority puts the nuisance values first (an instrument's own unknowns absorb what
+    they can, like the tracker's rig frames), then the model's coordinates in the tracker
+    pipeline's order; what the data cannot see comes out redundant (e.g. the base frame for
+    distances to unknown pivots). ``free``: the model coordinates that may be identified
+    (default all); every nuisance value is free.
+    """
+    stack = stack or Stack.start(model, blocks)
+    names = model.error_names
+    free = set(names) if free is None else set(free)
+    _, J = _jacobian(model, stack, None)
+    nu_names = stack.nuisance_names
+    all_names = tuple(names) + nu_names
+    order = list(range(len(names), len(all_names))) + _priority(names, free, model.joint_types)
+    labels = "+".join(dict.fromkeys(b.instrument for b in stack.blocks))
+    return rank_analysis(J[:, order], all_names, order, len(J), labels, rank_tol)
+
+
+@dataclass(frozen=True)
+class StackFit:
+    """Outcome of :func:`fit_stack`: the fit (coordinates then nuisance values in ``fit.free``)
+    and the identified nuisance."""
+
+    fit: FitResult
+    stack: Stack
+
+    @property
+    def model(self) -> KinematicModel:
+        return self.fit.model
+
+
+def fit_stack(model: KinematicModel, blocks: Sequence[Observations], free=None, max_iter: int = 100,
+              tol: float = 1e-10, loss: str = "linear", loss_scale: float = 3.0) -> StackFit:
+    """Levenberg–Marquardt over the free model coordinates and every block's nuisance values.
+
+    ``free`` defaults to the model coordinates :func:`analyze_stack` keeps (the redundant ones
+    stay at their values). Observations are weighted as whole rows-per-observation groups by a
+    robust ``loss``, as the tracker pipeline weights poses.
+    """
+    stack = Stack.start(model, blocks)
+    names = model.error_names
+    if free is None:
+        kept = set(analyze_stack(model, blocks, stack=stack).kept)
+        free = [n for n in names if n in kept]
+    free = tuple(n for n in names if n in set(free))
+    cols = np.array([names.index(n) for n in free], dtype=int)
+    m_model = len(cols)
+    n_nu = sum(len(nu) for nu in stack.nuisances)
+    k = np.concatenate([np.full(b.n, b.rows) for b in stack.blocks])
+
+    def evaluate(state):
+        mdl, st = state
+        per = []
+        for block, nu in zip(st.blocks, st.nuisances):
+            r = block.residuals(mdl.fk(block.q), nu)
+            per.append(np.sum(r * r, axis=1))
+        return None, np.concatenate(per)
+
+    def normal_equations(state, w, _r):
+        mdl, st = state
+        r, J = _jacobian(mdl, st, cols)
+        sw = np.repeat(np.sqrt(w), k)
+        Jw = J * sw[:, None]
+        return Jw.T @ Jw, Jw.T @ (r * sw)
+
+    def retract(state, step):
+        mdl, st = state
+        delta = np.zeros(len(names))
+        delta[cols] = step[:m_model]
+        return mdl.retract(delta), st.retract(step[m_model:])
+
+    lm = lm_iterate((model, stack), evaluate, normal_equations, retract, m_model + n_nu, k, loss, loss_scale,
+                    max_iter, tol)
+    mdl, st = lm.state
+    JtJ = lm.JtJ if lm.JtJ is not None else normal_equations(lm.state, lm.w, None)[0]
+    sigma0, std, corr = covariance_summary(JtJ, lm.cost, int(k.sum()) - m_model - n_nu)
+    fit = FitResult(mdl, free + st.nuisance_names, lm.total, std, corr, lm.cost, lm.cost0, lm.steps, lm.converged,
+                    lm.message, (), lm.w, sigma0)
+    return StackFit(fit, st)
