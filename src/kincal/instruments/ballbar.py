@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, register_instrument
 
 __all__ = ["PivotDistances", "sphere_centre"]
 
@@ -54,6 +54,9 @@ class PivotDistances(Observations):
     instrument: ClassVar[str] = "pivot-distance"
     rows: ClassVar[int] = 1
     orientation: ClassVar[bool] = False
+    file_columns: ClassVar[tuple[FileColumn, ...]] = (
+        FileColumn("distance_mm", "number"), FileColumn("pivot", "id"), FileColumn("sigma_mm", "sigma", False))
+    default_sigma: ClassVar[float] = 0.001  # mm: a ballbar of the Renishaw QC20-W class
 
     q: np.ndarray
     distance_mm: np.ndarray

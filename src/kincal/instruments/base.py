@@ -30,7 +30,27 @@ import numpy as np
 
 from ..registry import Registry
 
-__all__ = ["Nuisance", "Observations", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument"]
+__all__ = ["FileColumn", "Nuisance", "Observations", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument"]
+
+
+@dataclass(frozen=True)
+class FileColumn:
+    """A column of an instrument's data file (besides the joint columns ``q1 … qN``).
+
+    Attributes
+    ----------
+    name : str
+        The header name (``distance_mm``); the file's header is matched without case.
+    kind : {'number', 'id', 'sigma'}
+        A finite number; a text id (a pivot, a plane, a marker); a positive standard deviation.
+    required : bool
+        Whether the file must have it (an optional ``sigma`` column defaults to the
+        instrument's :attr:`Observations.default_sigma`).
+    """
+
+    name: str
+    kind: str
+    required: bool = True
 
 
 @dataclass(frozen=True)
@@ -82,6 +102,17 @@ class Observations(ABC):
     orientation: bool
     #: Model joint values of the observations (N, n), rad / mm.
     q: np.ndarray
+    #: The instrument's data-file columns besides ``q1 … qN`` (``kincal.io.observations`` reads
+    #: them); the file's columns say which instrument it is. Empty: no file of its own.
+    file_columns: ClassVar[tuple[FileColumn, ...]] = ()
+    #: σ of a row when the file has no σ column, in the unit of the residual (mm, px, ...).
+    default_sigma: ClassVar[float] = 1.0
+
+    @classmethod
+    def from_columns(cls, q: np.ndarray, columns: dict) -> Observations:
+        """A batch from model joint values ``q`` and the file columns (name → array, or tuple of
+        str for ids); by default the columns are the constructor's keyword arguments."""
+        return cls(q=q, **columns)
 
     @property
     def n(self) -> int:

@@ -1,0 +1,57 @@
+"""Instrument data files: the instrument is read from the columns, values arrive in kincal's units,
+bad files are refused naming the file, line and column."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from kincal.errors import KincalInputError
+from kincal.instruments import PivotDistances
+from kincal.io.observations import read_observations
+from kincal.robots import load_robot
+
+
+def _write(path, q_deg, **cols):
+    df = pd.DataFrame({f"q{j + 1}": q_deg[:, j] for j in range(q_deg.shape[1])} | cols)
+    df.to_csv(path, index=False)
+    return path
+
+
+@pytest.fixture
+def robot():
+    return load_robot("staubli-tx60")
+
+
+def test_a_ballbar_file_is_read_as_pivot_distances(tmp_path, robot):
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-60, 60, (8, 6))
+    d = rng.uniform(140, 160, 8)
+    path = _write(tmp_path / "bar.csv", q, distance_mm=d, pivot=list("AAAABBBB"), sigma_mm=np.full(8, 0.002))
+    obs = read_observations(path, robot)
+    assert isinstance(obs, PivotDistances)
+    assert np.allclose(obs.q, robot.to_model_joints(np.deg2rad(q)))
+    assert np.array_equal(obs.distance_mm, d) and obs.pivot == tuple("AAAABBBB") and obs.pivots == ("A", "B")
+    assert np.all(obs.sigma_mm == 0.002)
+    # without a sigma column: the instrument's default σ
+    path = _write(tmp_path / "bar2.csv", q, distance_mm=d, pivot=list("AAAABBBB"))
+    assert np.all(read_observations(path, robot).sigma_mm == PivotDistances.default_sigma)
+
+
+def test_bad_instrument_files_name_the_place(tmp_path, robot):
+    q = np.zeros((4, 6)) + 10.0
+    no_instrument = _write(tmp_path / "a.csv", q, length=[1.0] * 4)
+    with pytest.raises(KincalInputError, match="no instrument's") as e:
+        read_observations(no_instrument, robot)
+    assert "distance_mm, pivot" in e.value.hint
+    empty_id = _write(tmp_path / "b.csv", q, distance_mm=[1.0] * 4, pivot=["A", "", "A", "A"])
+    with pytest.raises(KincalInputError, match="empty pivot") as e:
+        read_observations(empty_id, robot)
+    assert e.value.row == 3 and e.value.column == "pivot"
+    bad_sigma = _write(tmp_path / "c.csv", q, distance_mm=[1.0] * 4, pivot=["A"] * 4, sigma_mm=[0.1, 0.0, 0.1, 0.1])
+    with pytest.raises(KincalInputError, match="positive") as e:
+        read_observations(bad_sigma, robot)
+    assert e.value.row == 3
+    with pytest.raises(KincalInputError, match="unknown instrument 'camera2'"):
+        read_observations(bad_sigma, robot, instrument="camera2")
