@@ -7,6 +7,8 @@ and the domain never knows a file exists. One module per format:
 * ``kincal.io.measurements`` — the native measurement CSV (and the joint and target tables):
   :func:`read_measurements`, :func:`write_measurements`, :func:`read_joints`, :func:`read_targets`;
   the format is in ``docs/file-formats.md``;
+* ``kincal.io.observations`` — the data files of the other instruments (ballbar, ...):
+  :func:`read_observations`, the instrument read from the columns;
 * ``kincal.io.tracker`` — laser-tracker point exports joined with a joint file
   (:func:`import_tracker_export`); ``kincal.io.smr`` — three-SMR files (:func:`read_three_smr`);
 * :mod:`kincal.io.calfile` — CAL.json, the calibration file, and its :class:`kincal.calibration.Calibration`
@@ -41,6 +43,8 @@ _HOMES = {
     "measurements_from_table": "measurements",
     "read_joints": "measurements",
     "read_measurements": "measurements",
+    "read_observations": "observations",
+    "instrument_of": "observations",
     "read_targets": "measurements",
     "write_joints": "measurements",
     "write_measurements": "measurements",
