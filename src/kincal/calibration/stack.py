@@ -3,7 +3,8 @@
 The unknowns are the model's free error coordinates followed by every block's nuisance values
 (pivot centres, planes, ...). Each block gives weighted residual rows and their derivatives by
 its observed frame ``(A_p, A_r)`` and by its nuisance; the chain's Jacobian ``(Jp, Jr)`` turns
-the former into columns of the error coordinates: ``A_p Jp + A_r Jr``. Nothing here names an
+the former into columns of the error coordinates: ``A_p Jp + A_r Jr``, summed over the frames of
+an observation that involves several (``frames_per_observation``). Nothing here names an
 instrument: the rank analysis (:func:`~kincal.calibration.identify.rank_analysis`) and the
 Levenberg–Marquardt iteration (:func:`~kincal.calibration.identify.lm_iterate`) are the ones the
 tracker pipeline uses.
@@ -20,7 +21,7 @@ from ..instruments.base import Nuisance, Observations
 from ..kinematics.models import KinematicModel
 from .identify import FitResult, Identifiability, _priority, covariance_summary, lm_iterate, rank_analysis
 
-__all__ = ["Stack", "StackFit", "block_rows", "analyze_stack", "fit_stack"]
+__all__ = ["Stack", "StackFit", "predicted_frames", "block_rows", "analyze_stack", "fit_stack"]
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class Stack:
         blocks = tuple(blocks)
         if not blocks:
             raise ValueError("no observations")
-        return cls(blocks, tuple(b.nuisance(model.fk(b.q)) for b in blocks))
+        return cls(blocks, tuple(b.nuisance(predicted_frames(model, b)) for b in blocks))
 
     @property
     def nuisance_names(self) -> tuple[str, ...]:
@@ -67,10 +68,22 @@ class Stack:
         return Stack(self.blocks, tuple(out))
 
 
+def predicted_frames(model: KinematicModel, block: Observations) -> np.ndarray:
+    """``model``'s frames at ``block``'s joint values: (N, 4, 4), or (N, F, 4, 4) when the block's
+    observations involve F > 1 frames."""
+    F = block.frames_per_observation
+    if F == 1:
+        return model.fk(block.q)
+    return model.fk(block.frame_q()).reshape(block.n, F, 4, 4)
+
+
 def block_rows(model: KinematicModel, block: Observations, nuisance: Nuisance, cols=None):
     """``(r, J_model, J_nuisance)`` of one block: weighted residuals (N·k,), their Jacobian by the
     model's error coordinates ``cols`` (indices into ``error_names``, default all) (N·k, m) and by
-    the block's nuisance values (N·k, len(nuisance))."""
+    the block's nuisance values (N·k, len(nuisance)). An observation of F > 1 frames sums the
+    frames' terms ``A_p^(f) Jp^(f) + A_r^(f) Jr^(f)``."""
+    if block.frames_per_observation > 1:
+        return _multi_frame_rows(model, block, nuisance, cols)
     T = model.fk(block.q)
     r = block.residuals(T, nuisance)
     A_p, A_r = block.frame_jacobian(T, nuisance)
@@ -80,6 +93,22 @@ def block_rows(model: KinematicModel, block: Observations, nuisance: Nuisance, c
         J = J + A_r @ Jr
     k = r.shape[1]
     return r.reshape(-1), J.reshape(len(T) * k, -1), block.nuisance_jacobian(T, nuisance).reshape(len(T) * k, -1)
+
+
+def _multi_frame_rows(model: KinematicModel, block: Observations, nuisance: Nuisance, cols):
+    """:func:`block_rows` of a block whose observations involve F > 1 frames."""
+    N, F = block.n, block.frames_per_observation
+    T = predicted_frames(model, block)
+    r = block.residuals(T, nuisance)
+    A_p, A_r = block.frame_jacobian(T, nuisance)
+    Jp, Jr = model.jacobian_rows(block.frame_q(), cols)
+    Jp = Jp.reshape(N, F, 3, -1)
+    Jr = Jr.reshape(N, F, 3, -1)
+    J = sum(A_p[:, f] @ Jp[:, f] for f in range(F))
+    if A_r is not None:
+        J = J + sum(A_r[:, f] @ Jr[:, f] for f in range(F))
+    k = r.shape[1]
+    return r.reshape(-1), J.reshape(N * k, -1), block.nuisance_jacobian(T, nuisance).reshape(N * k, -1)
 
 
 def _jacobian(model: KinematicModel, stack: Stack, cols) -> tuple[np.ndarray, np.ndarray]:
@@ -154,7 +183,7 @@ def fit_stack(model: KinematicModel, blocks: Sequence[Observations], free=None, 
         mdl, st = state
         per = []
         for block, nu in zip(st.blocks, st.nuisances):
-            r = block.residuals(mdl.fk(block.q), nu)
+            r = block.residuals(predicted_frames(mdl, block), nu)
             per.append(np.sum(r * r, axis=1))
         return None, np.concatenate(per)
 

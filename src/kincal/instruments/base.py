@@ -14,6 +14,13 @@ rows, and gives their derivatives:
 * with respect to the instrument's own unknowns, its *nuisance* parameters (a pivot's centre, a
   plane, a camera's pose): (N, k, n_nuisance).
 
+An observation may involve several frames — a distance between two poses of the arm (a length
+bar, an interferometer on a rail) — :attr:`Observations.frames_per_observation` ``F`` of them.
+With ``F > 1`` the data's joint values are (N, F, n), the predicted frames handed to the
+methods are (N, F, 4, 4) and the frame derivatives (N, F, k, 3), one per frame; the residual
+Jacobian is then ``Σ_f A_p^(f) Jp^(f) + A_r^(f) Jr^(f)``. Single-frame instruments (``F = 1``,
+the default) keep the (N, n), (N, 4, 4) and (N, k, 3) shapes.
+
 Rows are already divided by their standard deviation, so stacked blocks of different
 instruments weigh as their noise says. Identification stacks blocks and never names an
 instrument; a new instrument is one module with an :class:`Observations` subclass and one
@@ -80,7 +87,9 @@ class Observations(ABC):
     rows: int
     #: Whether the residuals depend on the observed frame's orientation (else ``A_r`` is None).
     orientation: bool
-    #: Model joint values of the observations (N, n), rad / mm.
+    #: Frames of the arm one observation involves (1: one pose; 2: a distance between two poses).
+    frames_per_observation: ClassVar[int] = 1
+    #: Model joint values of the observations, rad / mm: (N, n), or (N, F, n) when F > 1.
     q: np.ndarray
 
     @property
@@ -88,18 +97,27 @@ class Observations(ABC):
         """Number of observations."""
         return int(self.q.shape[0])
 
+    def frame_q(self) -> np.ndarray:
+        """Joint values of every observed frame, (N·F, n), observation by observation (``q`` when F = 1)."""
+        if self.frames_per_observation == 1:
+            return self.q
+        return self.q.reshape(-1, self.q.shape[-1])
+
     def nuisance(self, T: np.ndarray) -> Nuisance:
-        """The instrument's unknowns, initialised from predicted frames ``T`` (N, 4, 4); none by default."""
+        """The instrument's unknowns, initialised from predicted frames ``T`` (N, 4, 4), or (N, F, 4, 4)
+        when F > 1; none by default."""
         return Nuisance()
 
     @abstractmethod
     def residuals(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
-        """Weighted residuals (N, k), measured minus predicted, in units of σ, of the frames ``T`` (N, 4, 4)."""
+        """Weighted residuals (N, k), measured minus predicted, in units of σ, of the frames ``T`` (N, 4, 4),
+        or (N, F, 4, 4) when F > 1."""
 
     @abstractmethod
     def frame_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> tuple[np.ndarray, np.ndarray | None]:
         """``(A_p, A_r)``: the weighted residuals' derivatives (N, k, 3) by ``δp`` (mm) and ``δθ``
-        (rad) of the observed frames ``T``, world frame; ``A_r`` None when :attr:`orientation` is False."""
+        (rad) of the observed frames ``T``, world frame; ``A_r`` None when :attr:`orientation` is False.
+        When F > 1, (N, F, k, 3): the derivatives by each of an observation's frames."""
 
     def nuisance_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
         """The weighted residuals' derivatives (N, k, len(nuisance)) by the nuisance values."""
