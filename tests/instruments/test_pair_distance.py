@@ -198,7 +198,8 @@ def test_a_fit_from_a_known_bar_recovers_the_arm(bar):
     assert sf.fit.converged, sf.fit.message
     assert 0.7 < sf.fit.sigma0 < 1.3  # the residuals are the noise
     (before, after), _, _ = validation_error(robot, true, [nominal, sf.model])
-    print(f"known {BAR_MM:.0f} mm bar, {len(q)} pairs: validation distance RMS nominal {before:.4f} mm, "
+    print(f"known {BAR_MM:.0f} mm bar, {len(q)} pairs (sigma0 {sf.fit.sigma0:.3f}): validation distance RMS "
+          f"nominal {before:.4f} mm, "
           f"fitted {after:.5f} mm")
     assert before > 0.2 and after < 0.01, (before, after)
 
