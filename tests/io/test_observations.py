@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from kincal.errors import KincalInputError
-from kincal.instruments import PivotDistances
+from kincal.instruments import PairDistances, PivotDistances
 from kincal.io.observations import read_observations
 from kincal.robots import load_robot
 
@@ -55,3 +55,17 @@ def test_bad_instrument_files_name_the_place(tmp_path, robot):
     assert e.value.row == 3
     with pytest.raises(KincalInputError, match="unknown instrument 'camera2'"):
         read_observations(bad_sigma, robot, instrument="camera2")
+
+
+def test_a_length_bar_file_is_read_as_pairs(tmp_path, robot):
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-60, 60, (6, 6))
+    d = np.repeat([400.0, 400.1, 399.9], 2)
+    path = _write(tmp_path / "pairs.csv", q, distance_mm=d, pair=["a", "a", "b", "b", "c", "c"])
+    obs = read_observations(path, robot)
+    assert isinstance(obs, PairDistances) and obs.n == 3
+    assert np.allclose(obs.q[:, 1], robot.to_model_joints(np.deg2rad(q[1::2])))
+    assert np.array_equal(obs.distance_mm, [400.0, 400.1, 399.9])
+    lone = _write(tmp_path / "lone.csv", q, distance_mm=d, pair=["a", "a", "b", "b", "c", "d"])
+    with pytest.raises(KincalInputError, match="pair 'c': 1 row"):
+        read_observations(lone, robot)

@@ -69,7 +69,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, register_instrument
 
 __all__ = ["PairDistances"]
 
@@ -115,6 +115,10 @@ class PairDistances(Observations):
     rows: ClassVar[int] = 1
     orientation: ClassVar[bool] = False
     frames_per_observation: ClassVar[int] = 2
+    file_columns: ClassVar[tuple[FileColumn, ...]] = (
+        FileColumn("distance_mm", "number"), FileColumn("pair", "id"), FileColumn("sigma_mm", "sigma", False),
+        FileColumn("bar", "id", False))
+    default_sigma: ClassVar[float] = 0.001  # mm: a length bar or an interferometer
 
     q: np.ndarray
     distance_mm: np.ndarray
@@ -150,6 +154,11 @@ class PairDistances(Observations):
         object.__setattr__(self, "bar", bar)
         object.__setattr__(self, "bars", bars)
         object.__setattr__(self, "_index", np.array([bars.index(b) for b in bar], dtype=int))
+
+    @classmethod
+    def from_columns(cls, q: np.ndarray, columns: dict) -> PairDistances:
+        """Pairs from a file's rows (:meth:`from_rows`; the lengths are known, no offset)."""
+        return cls.from_rows(q, **columns)
 
     @classmethod
     def from_rows(cls, q, distance_mm, pair, sigma_mm, bar=None, offset: bool = False) -> PairDistances:
