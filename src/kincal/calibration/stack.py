@@ -59,10 +59,11 @@ class Stack:
         return sum(b.n * b.rows for b in self.blocks)
 
     def retract(self, step: np.ndarray) -> Stack:
-        """The nuisance values moved by ``step`` (additive: they are points, offsets, lengths)."""
+        """The nuisance values moved by ``step``, each block's by its
+        :meth:`~kincal.instruments.base.Observations.retract_nuisance` (additive unless the block says)."""
         out, s = [], 0
-        for nu in self.nuisances:
-            out.append(nu.with_values(nu.values + step[s:s + len(nu)]))
+        for block, nu in zip(self.blocks, self.nuisances):
+            out.append(block.retract_nuisance(nu, step[s:s + len(nu)]))
             s += len(nu)
         return Stack(self.blocks, tuple(out))
 

@@ -102,8 +102,15 @@ class Observations(ABC):
         (rad) of the observed frames ``T``, world frame; ``A_r`` None when :attr:`orientation` is False."""
 
     def nuisance_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
-        """The weighted residuals' derivatives (N, k, len(nuisance)) by the nuisance values."""
+        """The weighted residuals' derivatives (N, k, len(nuisance)) by the nuisance values (by the
+        step of :meth:`retract_nuisance`, at zero)."""
         return np.zeros((self.n, self.rows, len(nuisance)))
+
+    def retract_nuisance(self, nuisance: Nuisance, step: np.ndarray) -> Nuisance:
+        """The nuisance moved by an identification ``step`` (len(nuisance),): additive by default
+        (points, offsets, lengths); an instrument with a pose among its unknowns composes it instead,
+        so a step keeps it rigid (:mod:`kincal.instruments.camera`)."""
+        return nuisance.with_values(nuisance.values + step)
 
     def equations(self) -> int:
         """Independent equations one observation gives (what a minimum pose count counts)."""
