@@ -15,6 +15,8 @@ and the domain never knows a file exists. One module per format:
   URDF, UR kinematics; ``docs/exports.md``);
 * :mod:`kincal.io.programs` — robot programs (RAPID, KRL, URScript) rewritten compensated
   (a subpackage with a face of its own; ``docs/programs.md``);
+* ``kincal.io.camera`` — the camera and markers files of the camera instrument
+  (:func:`read_camera`, :func:`read_markers`);
 * ``kincal.io.residuals`` — the per-pose residual CSV; ``kincal.io.robot_spec`` — what
   ``--robot`` names (:func:`robot_from_spec`); ``kincal.io.outputs`` — a command's outputs,
   checked first and published together (:class:`Outputs`).
@@ -73,6 +75,10 @@ _HOMES = {
     "write_robot": "exports",
     "write_ur_kinematics": "exports",
     "write_urdf": "exports",
+    # camera and markers files
+    "camera_from_dict": "camera",
+    "read_camera": "camera",
+    "read_markers": "camera",
     # the rest
     "write_residuals": "residuals",
     "robot_from_spec": "robot_spec",
