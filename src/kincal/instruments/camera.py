@@ -38,6 +38,14 @@ What a camera cannot see (derived from the projection; the QR of the stacked Jac
   focal lengths and the arm's scale are correlated (a larger ``fx, fy`` with a farther camera);
   identified intrinsics make this worse, and a principal point nearly trades with a small
   camera rotation (``Δu ≈ fx·Δθ``), kept apart only by perspective across a wide field of view.
+
+A fit's standard deviations of the pose values are those of the composed step, so along the
+camera's (or board's) own axes: ``camera.tz``'s is the depth's. A TX60 seen at 0.2 px by a
+1920 × 1200 camera (fx ≈ 1200 px) about 1.3 m away, 60 poses of a six-marker plate on the flange
+(``tests/instruments/test_camera.py``): σ of the camera position 0.065, 0.083 mm across and
+0.41 mm in depth; reprojection at new poses 0.63 px with the nominal arm (its best camera pose),
+0.05 px fitted; with fx, fy, cx, cy, k1, k2 identified too, the camera's tilt σ grows from 5e-5
+to 4e-4 rad (the principal point, σ 0.4–0.5 px, takes its place).
 """
 
 from __future__ import annotations
