@@ -18,8 +18,11 @@ steps (:meth:`kincal.calibration.stack.Stack.retract`) need no retraction of the
 file) are given to the constructor (``known``) and have no nuisance values.
 
 Initial values: the least-squares plane (SVD) through each unknown plane's predicted points,
-moved back along its normal by the rows' mean ``offset_mm``; the normal's sign is chosen to point
-against the tool's z axis on average (a probe's axis points into the face it touches).
+moved back along its normal by the rows' ``offset_mm``. With one offset per plane the normal's sign
+is chosen to point against the tool's z axis on average (a probe's axis points into the face it
+touches); when the offsets vary within a plane (a dial, a laser) they decide the side: the plane is
+fitted again through the points moved back along each of the two normals until it settles, and
+the better fit is kept.
 
 What it can and cannot see:
 
@@ -128,6 +131,33 @@ class PlaneNuisance(Nuisance):
         return self.values.reshape(-1, 3)[:, 2].copy()
 
 
+def _initial_normal(p: np.ndarray, z: np.ndarray, offset: np.ndarray, name: str) -> np.ndarray:
+    """The unit normal of the plane through the points ``p`` (N, 3) at the distances ``offset`` (N,).
+
+    One offset: the SVD plane of ``p``, its normal against the tool axes ``z`` (N, 3) on average.
+    Offsets that vary decide the side: from each of the two normals, the plane through the points
+    moved back along it is fitted again until it settles; the one that fits better is kept.
+    """
+    n, _ = fit_plane(p, name)
+    if np.mean(z @ n) > 0:  # the probe's axis points into the face
+        n = -n
+    if np.ptp(offset) <= 1e-9 * max(np.abs(offset).max(), 1.0):
+        return n
+    best = None
+    for m in (n, -n):
+        for _ in range(50):
+            f, _ = fit_plane(p - offset[:, None] * m, name)
+            f = f if f @ m >= 0 else -f
+            done = np.linalg.norm(f - m) < 1e-12
+            m = f
+            if done:
+                break
+        misfit = np.std(p @ m - offset)
+        if best is None or misfit < best[0]:
+            best = (misfit, m)
+    return best[1]
+
+
 def _known_plane(name: str, value) -> tuple[np.ndarray, float]:
     try:
         normal, offset = value
@@ -212,11 +242,9 @@ class PlaneContacts(Observations):
         vals, refs = [], []
         for j, name in enumerate(self.unknown):
             rows = self._slot == j
-            n, d = fit_plane(p[rows], name)
-            if np.mean(z[rows] @ n) > 0:  # the probe's axis points into the face
-                n, d = -n, -d
+            n = _initial_normal(p[rows], z[rows], self.offset_mm[rows], name)
             refs.append(n)
-            vals.append([0.0, 0.0, d - float(np.mean(self.offset_mm[rows]))])
+            vals.append([0.0, 0.0, float(np.mean(p[rows] @ n - self.offset_mm[rows]))])
         names = tuple(f"plane.{n}.{a}" for n in self.unknown for a in "uvd")
         units = ("rad", "rad", "mm") * len(self.unknown)
         return PlaneNuisance(names, units, np.array(vals).reshape(-1), np.array(refs).reshape(-1, 3))
