@@ -38,16 +38,21 @@ What it can and cannot see:
   translations) by ``s`` about the world origin, with each plane's offset ``d + offset_mm``
   scaled by ``s``, leaves every residual zero. This is an exact null direction of the Jacobian at
   a consistent solution; at the nominal arm the planes' misfit makes it only nearly null, so the
-  QR there may not report it, but the data cannot determine it. A length fixes it: readings that
-  vary within a plane (a dial, a laser distance), two parallel known planes, or another
-  instrument (a ballbar, a tracker).
+  QR there may not report it, but the data cannot determine it. Worse, the residuals scale with
+  the arm, so a fit from nominal drifts towards a smaller arm (zero residuals at zero size). A
+  length fixes it: readings that vary within a plane (a dial, a laser distance), two parallel
+  known planes, another instrument (a ballbar, a tracker), or one length held at its nominal
+  value (the one the QR names at a consistent solution). Known planes with ``offset_mm = 0`` leave
+  the scale about their common point (with a base translation) unseen too.
 
 The QR of the stacked Jacobian (:func:`kincal.calibration.stack.analyze_stack`) at a consistent
-solution — contacts of three or more planes with independent normals, unknown positions, one
-offset per plane, at random poses — leaves exactly ten directions redundant on the TX60 and the
-KUKA KR6 R900 (tests/instruments/test_plane.py): the six base coordinates, the three tool
-rotations and the scale. With readings varying by tens of millimetres within each plane, nine:
-the scale is identified.
+solution — 3 × 40 contacts with three orthogonal planes of unknown position, one offset per plane,
+random poses — finds exactly seven directions fewer than a position tracker at the same poses
+(which already misses the tool's rotations and the ZRM parameterisation's own redundancies), on
+the TX60 and on the KUKA KR6 R900 (tests/instruments/test_plane.py): the six base coordinates,
+and the scale, for which the QR names one length redundant (``b4.z`` of the TX60, ``b2.x`` of the
+KR6). With readings that vary by tens of millimetres within each plane, six: the scale is
+identified. The planes' nine values are always identified.
 """
 
 from __future__ import annotations
