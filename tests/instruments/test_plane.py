@@ -80,17 +80,18 @@ def test_the_plane_instrument_is_registered():
 
 @pytest.fixture(scope="module")
 def probe():
-    """A TX60 with a 100 mm probe, its true arm, three corner planes, 40 contacts of a 3 mm ball with each."""
+    """A TX60 with a 100 mm probe, its true arm and three corner planes (each test draws its own contacts)."""
     rng = np.random.default_rng(11)
     robot, nominal = tool_model("staubli-tx60")
     normals, ds = corner_planes(nominal, robot, rng)
     true, _ = perturb_model(nominal, rng=rng)
     true = true.with_frames(tool=make_T(None, [0.3, -0.2, 100.4]))
-    return robot, nominal, true, normals, ds, rng
+    return robot, nominal, true, normals, ds
 
 
 def test_derivatives_match_finite_differences(probe):
-    robot, nominal, true, normals, ds, rng = probe
+    robot, nominal, true, normals, ds = probe
+    rng = np.random.default_rng(21)
     q, ids, off = touches(robot, true, normals, ds, 10, rng, offset_mm=rng.uniform(0, 5, (3, 10)), sigma_mm=0.01)
     # plane C known (slightly off, so its rows are not zero), A and B identified
     block = PlaneContacts(q, ids, SIGMA_MM, off, known={"C": (normals[2] * 2.0, 2.0 * ds[2] + 0.1)})
@@ -127,7 +128,8 @@ def test_an_additive_step_stays_a_unit_normal_and_keeps_the_reference():
 
 
 def test_initial_planes_are_the_least_squares_planes(probe):
-    robot, nominal, true, normals, ds, rng = probe
+    robot, nominal, true, normals, ds = probe
+    rng = np.random.default_rng(22)
     q, ids, off = touches(robot, nominal, normals, ds, 12, rng, offset_mm=3.0)
     block = PlaneContacts(q, ids, SIGMA_MM, off)
     T = nominal.fk(q)
@@ -255,7 +257,8 @@ def _score(block, model, nuisance, true, normals, ds, qv):
 def test_a_fit_from_three_planes_recovers_the_arm(probe):
     """SCALAR-like: three unknown faces, 40 contacts each, σ 2 µm, read by a distance sensor whose
     readings span 0…50 mm along the normal (what fixes the size)."""
-    robot, nominal, true, normals, ds, rng = probe
+    robot, nominal, true, normals, ds = probe
+    rng = np.random.default_rng(23)
     q, ids, off = touches(robot, true, normals, ds, 40, rng, offset_mm=rng.uniform(0, 50, (3, 40)),
                           sigma_mm=SIGMA_MM)
     block = PlaneContacts(q, ids, SIGMA_MM, off)
@@ -267,7 +270,8 @@ def test_a_fit_from_three_planes_recovers_the_arm(probe):
     start = Stack.start(nominal, [block]).nuisances[0]
     rms = {"nominal": _score(block, nominal, start, true, normals, ds, qv),
            "fitted": _score(block, sf.model, sf.stack.nuisances[0], true, normals, ds, qv)}
-    print(f"distance-to-plane RMS error: nominal {rms['nominal']:.4f} mm, fitted {rms['fitted']:.5f} mm")
+    print(f"distance-to-plane RMS error: nominal {rms['nominal']:.4f} mm, fitted {rms['fitted']:.5f} mm, "
+          f"sigma0 {sf.fit.sigma0:.3f}")
     assert rms["nominal"] > 0.2 and rms["fitted"] < 0.03, rms
     # the faces' mutual angles are right (the frame they are in is not determined)
     found = np.array([n for n, _ in block.plane_values(sf.stack.nuisances[0]).values()])
@@ -278,7 +282,8 @@ def test_one_probe_radius_leaves_the_size_to_another_length(probe):
     """With one ball radius per plane the fit from nominal shrinks the arm (every residual scales
     with its size); holding the length the QR names redundant at a consistent solution fixes the
     size at its nominal value, and the distances are as good as that length."""
-    robot, nominal, true, normals, ds, rng = probe
+    robot, nominal, true, normals, ds = probe
+    rng = np.random.default_rng(24)
     q, ids, off = touches(robot, true, normals, ds, 40, rng, offset_mm=3.0, sigma_mm=SIGMA_MM)
     block = PlaneContacts(q, ids, SIGMA_MM, off)
     collapsed = fit_stack(nominal, [block], max_iter=30)
@@ -291,5 +296,6 @@ def test_one_probe_radius_leaves_the_size_to_another_length(probe):
     qv = robot.to_model_joints(sample_poses(robot, 60, np.random.default_rng(99)))
     before = _score(block, nominal, Stack.start(nominal, [block]).nuisances[0], true, normals, ds, qv)
     after = _score(block, sf.model, sf.stack.nuisances[0], true, normals, ds, qv)
-    print(f"one radius, a length held: distance-to-plane RMS error: nominal {before:.4f} mm, fitted {after:.4f} mm")
+    print(f"one radius, a length held: distance-to-plane RMS error: nominal {before:.4f} mm, fitted {after:.4f} mm, "
+          f"sigma0 {sf.fit.sigma0:.3f}; nothing held: sigma0 {collapsed.fit.sigma0:.2g}")
     assert after < 0.3 and after < before / 2, (before, after)
