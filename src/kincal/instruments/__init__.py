@@ -7,16 +7,19 @@
 * :mod:`kincal.instruments.ballbar` — distances to pivots whose centres are identified;
 * :mod:`kincal.instruments.pair_distance` — distances between two poses (a length bar, an
   interferometer on a rail), optionally with an unknown offset per bar;
-* :mod:`kincal.instruments.camera` — pixels of markers seen by a fixed camera or one on the flange.
+* :mod:`kincal.instruments.camera` — pixels of markers seen by a fixed camera or one on the flange;
+* :mod:`kincal.instruments.plane` — contacts with planes (touch probe, dial, laser distance),
+  known or identified.
 """
 
 from .ballbar import PivotDistances, sphere_centre
 from .base import INSTRUMENT_NAMES, INSTRUMENTS, Nuisance, Observations, register_instrument
 from .camera import Camera, CameraObservations, project, project_jacobian
 from .pair_distance import PairDistances
+from .plane import PlaneContacts, PlaneNuisance
 from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
 
 __all__ = ["Observations", "Nuisance", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
            "TrackerObservations", "ErrorModel", "ERROR_MODEL_REGISTRY", "ERROR_MODELS",
-           "PivotDistances", "sphere_centre", "PairDistances",
+           "PivotDistances", "sphere_centre", "PairDistances", "PlaneContacts", "PlaneNuisance",
            "Camera", "CameraObservations", "project", "project_jacobian"]
