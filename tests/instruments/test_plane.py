@@ -117,7 +117,8 @@ def test_derivatives_match_finite_differences(probe):
 def test_an_additive_step_stays_a_unit_normal_and_keeps_the_reference():
     ref = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     nu = PlaneNuisance(("a.u", "a.v", "a.d", "b.u", "b.v", "b.d"), ("rad", "rad", "mm") * 2, np.zeros(6), ref)
-    moved = Stack((), (nu,)).retract(np.array([0.3, -2.0, 5.0, 10.0, 0.1, 1.0])).nuisances[0]
+    # the step identification takes (PlaneContacts keeps the protocol's additive retract_nuisance)
+    moved = PlaneContacts.retract_nuisance(None, nu, np.array([0.3, -2.0, 5.0, 10.0, 0.1, 1.0]))
     assert isinstance(moved, PlaneNuisance) and np.array_equal(moved.reference, ref)
     n, _, _ = moved.normals()
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
