@@ -4,13 +4,16 @@
   derivatives by the observed frame and by the instrument's own unknowns) and the registry;
 * :mod:`kincal.instruments.tracker` — a laser tracker's pose or position of a target, by error
   model (``pose``, ``position``, ``paper12``);
-* :mod:`kincal.instruments.ballbar` — distances to pivots whose centres are identified.
+* :mod:`kincal.instruments.ballbar` — distances to pivots whose centres are identified;
+* :mod:`kincal.instruments.fixed_point` — the tool tip seated at fixed points whose centres are
+  identified (TCP calibration).
 """
 
 from .ballbar import PivotDistances, sphere_centre
 from .base import INSTRUMENT_NAMES, INSTRUMENTS, Nuisance, Observations, register_instrument
+from .fixed_point import FixedPoints
 from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
 
 __all__ = ["Observations", "Nuisance", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
            "TrackerObservations", "ErrorModel", "ERROR_MODEL_REGISTRY", "ERROR_MODELS",
-           "PivotDistances", "sphere_centre"]
+           "PivotDistances", "sphere_centre", "FixedPoints"]

@@ -1,0 +1,151 @@
+"""A fixed point: the tool tip seated in a cone or a sphere seat, in many orientations.
+
+Each observation is one pose of the arm with its tool tip (the model's tool point,
+``model.tool = flange_T_tip``) seated at one of a few fixed points, named by an id. Nothing is
+measured but the fact of seating: the point's centre ``c`` is unknown, in the model's world
+frame, and identified with the robot (three nuisance values ``point.<id>.x/y/z``, mm, per
+point). An observation gives three residual rows, ``(c − p) / σ`` with ``p`` the predicted tip
+and ``σ`` the seat's repeatability (mm, per row). With the arm held at its model and only the
+tool translation free this is the classic pivot (TCP) calibration
+(:func:`kincal.calibration.tcp.tcp_from_fixed_points`).
+
+What it cannot see (the QR of the stacked Jacobian finds it; checked on seated poses of the
+TX60 and the KR6 R900, ZRM): all six coordinates of the base frame — a seat moves with the world,
+so moving the whole arm and its points rigidly changes no residual — and the tool's rotation
+(``tool.rx/ry/rz``: a point has none). Everything else a position tracker sees is determined
+when the orientations spread: the tool translation and the arm's geometry along the motions.
+The base rotation is redundant only because the rows of one point share one position: at
+arbitrary (unseated) poses the Jacobian would wrongly make it look identifiable, so rank
+analysis is done on seated poses.
+
+What the orientations must do: a point seen in one orientation says nothing about the tool
+(``R t + p_flange = c`` has a solution for any ``t``), nor do orientations turned about one
+axis through the tip about ``t`` along that axis. A point needs at least three orientations;
+the spread is the smallest RMS tilt ``θ`` of the flange over the rows (the smallest singular
+value of the stacked ``R_i − R̄``, divided by √n; rad). The tool translation is then known to
+about ``σ / (θ √n)`` along its weakest direction: a point below :data:`MIN_SPREAD_RAD` draws a
+warning, and a batch whose combined spread is below :data:`SINGULAR_SPREAD_RAD` is refused.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .base import Nuisance, Observations, register_instrument
+
+__all__ = ["FixedPoints", "orientation_spread", "MIN_SPREAD_RAD", "SINGULAR_SPREAD_RAD", "MIN_ORIENTATIONS"]
+
+#: Orientations a point needs (rows per point id).
+MIN_ORIENTATIONS = 3
+#: A point's orientations tilted less than this (RMS, weakest direction; rad, ≈ 5.7°) draw a warning.
+MIN_SPREAD_RAD = 0.1
+#: A batch whose combined spread is below this (rad) does not determine the tool translation: refused.
+SINGULAR_SPREAD_RAD = 1e-3
+
+
+def orientation_spread(R: np.ndarray, groups: np.ndarray | None = None) -> float:
+    """The weakest RMS tilt (rad) of the rotations ``R`` (N, 3, 3) about their mean, per group.
+
+    ``groups`` (N,) ints: rotations of one group are taken about their own mean (one group per
+    point); default one group. The result is ``√(λ_min / N)`` of ``Σ (R_i − R̄_g)ᵀ (R_i − R̄_g)``:
+    for small tilts the RMS angle about the weakest axis, 0 when all the rotations turn about one
+    axis (or are one rotation).
+    """
+    R = np.asarray(R, dtype=float)
+    groups = np.zeros(len(R), dtype=int) if groups is None else np.asarray(groups)
+    M = np.zeros((3, 3))
+    for g in np.unique(groups):
+        D = R[groups == g] - R[groups == g].mean(axis=0)
+        M += np.einsum("nij,nik->jk", D, D)
+    return float(np.sqrt(max(np.linalg.eigvalsh(M)[0], 0.0) / len(R)))
+
+
+@register_instrument
+@dataclass(frozen=True, eq=False)
+class FixedPoints(Observations):
+    """The tool tip seated at fixed points of unknown position.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n)
+        Model joint values of the seated poses, rad / mm.
+    point : tuple of str, length N
+        The point each pose is seated at; each needs at least :data:`MIN_ORIENTATIONS` poses.
+    sigma_mm : ndarray, shape (N,) or scalar
+        The seat's repeatability, mm: σ of each of the three coordinates of a row.
+    """
+
+    instrument: ClassVar[str] = "fixed-point"
+    rows: ClassVar[int] = 3
+    orientation: ClassVar[bool] = False
+
+    q: np.ndarray
+    point: tuple[str, ...]
+    sigma_mm: np.ndarray
+
+    def __post_init__(self):
+        q = np.array(self.q, dtype=float)
+        if q.ndim != 2 or len(self.point) != len(q):
+            raise ValueError(f"q {q.shape} and {len(self.point)} point ids disagree")
+        s = np.broadcast_to(np.array(self.sigma_mm, dtype=float), (len(q),)).copy()
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(s)) and np.all(s > 0)):
+            raise ValueError("joint values must be finite and σ positive")
+        ids = tuple(str(p) for p in self.point)
+        names = tuple(dict.fromkeys(ids))
+        index = np.array([names.index(p) for p in ids], dtype=int)
+        for j, name in enumerate(names):
+            count = int(np.sum(index == j))
+            if count < MIN_ORIENTATIONS:
+                raise ValueError(f"point {name!r}: {count} orientation(s); at least {MIN_ORIENTATIONS} are needed "
+                                 "(a point seen in one orientation cannot fix the tool point)")
+        for a in (q, s):
+            a.setflags(write=False)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "sigma_mm", s)
+        object.__setattr__(self, "point", ids)
+        object.__setattr__(self, "_index", index)
+        object.__setattr__(self, "points", names)
+
+    def spread(self, T: np.ndarray) -> tuple[float, dict[str, float]]:
+        """``(combined, per point)`` orientation spread (rad, :func:`orientation_spread`) of the frames ``T``."""
+        R = T[:, :3, :3]
+        per = {name: orientation_spread(R[self._index == j]) for j, name in enumerate(self.points)}
+        return orientation_spread(R, self._index), per
+
+    def nuisance(self, T: np.ndarray) -> Nuisance:
+        """Each point's centre, started at the mean of its predicted tips; checks the orientations' spread."""
+        combined, per = self.spread(T)
+        if combined < SINGULAR_SPREAD_RAD:
+            raise ValueError(f"fixed points: the orientations spread {combined:.1e} rad (weakest direction); at "
+                             f"least {SINGULAR_SPREAD_RAD:g} is needed to determine the tool point — tilt the tool "
+                             "about two axes at each point, not only about one")
+        for name, theta in per.items():
+            if theta < MIN_SPREAD_RAD:
+                warnings.warn(f"point {name!r}: its orientations spread only {np.degrees(theta):.2f}° (RMS, weakest "
+                              f"direction; {np.degrees(MIN_SPREAD_RAD):.1f}° recommended): it fixes the tool point "
+                              "poorly", UserWarning, stacklevel=2)
+        p = T[:, :3, 3]
+        centres = np.stack([p[self._index == j].mean(axis=0) for j in range(len(self.points))])
+        names = tuple(f"point.{n}.{a}" for n in self.points for a in "xyz")
+        return Nuisance(names, ("mm",) * len(names), centres.reshape(-1))
+
+    def _centres(self, nuisance: Nuisance) -> np.ndarray:
+        return nuisance.values.reshape(-1, 3)[self._index]
+
+    def residuals(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
+        return (self._centres(nuisance) - T[:, :3, 3]) / self.sigma_mm[:, None]
+
+    def frame_jacobian(self, T: np.ndarray, nuisance: Nuisance):
+        A = -np.eye(3)[None] / self.sigma_mm[:, None, None]
+        return np.broadcast_to(A, (self.n, 3, 3)).copy(), None
+
+    def nuisance_jacobian(self, T: np.ndarray, nuisance: Nuisance) -> np.ndarray:
+        J = np.zeros((self.n, 3, len(nuisance)))
+        rows = np.arange(self.n)
+        for a in range(3):
+            J[rows, a, 3 * self._index + a] = 1.0 / self.sigma_mm
+        return J
