@@ -25,7 +25,7 @@ TCP_COORDINATES = ("tool.tx", "tool.ty", "tool.tz")
 
 def tcp_fit(model: KinematicModel, observations: FixedPoints) -> StackFit:
     """The stack fit of :func:`tcp_from_fixed_points` (the tool translation and the points' centres)."""
-    return fit_stack(model, [observations], free=set(TCP_COORDINATES))
+    return fit_stack(model, [observations], free=set(TCP_COORDINATES), tol=1e-15)
 
 
 def tcp_from_fixed_points(model: KinematicModel, observations: FixedPoints) -> tuple[np.ndarray, np.ndarray]:

@@ -9,14 +9,19 @@ and ``σ`` the seat's repeatability (mm, per row). With the arm held at its mode
 tool translation free this is the classic pivot (TCP) calibration
 (:func:`kincal.calibration.tcp.tcp_from_fixed_points`).
 
-What it cannot see (the QR of the stacked Jacobian finds it; checked on seated poses of the
-TX60 and the KR6 R900, ZRM): all six coordinates of the base frame — a seat moves with the world,
-so moving the whole arm and its points rigidly changes no residual — and the tool's rotation
-(``tool.rx/ry/rz``: a point has none). Everything else a position tracker sees is determined
-when the orientations spread: the tool translation and the arm's geometry along the motions.
-The base rotation is redundant only because the rows of one point share one position: at
-arbitrary (unseated) poses the Jacobian would wrongly make it look identifiable, so rank
-analysis is done on seated poses.
+What it cannot see (measured with ``analyze_stack`` on seated poses of the true arm, 3 points ×
+20 orientations, TX60 and KR6 R900 as ZRM): all six coordinates of the base frame — moving the
+arm and its points rigidly together keeps every tip on its point — and the tool's rotation
+(``tool.rx/ry/rz``: a point has none). Both arms: 20 model coordinates determined, against 27
+for a position tracker at the same poses. That is one fewer than the rigid motion accounts for:
+one more direction of the arm (mostly ``b3``…``b7`` along z with the points) moves no seated tip
+but changes tip distances elsewhere, so the arm is calibrated for seating, not for arbitrary poses
+(TX60, 3 × 20, 5 µm seat noise: tip scatter at 3 new points 0.214 → 0.005 mm, distances between
+tips at random poses 1.31 → 0.72 mm RMS). Pitfalls: the base rotation is a symmetry of the cost,
+not of the residual vector (it rotates), so at a model whose tips miss their points the QR reads
+the misfit as information on ``base.rx/ry/rz`` (kept at the nominal arm even with
+``rank_tol=1e-4``), and its near-null directions are not all flagged (condition ~1e9 at the true
+arm). The tool translation is determined; in a full fit it shares the flange's gauge (``b7``).
 
 What the orientations must do: a point seen in one orientation says nothing about the tool
 (``R t + p_flange = c`` has a solution for any ``t``), nor do orientations turned about one
