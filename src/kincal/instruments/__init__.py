@@ -9,12 +9,15 @@
   interferometer on a rail), optionally with an unknown offset per bar;
 * :mod:`kincal.instruments.camera` — pixels of markers seen by a fixed camera or one on the flange;
 * :mod:`kincal.instruments.plane` — contacts with planes (touch probe, dial, laser distance),
-  known or identified.
+  known or identified;
+* :mod:`kincal.instruments.fixed_point` — the tool tip seated at fixed points whose centres are
+  identified (TCP calibration).
 """
 
 from .ballbar import PivotDistances, sphere_centre
 from .base import INSTRUMENT_NAMES, INSTRUMENTS, Nuisance, Observations, register_instrument
 from .camera import Camera, CameraObservations, project, project_jacobian
+from .fixed_point import FixedPoints
 from .pair_distance import PairDistances
 from .plane import PlaneContacts, PlaneNuisance
 from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
@@ -22,4 +25,4 @@ from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObse
 __all__ = ["Observations", "Nuisance", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
            "TrackerObservations", "ErrorModel", "ERROR_MODEL_REGISTRY", "ERROR_MODELS",
            "PivotDistances", "sphere_centre", "PairDistances", "PlaneContacts", "PlaneNuisance",
-           "Camera", "CameraObservations", "project", "project_jacobian"]
+           "FixedPoints", "Camera", "CameraObservations", "project", "project_jacobian"]
