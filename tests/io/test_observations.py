@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from kincal.errors import KincalInputError
-from kincal.instruments import PairDistances, PivotDistances
+from kincal.instruments import FixedPoints, PairDistances, PivotDistances, PlaneContacts
 from kincal.io.observations import read_observations
 from kincal.robots import load_robot
 
@@ -69,3 +69,17 @@ def test_a_length_bar_file_is_read_as_pairs(tmp_path, robot):
     lone = _write(tmp_path / "lone.csv", q, distance_mm=d, pair=["a", "a", "b", "b", "c", "d"])
     with pytest.raises(KincalInputError, match="pair 'c': 1 row"):
         read_observations(lone, robot)
+
+
+def test_plane_and_fixed_point_files_are_told_apart_by_their_columns(tmp_path, robot):
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-60, 60, (6, 6))
+    planes = read_observations(_write(tmp_path / "p.csv", q, plane=list("AAABBB"), offset_mm=np.full(6, 3.0)), robot)
+    assert isinstance(planes, PlaneContacts) and np.all(planes.offset_mm == 3.0)
+    assert np.all(planes.sigma_mm == PlaneContacts.default_sigma)
+    points = read_observations(_write(tmp_path / "f.csv", q, point=list("AAABBB"), sigma_mm=np.full(6, 0.01)), robot)
+    assert isinstance(points, FixedPoints) and points.point == tuple("AAABBB")
+    both = _write(tmp_path / "b.csv", q, point=list("AAABBB"), plane=list("AAABBB"))
+    with pytest.raises(KincalInputError, match="several instruments"):
+        read_observations(both, robot)
+    assert isinstance(read_observations(both, robot, instrument="plane-contact"), PlaneContacts)

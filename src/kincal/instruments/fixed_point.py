@@ -40,7 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, register_instrument
 
 __all__ = ["FixedPoints", "orientation_spread", "MIN_SPREAD_RAD", "SINGULAR_SPREAD_RAD", "MIN_ORIENTATIONS"]
 
@@ -87,6 +87,8 @@ class FixedPoints(Observations):
     instrument: ClassVar[str] = "fixed-point"
     rows: ClassVar[int] = 3
     orientation: ClassVar[bool] = False
+    file_columns: ClassVar[tuple[FileColumn, ...]] = (FileColumn("point", "id"), FileColumn("sigma_mm", "sigma", False))
+    default_sigma: ClassVar[float] = 0.005  # mm: a cone or sphere seat's repeatability
 
     q: np.ndarray
     point: tuple[str, ...]

@@ -63,7 +63,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, register_instrument
 
 __all__ = ["PlaneContacts", "PlaneNuisance", "fit_plane", "tangent_basis"]
 
@@ -203,6 +203,9 @@ class PlaneContacts(Observations):
     instrument: ClassVar[str] = "plane-contact"
     rows: ClassVar[int] = 1
     orientation: ClassVar[bool] = False
+    file_columns: ClassVar[tuple[FileColumn, ...]] = (
+        FileColumn("plane", "id"), FileColumn("offset_mm", "number", False), FileColumn("sigma_mm", "sigma", False))
+    default_sigma: ClassVar[float] = 0.002  # mm: a touch probe's repeatability
 
     q: np.ndarray
     plane: tuple[str, ...]
