@@ -98,11 +98,14 @@ def atomic_write_bytes(path: str | os.PathLike, data) -> None:
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and exc.filename is None:
+            # A failed write() names no file: name the one being written (the caller's path).
+            raise OSError(exc.errno, exc.strerror, path) from None
         raise
     _fsync_directory(directory)
 

@@ -206,6 +206,9 @@ OUTPUT_FAULTS = [
     # "out/" names a folder: it used to become a file called "out"; "-" used to become a file called "-".
     ("trailing-slash", "out/", "names a folder"),
     ("dash", "-", "standard output"),
+    # Issue 21: a name longer than the folder takes, a loop of symbolic links (made by the test).
+    ("long-name", "n" * 300 + "{EXT}", "File name too long"),
+    ("symlink-loop", "loop1", "loop of symbolic links"),
 ]
 
 
@@ -226,6 +229,9 @@ def _writer_cases():
 
 @pytest.mark.parametrize("case", _writer_cases(), ids=lambda c: c.id)
 def test_output_faults(case, ws, capsys):
+    if case.id.endswith(":symlink-loop"):
+        (ws / "loop1").symlink_to("loop2")
+        (ws / "loop2").symlink_to("loop1")
     _run_case(case, ws, capsys)
 
 
@@ -1239,3 +1245,83 @@ def test_iso9283_positions_equal_to_the_commands_are_refused(tmp_path):
     run = IsoRun(meas=meas, pose_id=plan.pose_id, cycle=plan.cycle)
     with pytest.raises(KincalInputError, match="equals the command pose of its row"):
         evaluate_model(run, tx60, tx60.model, np.eye(4))
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: trust, round two — writes that fail midway, damaged standard streams, consoles that
+# are not UTF-8, signals during demo, bounded work on hostile files
+# --------------------------------------------------------------------------------------------
+
+
+def _kincal(argv, cwd, *, fsize=None, env=None, timeout=300, **kwargs):
+    """``python -m kincal argv`` in a child process; ``fsize``: its file-size limit in bytes (a
+    write past it fails with EFBIG, as on a full disk; SIGXFSZ ignored)."""
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+
+    full_env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "src"), KINCAL_RICH="0")
+    full_env.update(env or {})
+    return subprocess.run([sys.executable, "-m", "kincal", *argv], cwd=cwd, env=full_env, timeout=timeout,
+                          preexec_fn=limit if fsize is not None else None, **kwargs)
+
+
+# (id, argv, the output that cannot be written, file-size limit: small enough that it fails)
+FULL_DISK = [
+    ("calibrate", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c.json"), "c.json", 100),
+    ("calibrate-over-existing", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "cal.json"), "cal.json",
+     100),
+    ("calibrate-report", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c.json", "--report", "rep"),
+     "rep", 80_000),
+    ("calibrate-residuals", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c.json", "--residuals",
+                             "res.csv"), "c.json", 100),
+    ("convert", ("convert", "robot.yaml", "--to", "poe", "-o", "r.yaml"), "r.yaml", 100),
+    ("export", ("export", "cal.json", "--format", "table", "-o", "t.csv"), "t.csv", 100),
+    ("filter", ("filter", "abb-cal.json", "weld.mod", "-o", "w.mod"), "w.mod", 100),
+    ("fk", ("fk", "ur5e", "joints.csv", "-o", "p.csv"), "p.csv", 100),
+    ("simulate-validation", ("simulate", "--robot", "ur5e", "--poses", "5", "--validation", "3", "-o", "s.csv"),
+     "s", 100),
+]
+
+
+@pytest.mark.parametrize("argv,output,fsize", [c[1:] for c in FULL_DISK], ids=[c[0] for c in FULL_DISK])
+def test_a_write_that_fails_midway_names_the_output_and_leaves_nothing(argv, output, fsize, ws):
+    """Disk full, a file-size limit or a quota hit while a file is written: one line naming the
+    output the user asked for (not kincal's staging file) and the cause, exit 2, no traceback,
+    nothing left behind and an existing file intact."""
+    before = _snapshot(ws)
+    run = _kincal(argv, ws, fsize=fsize, capture_output=True, text=True)
+    lines = [ln for ln in run.stderr.splitlines() if ln.strip()]
+    assert run.returncode == 2, run.stderr
+    assert len(lines) == 1 and lines[0].startswith("kincal: error: "), run.stderr
+    assert output in lines[0] and "File too large" in lines[0] and "kincal-tmp" not in lines[0], lines[0]
+    assert "wrote" not in run.stdout  # no output is said to be written that is not
+    assert _snapshot(ws) == before
+
+
+def test_an_output_that_cannot_be_published_takes_back_the_others(ws, capsys, monkeypatch):
+    """The last step fails (an immutable file, a folder without write permission — simulated, the
+    tests may run as root): exit 2 naming that output, and the outputs published before it are
+    taken back, the old file restored."""
+    import kincal.io.outputs as outputs
+
+    real = os.replace
+
+    def refuse(src, dst, *a, **k):
+        if str(dst).endswith("res.csv"):
+            raise PermissionError(1, "Operation not permitted", str(src))
+        return real(src, dst, *a, **k)
+
+    monkeypatch.setattr(outputs.os, "replace", refuse)
+    (ws / "res.csv").write_text("old residuals\n")
+    before = _snapshot(ws)
+    line = _run_case(Case("calibrate:publish-fails", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o",
+                                                      "cal.json", "--residuals", "res.csv"), 2, "res.csv"), ws, capsys)
+    assert "Operation not permitted" in line and "--residuals" in line
+    assert _snapshot(ws) == before  # cal.json replaced first, then restored
+    assert not [p for p in ws.iterdir() if p.name.startswith(".")]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from ..errors import KincalInputError, StrictQualityError
@@ -184,8 +186,12 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         report_stage = out.folder(report, "--report") if report else None
         dest = out.file(output, "-o")
         res_dest = out.file(residuals, "--residuals") if residuals else None
-        _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit,
-                   dest, report_stage, residuals, res_dest, cv, comp)
+        wrote = _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model,
+                           angle_unit, dest, report_stage, residuals, res_dest, cv, comp)
+    # Said once the outputs are published: a write that fails at the end leaves no "wrote" line behind.
+    was = {str(f) for f, replaced_ in out.published if replaced_}
+    for path, text in wrote:
+        say(text + (" (replaced)" if str(Path(path).expanduser().absolute()) in was else ""), markup=False)
 
 
 def _significance(text: str) -> float | None:
@@ -247,18 +253,19 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
         say("position-only data: the target's orientation in the flange is not determined "
              f"(marked so in {output})", markup=False)
     save_calibration(res, dest)
-    say(f"wrote {output}", markup=False)
+    wrote = [(output, f"wrote {output}")]
     if res_dest is not None:
         from ..calibration.calibrate import residual_table
         from ..io.residuals import write_residuals
 
         write_residuals(res_dest, residual_table(res, m, v))
-        say(f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}", markup=False)
+        wrote.append((residuals, f"wrote per-pose residuals (robot base axes; mm, mrad) to {residuals}"))
     if report_stage is not None:
         from ..report import build_calibration_report
 
         build_calibration_report(res, report_stage, accuracy_map=_report_accuracy_map(res, r, m, v))
-        say(f"wrote report {report}/index.html", markup=False)
+        wrote.append((report, f"wrote report {report}/index.html"))
+    return wrote
 
 
 def _print_transmission(res) -> None:

@@ -10,7 +10,7 @@ import click
 from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
-from .common import Table, console, err_console, fail, load_robot, parse_region
+from .common import Table, console, err_console, fail, load_robot, note, parse_region
 
 __all__ = ["simulate_cmd", "demo_cmd"]
 
@@ -123,14 +123,21 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         if tdest:
             atomic_write_text(tdest, json.dumps(tr.to_dict(), indent=2) + "\n")
     replaced = {str(f) for f, was in out.published if was}
+
+    def was_replaced(path) -> str:
+        return " (replaced)" if str(Path(path).expanduser().absolute()) in replaced else ""
+
     msg = (f"wrote {poses} simulated poses of {r.name} (seed {seed}, {reg.describe()}; tracker frame) "
-           f"to {output}")
+           f"to {output}{was_replaced(output)}")
     if vpath:
-        msg += f"; {validation} held-out poses to {vpath}" + (" (replaced)" if str(vpath.absolute()) in replaced
-                                                               else "")
+        msg += f"; {validation} held-out poses to {vpath}{was_replaced(vpath)}"
     if truth:
-        msg += f"; truth to {truth}"
+        msg += f"; truth to {truth}{was_replaced(truth)}"
     console.print(msg + f" — {columns}; target poses in the tracker frame", highlight=False, markup=False)
+    if vpath and was_replaced(vpath):
+        # A file the user never named was replaced: said as plainly as a replaced -o, on its own line.
+        note(f"replaced the existing file {vpath}: --validation writes its held-out poses to -o's '-val' sibling "
+             "(choose another -o to keep that file)")
 
 
 @cli.command("demo")

@@ -14,6 +14,7 @@ empty one), never a folder of the user's, and never one that holds an input of t
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import uuid
@@ -37,6 +38,39 @@ def check_not_special(path: Path, option: str) -> None:
         if resolved == root or resolved.startswith(root + "/"):
             raise KincalInputError(f"{option}: on the {root} pseudo file system, not a place for files",
                                    file=str(path), hint="write the output to an ordinary folder")
+
+
+#: errno values of a write that the file system refused (the user's storage, not a bug of kincal).
+_WRITE_ERRNOS = frozenset(getattr(errno, name) for name in (
+    "ENOSPC", "EFBIG", "EDQUOT", "EIO", "EROFS", "EACCES", "EPERM", "ENAMETOOLONG", "ELOOP", "ENOTDIR",
+    "EISDIR", "EMLINK", "ETXTBSY", "EXDEV", "ENXIO", "ENODEV", "ESTALE") if hasattr(errno, name))
+
+_WRITE_HINTS = {
+    getattr(errno, "ENOSPC", -1): "free some space on that device, or write the output elsewhere",
+    getattr(errno, "EDQUOT", -1): "your disk quota is used up: free some space, or write the output elsewhere",
+    getattr(errno, "EFBIG", -1): "the file exceeds the file-size limit (ulimit -f) or the file system's largest file",
+    getattr(errno, "ENAMETOOLONG", -1): "choose a shorter name",
+    getattr(errno, "ELOOP", -1): "the path is a loop of symbolic links: choose another name, or fix the links",
+    getattr(errno, "EROFS", -1): "the file system is read-only: write the output elsewhere",
+}
+
+
+def _write_failure(path, option: str, exc: BaseException) -> KincalInputError:
+    """The one-line input error of an output ``path`` (as the user gave it) that could not be
+    written or published, ``exc`` its cause (an ``OSError``, or pathlib's ``RuntimeError`` for a
+    loop of symbolic links)."""
+    if isinstance(exc, OSError):
+        cause = exc.strerror or str(exc)
+        code = exc.errno
+    else:
+        cause, code = "a loop of symbolic links", getattr(errno, "ELOOP", -1)
+    hint = _WRITE_HINTS.get(code, "check the folder's free space and access rights, or write the output elsewhere")
+    return KincalInputError(f"{option}: cannot write the output ({cause}); nothing was written", file=str(path),
+                            hint=hint)
+
+
+def _is_symlink_loop(exc: BaseException) -> bool:
+    return isinstance(exc, RuntimeError) and "Symlink loop" in str(exc)
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -94,8 +128,13 @@ class Outputs:
             raise KincalInputError(f"{option}: ends with '/', so it names a folder, not a file", file=str(path),
                                    hint="give the name of the file to write (inside that folder if you meant it)")
         final = self._check_common(path, option)
-        if final.exists() and not final.is_file():
-            kind = "a directory" if final.is_dir() else "not a regular file"
+        try:
+            exists, regular, directory = final.exists(), final.is_file(), final.is_dir()
+            _check_name_length(final)
+        except OSError as exc:
+            raise _write_failure(path, option, exc) from None
+        if exists and not regular:
+            kind = "a directory" if directory else "not a regular file"
             raise KincalInputError(f"{option}: is {kind}", file=str(path),
                                    hint="give the name of a file to write")
         folder = self._declared_folder_of(final)
@@ -146,6 +185,14 @@ class Outputs:
 
     # ------------------------------------------------------------------ checks
     def _check_common(self, path, option: str) -> Path:
+        try:
+            return self._check_path(path, option)
+        except (OSError, RuntimeError) as exc:  # a name too long, a loop of symbolic links, ...
+            if isinstance(exc, RuntimeError) and not _is_symlink_loop(exc):
+                raise
+            raise _write_failure(path, option, exc) from None
+
+    def _check_path(self, path, option: str) -> Path:
         if path is None or str(path).strip() == "":
             raise KincalInputError(f"{option}: empty output path", hint="give a file name")
         if str(path) == "-":
@@ -213,12 +260,65 @@ class Outputs:
         if exc_type is None:
             try:
                 self._publish()
-            except BaseException:
+            except BaseException as failure:
+                mapped = self._output_error(failure)
                 self.discard()
+                if mapped is not None:
+                    raise mapped from None
                 raise
         else:
+            mapped = self._output_error(exc)
             self.discard()
+            if mapped is not None:
+                raise mapped from None
         return False
+
+    def _output_error(self, exc: BaseException) -> KincalInputError | None:
+        """A write that failed inside the block or at publication (disk full, a file-size limit, a
+        quota, ...) as the input error that names the output the user asked for, not its staging
+        file; None for any other exception."""
+        outputs = self._files + self._folders
+        if isinstance(exc, KincalInputError):
+            # A writer that reports its own write failure names the staging file: name the output.
+            found = self._output_of(exc.file) if exc.file is not None else None
+            if found is None:
+                return None
+            final, _, option = found
+            if isinstance(exc.__context__, OSError):
+                return _write_failure(self._given(final), option, exc.__context__)
+            return KincalInputError(f"{option}: {exc.message}", file=self._given(final), row=exc.row,
+                                    column=exc.column, hint=exc.hint, key=exc.key)
+        if not isinstance(exc, OSError):
+            return None
+        found = None
+        for name in (exc.filename, exc.filename2):
+            if name is not None and found is None:
+                found = self._output_of(os.fsdecode(name))
+        if found is None:
+            if exc.errno not in _WRITE_ERRNOS or not outputs:
+                return None
+            # No file name (a write() that failed): the output being written — the only one, or the
+            # one whose staging place changed last.
+            found = outputs[0] if len(outputs) == 1 else _last_written(outputs)
+        if found is None:
+            names = ", ".join(self._given(f) for f, _, _ in outputs)
+            return _write_failure(names, "outputs", exc)
+        final, _, option = found
+        return _write_failure(self._given(final), option, exc)
+
+    def _output_of(self, name: str):
+        """The declared output whose final or staging path ``name`` is, or is inside; None if none."""
+        try:
+            p = Path(name).absolute()
+        except (TypeError, ValueError):
+            return None
+        for entry in self._files:
+            if p in (entry[0], entry[1]):
+                return entry
+        for entry in self._folders:
+            if p == entry[0] or p == entry[1] or entry[1] in p.parents or entry[0] in p.parents:
+                return entry
+        return None
 
     def discard(self) -> None:
         """Remove every staged output (nothing is published)."""
@@ -271,16 +371,88 @@ class Outputs:
                     raise KincalInputError(f"cannot publish {final} ({exc.strerror}): it appeared while the command "
                                            "ran", file=self._given(final), hint="run the command again") from None
             published.append((final, replaced))
-        for final, stage, _ in self._files:
-            if self._declared_folder_of(final) is not None:
-                published.append((final, False))
-                continue
-            replaced = final.exists()
-            os.replace(stage, final)
-            _fsync_directory(str(final.parent))
-            published.append((final, replaced))
+        undo = []  # (final, backup or None) of the files published so far
+        try:
+            for final, stage, _ in self._files:
+                if self._declared_folder_of(final) is not None:
+                    published.append((final, False))
+                    continue
+                replaced = final.exists()
+                backup = _keep_old(final) if replaced else None
+                try:
+                    os.replace(stage, final)
+                except BaseException:
+                    if backup is not None:
+                        _unlink_quietly(backup)
+                    raise
+                undo.append((final, backup, replaced))
+                _fsync_directory(str(final.parent))
+                published.append((final, replaced))
+        except BaseException:
+            # One output could not be published: the ones published before it are taken back
+            # (the old files restored), so that the command's outputs land together or not at all.
+            for final, backup, replaced in reversed(undo):
+                _restore(final, backup, replaced)
+            raise
+        for _, backup, _ in undo:
+            if backup is not None:
+                _unlink_quietly(backup)
         self._files, self._folders = [], []
         self.published = published
+
+
+def _last_written(outputs):
+    """The output whose staging file or folder (or a file in it) was modified last; None on a tie."""
+    def latest(stage: Path) -> float:
+        try:
+            times = [stage.stat().st_mtime_ns]
+            if stage.is_dir():
+                times += [p.stat().st_mtime_ns for p in stage.rglob("*")]
+        except OSError:
+            return -1.0
+        return max(times)
+
+    times = [latest(stage) for _, stage, _ in outputs]
+    best = max(times)
+    return outputs[times.index(best)] if times.count(best) == 1 else None
+
+
+def _check_name_length(final: Path) -> None:
+    """Raise ``ENAMETOOLONG`` for a file name longer than its folder takes, before any work."""
+    try:
+        limit = os.pathconf(final.parent, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = 255
+    if len(os.fsencode(final.name)) > limit:
+        raise OSError(errno.ENAMETOOLONG, os.strerror(errno.ENAMETOOLONG), str(final))
+
+
+def _keep_old(final: Path) -> Path | None:
+    """A second name (a hard link) for the existing file ``final``, to restore it if publication
+    fails; None where the file system has no hard links (the file is then replaced without one)."""
+    backup = final.parent / f".{final.name[:40]}.{uuid.uuid4().hex[:8]}.old"
+    try:
+        os.link(final, backup, follow_symlinks=False)
+    except OSError:
+        return None
+    return backup
+
+
+def _restore(final: Path, backup: Path | None, replaced: bool) -> None:
+    try:
+        if backup is not None:
+            os.replace(backup, final)
+        elif not replaced:
+            os.unlink(final)
+    except OSError:
+        pass
+
+
+def _unlink_quietly(path: Path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def _rmtree(path) -> None:
