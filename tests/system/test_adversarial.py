@@ -1253,7 +1253,7 @@ def test_iso9283_positions_equal_to_the_commands_are_refused(tmp_path):
 # --------------------------------------------------------------------------------------------
 
 
-def _kincal(argv, cwd, *, fsize=None, env=None, timeout=300, **kwargs):
+def _kincal(argv, cwd, *, fsize=None, env=None, timeout=300, preexec_fn=None, **kwargs):
     """``python -m kincal argv`` in a child process; ``fsize``: its file-size limit in bytes (a
     write past it fails with EFBIG, as on a full disk; SIGXFSZ ignored)."""
     import resource
@@ -1261,14 +1261,21 @@ def _kincal(argv, cwd, *, fsize=None, env=None, timeout=300, **kwargs):
     import subprocess
     import sys
 
-    def limit():
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    def prepare():
+        if fsize is not None:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+        if preexec_fn is not None:
+            preexec_fn()
 
-    full_env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "src"), KINCAL_RICH="0")
-    full_env.update(env or {})
-    return subprocess.run([sys.executable, "-m", "kincal", *argv], cwd=cwd, env=full_env, timeout=timeout,
-                          preexec_fn=limit if fsize is not None else None, **kwargs)
+    return subprocess.run([sys.executable, "-m", "kincal", *argv], cwd=cwd, env=_child_env(env), timeout=timeout,
+                          preexec_fn=prepare, **kwargs)
+
+
+def _child_env(extra=None) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "src"), KINCAL_RICH="0")
+    env.update(extra or {})
+    return env
 
 
 # (id, argv, the output that cannot be written, file-size limit: small enough that it fails)
@@ -1325,3 +1332,99 @@ def test_an_output_that_cannot_be_published_takes_back_the_others(ws, capsys, mo
     assert "Operation not permitted" in line and "--residuals" in line
     assert _snapshot(ws) == before  # cal.json replaced first, then restored
     assert not [p for p in ws.iterdir() if p.name.startswith(".")]
+
+
+# (id, argv, the file it writes or None, its exit status)
+STREAM_COMMANDS = [
+    ("robots", ("robots",), None, 0),
+    ("show", ("show", "staubli-tx60"), None, 0),
+    ("fk", ("fk", "ur5e", "joints.csv", "-o", "p.csv"), "p.csv", 0),
+    ("calibrate", ("calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c.json", "--transmission"), "c.json", 0),
+    ("filter", ("filter", "abb-cal.json", "weld.mod", "-o", "w.mod"), "w.mod", 0),
+    ("bad-input", ("fk", "ur5e", "missing.csv", "-o", "p.csv"), None, 2),
+]
+
+
+def _published_as_the_status_says(ws, before, output, code):
+    after = _snapshot(ws)
+    if code == 0 and output is not None:
+        assert (ws / output).is_file()
+        del after[output]
+    assert after == before, "a failed command left files, or a command changed its inputs"
+
+
+@pytest.mark.parametrize("damage", ["stdout-closed", "stdout-full", "stderr-closed", "both-closed"])
+@pytest.mark.parametrize("argv,output,code", [c[1:] for c in STREAM_COMMANDS], ids=[c[0] for c in STREAM_COMMANDS])
+def test_damaged_standard_streams(argv, output, code, damage, ws):
+    """stdout or stderr closed, stdout on a full device: no traceback, bad input still exits 2, and
+    the files are published exactly when the exit status is 0 (docs/cli-output.md)."""
+    import subprocess
+
+    before = _snapshot(ws)
+    kw = {"stdout": subprocess.DEVNULL, "stderr": subprocess.PIPE}
+    if damage == "stdout-full":
+        if not os.path.exists("/dev/full"):
+            pytest.skip("no /dev/full")
+        kw["stdout"] = open("/dev/full", "w")  # noqa: SIM115 (closed below)
+    elif damage in ("stdout-closed", "both-closed"):
+        kw["stdout"] = None
+        kw["preexec_fn"] = lambda: os.close(1)
+    if damage in ("stderr-closed", "both-closed"):
+        kw["stderr"] = None
+        previous = kw.get("preexec_fn")
+        kw["preexec_fn"] = lambda: (previous and previous(), os.close(2))
+    try:
+        run = _kincal(argv, ws, **kw)
+    finally:
+        if damage == "stdout-full":
+            kw["stdout"].close()
+    err = (run.stderr or b"").decode()
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    if code == 2 or damage == "stderr-closed":
+        assert run.returncode == code, err  # the documented status: only stdout's loss may change it
+    else:  # the messages could not be shown: the command fails (1) unless its files were already in place
+        assert run.returncode in (0, 1), err
+        assert run.returncode == 1 or output is not None, err
+    if run.returncode == 1 and damage != "both-closed":
+        assert "standard output" in err
+    _published_as_the_status_says(ws, before, output, run.returncode)
+
+
+@pytest.mark.parametrize("argv,output,code", [c[1:] for c in STREAM_COMMANDS if c[0] != "bad-input"],
+                         ids=[c[0] for c in STREAM_COMMANDS if c[0] != "bad-input"])
+def test_a_reader_that_goes_away_does_not_change_the_result(argv, output, code, ws):
+    """``kincal … | head -1``: kincal stops printing, finishes, publishes and exits with the
+    command's own status (a broken pipe is quiet, as documented)."""
+    import subprocess
+    import sys
+
+    before = _snapshot(ws)
+    proc = subprocess.Popen([sys.executable, "-m", "kincal", *argv], cwd=ws, env=_child_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.readline()
+    proc.stdout.close()  # the reader goes away after the first line
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=300)
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert proc.returncode == code, err
+    _published_as_the_status_says(ws, before, output, proc.returncode)
+
+
+@pytest.mark.parametrize("env", [{"PYTHONUTF8": "0", "LC_ALL": "C", "PYTHONCOERCECLOCALE": "0"},
+                                 {"PYTHONIOENCODING": "latin-1"}], ids=["c-locale", "latin-1"])
+@pytest.mark.parametrize("argv,output,code", [c[1:] for c in STREAM_COMMANDS] + [
+    (("simulate", "--help"), None, 0), (("fk", "ur5e", "joints.csv", "-o", "pé—.csv"), "pé—.csv", 0)],
+    ids=[c[0] for c in STREAM_COMMANDS] + ["help", "unicode-name"])
+def test_consoles_that_are_not_utf8(argv, output, code, env, ws):
+    """A C locale without coercion, a Latin-1 console: what the console cannot show is written in
+    ASCII (µ → u, σ → sigma, → → ->), never a UnicodeEncodeError; the files are written."""
+    import subprocess
+
+    before = _snapshot(ws)
+    run = _kincal(argv, ws, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    err = run.stderr.decode("latin-1")
+    assert "Traceback" not in err, err
+    assert run.returncode == code, err
+    if argv[0] == "calibrate":
+        assert "sigma" in run.stdout.decode("latin-1") and "->" in run.stdout.decode("latin-1")
+    _published_as_the_status_says(ws, before, output, run.returncode)

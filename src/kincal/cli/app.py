@@ -13,6 +13,7 @@ import click
 
 from ..errors import KincalError, KincalInputError, StrictQualityError
 from .common import err_console, one_line, warn
+from .output import begin_command, console_streams, error_line
 
 __all__ = ["Terminated", "cli", "main", "run"]
 
@@ -92,34 +93,38 @@ def main(argv=None) -> int:
     import signal
     import threading
 
+    begin_command()
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
+    streams = console_streams()
+    streams.__enter__()
     try:
         rv = _run_capturing_warnings(argv)
     except KincalInputError as exc:
-        print(f"kincal: error: {exc}", file=sys.stderr)
+        error_line(f"kincal: error: {exc}")
         return 2
     except StrictQualityError as exc:
-        print(f"kincal: error: {exc}", file=sys.stderr)
+        error_line(f"kincal: error: {exc}")
         return 3
     except KincalError as exc:
-        print(f"kincal: error: {exc}", file=sys.stderr)
+        error_line(f"kincal: error: {exc}")
         return 1
     except click.exceptions.Abort:
         err_console.print("aborted")
         return 130
     except Terminated:
-        print("kincal: terminated (SIGTERM); nothing was written", file=sys.stderr)
+        error_line("kincal: terminated (SIGTERM); nothing was written")
         return 143
     except click.ClickException as exc:
         # One line like every other input error (click would print a usage block).
         ctx = getattr(exc, "ctx", None)
         hint = f" — see '{ctx.command_path} --help'" if ctx is not None else ""
-        print(" ".join(f"kincal: error: {exc.format_message()}{hint}".split()), file=sys.stderr)
+        error_line(" ".join(f"kincal: error: {exc.format_message()}{hint}".split()))
         return exc.exit_code if exc.exit_code else 2
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+        streams.__exit__(None, None, None)
     return rv if isinstance(rv, int) else 0
 
 

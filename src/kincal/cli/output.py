@@ -18,11 +18,13 @@ itself, laid out for programs rather than eyes (docs/cli-output.md):
 
 from __future__ import annotations
 
+import codecs
+import errno
 import os
 import re
 import sys
 
-__all__ = ["Console", "Table", "escape", "plain_markup"]
+__all__ = ["Console", "Table", "begin_command", "console_streams", "error_line", "escape", "plain_markup", "printable"]
 
 #: A console-markup tag, as rich recognises one: ``[`` + a lower-case letter, ``#``, ``/`` or ``@``
 #: + anything up to the next ``]`` without another ``[`` in between, after any run of backslashes.
@@ -156,6 +158,9 @@ def _choice() -> bool | None:
     return None if not value else value != "0"
 
 
+_CONSOLES: list = []
+
+
 class Console:
     """kincal's console on stdout (or stderr): :meth:`print` a message or a :class:`Table`, through
     rich on a terminal and as plain text (module docstring) anywhere else."""
@@ -164,6 +169,7 @@ class Console:
         self._stderr = stderr
         self._console = None
         self._quiet = False
+        _CONSOLES.append(self)
 
     def _stream(self):
         return sys.stderr if self._stderr else sys.stdout
@@ -218,12 +224,162 @@ class Console:
         self._write(text)
 
     def _write(self, text: str) -> None:
+        if self._quiet:
+            return
         stream = self._stream()
         try:
-            stream.write(text)
+            if stream is None:  # the process was started with this stream closed
+                raise OSError(errno.EBADF, "the stream is closed")
+            stream.write(printable(text, stream))
             stream.flush()
-        except BrokenPipeError:  # the reader went away: no further output, exit status 1 (as rich)
-            self._quiet = True
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
-            raise SystemExit(1) from None
+        except (OSError, ValueError) as exc:  # ValueError: a closed file object
+            self._lost(stream, exc)
+
+    def _lost(self, stream, exc: BaseException) -> None:
+        """The stream cannot take output (docs/cli-output.md, "When a stream fails"): nothing more
+        is written to it; a broken pipe or stderr is quiet, any other stdout failure ends the command
+        (exit 1) unless it already published its files, which a warning then says."""
+        self._quiet = True
+        _silence(stream)
+        if self._stderr or isinstance(exc, BrokenPipeError):
+            return
+        cause = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        if _published_since_start():
+            error_line(f"warning: standard output: {cause}; kincal's further messages are not shown "
+                       "(the files it wrote are complete)")
+            return
+        from ..errors import KincalError
+
+        raise KincalError(f"cannot write to standard output ({cause}); nothing was written")
+
+
+#: The count of published outputs (kincal.io.outputs) when the current command started.
+_PUBLISHED_AT_START = 0
+
+
+def _published_count() -> int:
+    outputs = sys.modules.get("kincal.io.outputs")  # not imported: nothing was published
+    return getattr(outputs, "PUBLISHED", 0) if outputs is not None else 0
+
+
+def begin_command() -> None:
+    """Mark the start of one command (:func:`kincal.cli.main`): its consoles print again, and
+    outputs published by earlier commands of the process do not count as its own."""
+    global _PUBLISHED_AT_START
+    _PUBLISHED_AT_START = _published_count()
+    for console in _CONSOLES:
+        console._quiet = False
+
+
+def _published_since_start() -> bool:
+    return _published_count() > _PUBLISHED_AT_START
+
+
+def _silence(stream) -> None:
+    """Point a failed stream's file descriptor at the null device, so that Python's final flush
+    of what is still buffered does not fail again at exit (a second error, exit status 120)."""
+    try:
+        fd = stream.fileno()
+    except (AttributeError, ValueError, OSError):
+        return
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        return
+    try:
+        os.dup2(devnull, fd)
+    except OSError:
+        pass
+    finally:
+        os.close(devnull)
+
+
+#: What a console that cannot show a character prints instead (ASCII).
+_FALLBACK = str.maketrans({"µ": "u", "σ": "sigma", "→": "->", "←": "<-", "—": "-", "–": "-", "±": "+/-",
+                           "×": "x", "≥": ">=", "≤": "<=", "°": " deg", "≈": "~", "…": "...", "·": "*",
+                           "’": "'", "‘": "'", "“": '"', "”": '"', "Δ": "d", "φ": "phi", "θ": "theta",
+                           "α": "alpha", "β": "beta", "γ": "gamma", "χ": "chi", "²": "^2", "³": "^3",
+                           "⁻": "^-", "¹": "^1", "√": "sqrt", "∞": "inf", "≠": "!=", "✓": "ok", "✗": "x",
+                           "│": "|", "─": "-", "ä": "ae", "ö": "oe", "ü": "ue", "Ä": "Ae", "Ö": "Oe",
+                           "Ü": "Ue", "ß": "ss", "é": "e", "è": "e"})
+
+
+def _fallback(exc):
+    """Codec error handler ``kincal-fallback``: a character the console's encoding lacks is written
+    as its ASCII spelling (µ → u, σ → sigma, → → ->, — → -) or ``?``; a byte of a file name that was
+    not valid in the locale (a surrogate escape) is written back as that byte."""
+    if not isinstance(exc, UnicodeEncodeError):
+        raise exc
+    out = []
+    for ch in exc.object[exc.start:exc.end]:
+        if 0xDC80 <= ord(ch) <= 0xDCFF:
+            out.append(bytes([ord(ch) - 0xDC00]))
+        else:
+            text = ch.translate(_FALLBACK)
+            out.append((text if text.isascii() and text != ch else "?").encode("ascii"))
+    return b"".join(out), exc.end
+
+
+codecs.register_error("kincal-fallback", _fallback)
+
+
+def printable(text: str, stream) -> str:
+    """``text`` as the stream's encoding can show it: unchanged on a UTF-8 console; on another
+    (a C locale's ASCII, Latin-1) kincal's symbols in ASCII (µ → u, σ → sigma, → → ->, — → -)
+    and any other character the encoding lacks as ``?``."""
+    encoding = getattr(stream, "encoding", None) or "utf-8"
+    errors = getattr(stream, "errors", None) or "strict"
+    try:
+        text.encode(encoding, errors)
+        return text
+    except UnicodeEncodeError:
+        pass
+    except LookupError:
+        return text
+    keep = errors in ("surrogateescape", "kincal-fallback")
+    data = text.encode(encoding, "kincal-fallback")
+    return data.decode(encoding, "surrogateescape" if keep else "replace")
+
+
+def console_streams():
+    """A context manager for one command: stdout and stderr that cannot encode a character write
+    the fallback of :func:`printable` instead of failing (click's help and usage lines included)."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def manage():
+        changed = []
+        for name in ("stdout", "stderr"):
+            stream = getattr(sys, name)
+            encoding = (getattr(stream, "encoding", None) or "utf-8").lower().replace("_", "-")
+            if encoding in ("utf-8", "utf8") or not hasattr(stream, "reconfigure"):
+                continue
+            try:
+                old = stream.errors
+                stream.reconfigure(errors="kincal-fallback")
+            except (AttributeError, ValueError, OSError, LookupError):
+                continue
+            changed.append((stream, old))
+        try:
+            yield
+        finally:
+            for stream, old in changed:
+                try:
+                    stream.reconfigure(errors=old)
+                except (AttributeError, ValueError, OSError):
+                    pass
+
+    return manage()
+
+
+def error_line(text: str) -> None:
+    """One line on stderr (an error, a warning), shown as the console can; nothing when stderr is
+    closed or failing — the exit status still says what happened."""
+    stream = sys.stderr
+    if stream is None:
+        return
+    try:
+        stream.write(printable(text, stream) + "\n")
+        stream.flush()
+    except (OSError, ValueError):
+        _silence(stream)

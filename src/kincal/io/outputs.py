@@ -27,6 +27,9 @@ from ..fileio import _UMASK, _fsync_directory, new_file, new_folder
 __all__ = ["MARKER", "Outputs", "check_not_special"]
 
 MARKER = ".kincal-report"
+#: How many outputs this process has published (the CLI tells by it whether a command that can no
+#: longer print has already put its files in place).
+PUBLISHED = 0
 _SPECIAL_ROOTS = ("/proc", "/sys", "/dev")
 _STAGE_SUFFIX = ".kincal-tmp"
 
@@ -399,6 +402,8 @@ class Outputs:
                 _unlink_quietly(backup)
         self._files, self._folders = [], []
         self.published = published
+        global PUBLISHED
+        PUBLISHED += len(published)
 
 
 def _last_written(outputs):
