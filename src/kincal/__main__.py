@@ -1,5 +1,10 @@
 """``python -m kincal`` runs the command line."""
 
-from .cli import run
+import sys
+
+try:
+    from .cli import run
+except KeyboardInterrupt:  # Ctrl-C while the commands load: interrupted, nothing was written
+    sys.exit(130)
 
 run()

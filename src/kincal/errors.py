@@ -99,3 +99,15 @@ def _rebuild_input_error(cls, message, file, row, column, hint, key=None):
 
 class StrictQualityError(KincalError):
     """A calibration raised quality warnings and the caller asked for none (``--strict``: exit 3)."""
+
+
+#: The exception a signal asked for (the CLI's SIGTERM / SIGINT handlers put it here), until the
+#: command ends: raised again at the next check, should the first raise have been swallowed (a
+#: signal that lands in a finaliser or a callback whose exceptions Python ignores).
+_STOP: list[BaseException] = []
+
+
+def _check_stop() -> None:
+    """Raise the exception a signal asked for, if one did (see :data:`_STOP`)."""
+    if _STOP:
+        raise _STOP[0]

@@ -1428,3 +1428,29 @@ def test_consoles_that_are_not_utf8(argv, output, code, env, ws):
     if argv[0] == "calibrate":
         assert "sigma" in run.stdout.decode("latin-1") and "->" in run.stdout.decode("latin-1")
     _published_as_the_status_says(ws, before, output, run.returncode)
+
+
+@pytest.mark.parametrize("delay", [0.1, 2.0])
+@pytest.mark.parametrize("signame,code", [("SIGTERM", 143), ("SIGINT", 130)])
+@pytest.mark.parametrize("trials", [1, 3])
+def test_signals_during_demo_stop_it_within_a_second(trials, signame, code, delay, tmp_path):
+    """SIGINT or SIGTERM at any moment of a long command: it stops within a second with 130 / 143,
+    one line and no traceback, its workers gone and nothing left (a signal before kincal's handler
+    is installed kills the process the default way: nothing is written either)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sig = getattr(signal, signame)
+    proc = subprocess.Popen([sys.executable, "-m", "kincal", "demo", "--trials", str(trials), "--report", "rep"],
+                            cwd=tmp_path, env=_child_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    time.sleep(delay)
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    err = proc.communicate(timeout=60)[1].decode()
+    took = time.monotonic() - t0
+    assert proc.returncode in (code, -sig), err
+    assert took < 1.5, f"took {took:.1f} s to stop"
+    assert "Traceback" not in err and "Exception" not in err, err
+    assert list(tmp_path.iterdir()) == []

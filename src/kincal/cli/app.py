@@ -6,6 +6,7 @@ The command group, the entry point and its exit policy (exit statuses, warnings 
 
 from __future__ import annotations
 
+import signal
 import sys
 import warnings
 
@@ -54,7 +55,12 @@ class Terminated(BaseException):
 
 
 def _raise_terminated(signum, frame):
-    raise Terminated()
+    from ..errors import _STOP
+
+    if _STOP:  # a second signal while the first unwinds: the clean-up must not be cut short
+        return
+    _STOP.append(Terminated() if signum == signal.SIGTERM else KeyboardInterrupt())
+    raise _STOP[0]
 
 
 _WARNINGS_PER_PLACE = 3
@@ -90,12 +96,16 @@ def main(argv=None) -> int:
     traceback, nothing written); 3 the command ran but flagged its result (e.g. ``--strict``
     warnings, compensation rows that failed); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM).
     """
-    import signal
     import threading
 
+    from ..errors import _STOP
+
     begin_command()
+    _STOP.clear()
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
+    # SIGINT that the parent ignores (a background job of a script, nohup) stays ignored.
+    caught = [s for s in (signal.SIGTERM, signal.SIGINT) if signal.getsignal(s) is not signal.SIG_IGN]
+    previous = [(s, signal.signal(s, _raise_terminated)) for s in caught] if in_main else []
     streams = console_streams()
     streams.__enter__()
     try:
@@ -122,9 +132,15 @@ def main(argv=None) -> int:
         error_line(" ".join(f"kincal: error: {exc.format_message()}{hint}".split()))
         return exc.exit_code if exc.exit_code else 2
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous:
+            signal.signal(s, handler)
+        stopped = _STOP[:1]
+        _STOP.clear()
         streams.__exit__(None, None, None)
+    if stopped:  # the signal's exception was swallowed on the way: the command still ends as signalled
+        error_line("kincal: terminated (SIGTERM); nothing was written" if isinstance(stopped[0], Terminated)
+                   else "aborted")
+        return 143 if isinstance(stopped[0], Terminated) else 130
     return rv if isinstance(rv, int) else 0
 
 

@@ -263,8 +263,9 @@ def run_experiment(seed: int = 1, trials: int = 1, robot="staubli-tx60", complia
                     progress(k, trials)
         except BaseException:
             # Ctrl-C, SIGTERM or a failed trial: drop the queue instead of waiting for every trial.
-            for f in futs:
-                f.cancel()
+            if not isinstance(executor, ProcessPoolExecutor):
+                for f in futs:
+                    f.cancel()
             _abort(executor)
             raise
         finally:
@@ -278,13 +279,20 @@ def run_experiment(seed: int = 1, trials: int = 1, robot="staubli-tx60", complia
 
 
 def _abort(executor) -> None:
-    """Drop every queued trial of a local process pool; running trials (about a second each) finish.
+    """Stop a local process pool now: its workers are terminated, queued trials dropped.
 
-    Workers are not killed: a pool whose workers die marks its futures broken from a background
-    thread, which on CPython 3.11 fails noisily on the cancelled ones.
+    The futures are not cancelled first: the pool marks its unfinished futures broken from a
+    background thread once its workers are gone, which on CPython 3.11 fails noisily
+    (``InvalidStateError``) on a cancelled one.
     """
     if isinstance(executor, ProcessPoolExecutor):
-        executor.shutdown(wait=False, cancel_futures=True)
+        workers = list((getattr(executor, "_processes", None) or {}).values())
+        executor.shutdown(wait=False, cancel_futures=False)
+        for w in workers:  # a running trial takes seconds: a signal must stop the command within one
+            try:
+                w.terminate()
+            except (OSError, ValueError, AttributeError):
+                pass
 
 
 def _executor(scheduler, workers):
