@@ -1454,3 +1454,45 @@ def test_signals_during_demo_stop_it_within_a_second(trials, signame, code, dela
     assert took < 1.5, f"took {took:.1f} s to stop"
     assert "Traceback" not in err and "Exception" not in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def _zip_bomb(path: Path, size: int) -> None:
+    """A workbook whose sheet unpacks to ``size`` bytes of zeros (a few hundred kB on disk)."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("[Content_Types].xml", "<Types/>")
+        with z.open("xl/worksheets/sheet1.xml", "w", force_zip64=True) as f:
+            block = b"\0" * (1 << 24)
+            for _ in range(size // len(block)):
+                f.write(block)
+
+
+HOSTILE_READERS = [
+    ("calibrate", ("calibrate", "{F}", "--robot", "staubli-tx60", "-o", "c.json")),
+    ("fk", ("fk", "ur5e", "{F}", "-o", "p.csv")),
+    ("compensate", ("compensate", "cal.json", "{F}", "-o", "j.csv")),
+]
+
+
+@pytest.mark.parametrize("kind", ["xlsx-zip-bomb", "csv-10mb-line", "csv-10mb-cell"])
+@pytest.mark.parametrize("argv", [r[1] for r in HOSTILE_READERS], ids=[r[0] for r in HOSTILE_READERS])
+def test_hostile_files_are_refused_in_bounded_work(argv, kind, ws, capsys):
+    """A spreadsheet that is a zip bomb is refused before it is unpacked; a 10 MB line gives an
+    error line that stays short and names the line."""
+    import time
+
+    name = {"xlsx-zip-bomb": "bomb.xlsx"}.get(kind, "long.csv")
+    if kind == "xlsx-zip-bomb":
+        _zip_bomb(ws / name, 2 << 30)
+        assert (ws / name).stat().st_size < 10 << 20
+    elif kind == "csv-10mb-line":
+        (ws / name).write_text("q1,q2,q3,q4,q5,q6,x,y,z\n" + "1," * 5_000_000 + "\n")
+    else:
+        (ws / name).write_text("q1,q2,q3,q4,q5,q6,x,y,z\n1,2,3,4,5," + "x" * 10_000_000 + ",7,8,9\n")
+    t0 = time.monotonic()
+    line = _run_case(Case(kind, tuple(a.replace("{F}", name) for a in argv), 2, name), ws, capsys)
+    assert time.monotonic() - t0 < 30
+    assert len(line) < 400, line[:400]
+    if kind != "xlsx-zip-bomb":
+        assert "line 2" in line, line

@@ -309,7 +309,32 @@ def _fitting_delimiter(line: str, delimiter: str | None, width: int) -> str | No
     return None
 
 
+#: Largest unpacked size of a workbook's parts, bytes (a million poses unpack to ~300 MB), and
+#: the most parts: past them a workbook is a zip bomb, not a measurement table.
+MAX_XLSX_UNPACKED = 1 << 30
+MAX_XLSX_PARTS = 10_000
+
+
+def _check_zip_bounds(file: str, data: bytes) -> None:
+    """Refuse a workbook whose parts would unpack beyond :data:`MAX_XLSX_UNPACKED` before any part
+    is unpacked (``zipfile`` never unpacks more than a part's recorded size)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            parts = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise KincalInputError(f"cannot read the file as an .xlsx workbook ({str(exc)[:120]})", file=file,
+                               hint="check that the file is an Excel workbook, or export the sheet as CSV") from None
+    unpacked = sum(p.file_size for p in parts)
+    if len(parts) > MAX_XLSX_PARTS or unpacked > MAX_XLSX_UNPACKED:
+        raise KincalInputError(f"the workbook would unpack to {unpacked} bytes in {len(parts)} parts, more than the "
+                               f"{MAX_XLSX_UNPACKED} bytes a measurement table may have (a zip bomb?)", file=file,
+                               hint="check the file, or export the sheet as CSV")
+
+
 def _xlsx_rows(file: str, data: bytes) -> list[tuple[int, list[str]]]:
+    _check_zip_bounds(file, data)
     try:
         import openpyxl
     except ImportError:
