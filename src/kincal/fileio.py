@@ -103,7 +103,7 @@ def atomic_write_bytes(path: str | os.PathLike, data) -> None:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
-        if isinstance(exc, OSError) and exc.filename is None:
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
             # A failed write() names no file: name the one being written (the caller's path).
             raise OSError(exc.errno, exc.strerror, path) from None
         raise

@@ -323,9 +323,8 @@ def _check_zip_bounds(file: str, data: bytes) -> None:
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as z:
             parts = z.infolist()
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise KincalInputError(f"cannot read the file as an .xlsx workbook ({str(exc)[:120]})", file=file,
-                               hint="check that the file is an Excel workbook, or export the sheet as CSV") from None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        return  # not a zip: the workbook reader says what is wrong with it
     unpacked = sum(p.file_size for p in parts)
     if len(parts) > MAX_XLSX_PARTS or unpacked > MAX_XLSX_UNPACKED:
         raise KincalInputError(f"the workbook would unpack to {unpacked} bytes in {len(parts)} parts, more than the "
