@@ -29,8 +29,8 @@ import numpy as np
 from .. import __version__
 from ..errors import KincalInputError
 from ..fileio import file_sha256
-from ..kinematics.convert import convert, fk_discrepancy
-from ..kinematics.models import HayatiMDHModel, KinematicModel
+from ..kinematics.convert import convert, fk_discrepancy, to_poe, to_zrm
+from ..kinematics.models import CraigMDHModel, DHModel, HayatiMDHModel, KinematicModel
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
 from ..robots import Robot
@@ -104,9 +104,17 @@ def _check_data(meas: Measurements, error_model: str, analysis: Identifiability)
 
 
 def starting_model(nominal: KinematicModel, convention: str) -> KinematicModel:
-    """The nominal geometry in the identification's convention (a Hayati table is taken as it is)."""
+    """The nominal geometry in the identification's convention (a Hayati table is taken as it is).
+
+    From a DH-family table to ZRM or POE the axis lines are expressed in the robot's own base
+    frame (the robot file's, the identity), not in the table's frame 0 (z along axis 1): the
+    coordinates then name the same directions whether the start is the nominal arm or its
+    calibrated Hayati table from a CAL.json (on a track along x, frame 0 is turned by 90°).
+    """
     if convention == "hayati-mdh" and isinstance(nominal, HayatiMDHModel):
         return nominal
+    if convention in ("zrm", "poe") and isinstance(nominal, (DHModel, CraigMDHModel, HayatiMDHModel)):
+        return (to_zrm if convention == "zrm" else to_poe)(nominal, base=np.eye(4))
     return convert(nominal, convention)
 
 

@@ -365,6 +365,65 @@ def observability_indices(s: np.ndarray, n_rows: int) -> dict:
     }
 
 
+def _scaled_columns(model, meas: Measurements, weights: Weights, em: ErrorModel, order: list[int]) -> np.ndarray:
+    """The R factor of the weighted identification Jacobian (columns in ``order``), each column
+    scaled to unit norm (numerically zero columns set to 0)."""
+    A = _scaled_r_factor(model, meas, weights, em, order)  # stands in for the (N·k, m) matrix
+    norms, zero = column_scale(A)  # a column's norm in R is its norm in the full matrix
+    As = A / norms
+    As[:, zero] = 0.0
+    return As
+
+
+#: A redundant group's coordinate to fix must carry at least this share of the group's strongest
+#: member's part in the null space (:func:`_gauge`).
+GAUGE_SHARE = 0.1
+
+
+def _gauge(N: np.ndarray, share: float = GAUGE_SHARE) -> list[int]:
+    """Which coordinates to fix, given an orthonormal basis ``N`` (m, k) of the null space of the
+    scaled Jacobian whose m columns are in priority order: k of them, latest in priority first.
+
+    Fixing a set D leaves the other columns independent iff the rows ``N[D]`` span the null
+    space, and the kept columns are as well conditioned as ``N[D]`` is (a kept combination
+    ``N_K c`` is as small as ``A_D N_D c``). So, as a column-pivoted QR of ``Nᵀ``, each step fixes
+    the last coordinate whose row, orthogonal to the rows fixed so far, is at least ``share`` of
+    the longest such row. For an exact (nominal) geometry this is the plain rule — of a redundant
+    group the last member is fixed — because a coordinate either takes part in a redundancy or
+    does not (row 0); a slightly perturbed geometry (a calibrated arm as the start: an axis
+    0.5 mrad off ``y``) lets a further coordinate take part with a weight of that size, and fixing
+    it would leave the group's real members in the fit, identified only through that weight
+    (condition number 9 → 2e4 on the TX60). With the share the perturbed arm gets the nominal's
+    gauge.
+    """
+    R = np.array(N, dtype=float)
+    fixed: list[int] = []
+    for _ in range(R.shape[1]):
+        norms = np.linalg.norm(R, axis=1)
+        norms[fixed] = 0.0
+        j = int(np.flatnonzero(norms >= share * norms.max())[-1])
+        fixed.append(j)
+        v = R[j] / norms[j]
+        R -= np.outer(R @ v, v)
+    return fixed
+
+
+def _r_diag(As: np.ndarray, kept_idx: list[int]) -> np.ndarray:
+    """|R_kk| of the priority-order Gram–Schmidt over the kept columns of ``As``; a fixed column's
+    entry is its part orthogonal to all kept columns (≈ 0: it is a combination of them)."""
+    rd = np.zeros(As.shape[1])
+    Q = np.zeros((As.shape[0], 0))
+    for j in kept_idx:
+        r = As[:, j] - Q @ (Q.T @ As[:, j])
+        r -= Q @ (Q.T @ r)  # second pass keeps Q orthonormal to working precision
+        rd[j] = np.linalg.norm(r)
+        Q = np.column_stack([Q, r / rd[j]])
+    for j in sorted(set(range(As.shape[1])) - set(kept_idx)):
+        r = As[:, j] - Q @ (Q.T @ As[:, j])
+        rd[j] = np.linalg.norm(r - Q @ (Q.T @ r))
+    return rd
+
+
 def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None = None,
             error_model: str = "pose", free: set[str] | None = None, rank_tol: float = 1e-7,
             priority: list[str] | None = None) -> Identifiability:
@@ -386,27 +445,15 @@ def analyze(model: KinematicModel, meas: Measurements, weights: Weights | None =
     order = (_priority(names, free, model.joint_types) if priority is None
              else [names.index(n) for n in priority if n in free])
     em = get_error_model(error_model, meas)
-    A = _scaled_r_factor(model, meas, weights, em, order)  # stands in for the (N·k, m) matrix
-    norms, zero = column_scale(A)  # a column's norm in R is its norm in the full matrix
-    As = A / norms
-    As[:, zero] = 0.0
-    # Priority-order QR by Gram–Schmidt that skips dependent columns: |R_jj| is the part of column j
-    # orthogonal to the columns kept before it (a plain Householder QR would let redundant columns
-    # use up rows and misjudge later ones when there are fewer rows than columns).
-    rd = np.zeros(len(order))
-    Q = np.zeros((As.shape[0], 0))
-    kept_idx = []
-    for j in range(len(order)):
-        if zero[j]:
-            continue
-        r = As[:, j] - Q @ (Q.T @ As[:, j])
-        r -= Q @ (Q.T @ r)  # second pass keeps Q orthonormal to working precision
-        rd[j] = np.linalg.norm(r)
-        if rd[j] > rank_tol:
-            kept_idx.append(j)
-            Q = np.column_stack([Q, r / rd[j]])
-    s_all = np.linalg.svd(As, compute_uv=False)
-    rank = int(np.sum(s_all > rank_tol * max(s_all.max(), 1e-300)))
+    As = _scaled_columns(model, meas, weights, em, order)
+    # The rank and the coordinates fixed are decided with the axes parallel by design made exactly
+    # parallel (the DH family; ZRM and POE need not): a calibrated start has the nominal's structure.
+    twin = model.with_exact_parallels() if hasattr(model, "with_exact_parallels") else model
+    _, s_all, Vt = np.linalg.svd(As if twin is model else _scaled_columns(twin, meas, weights, em, order))
+    rank = int(np.sum(s_all > rank_tol * max(s_all.max(initial=0.0), 1e-300)))
+    fixed = set(_gauge(Vt[rank:].T))
+    kept_idx = [j for j in range(len(order)) if j not in fixed]
+    rd = _r_diag(As, kept_idx)
     s = np.linalg.svd(As[:, kept_idx], compute_uv=False) if kept_idx else np.zeros(1)
     L = meas.n_poses * em.rows
     smin, smax = s.min(), s.max()

@@ -267,6 +267,12 @@ class JointErrorModel:
     def with_frames(self, base=None, tool=None) -> "JointErrorModel":
         return self._new(geometry=self.geometry.with_frames(base=base, tool=tool))
 
+    def with_exact_parallels(self, tol_rad: float | None = None) -> "JointErrorModel":
+        """The same joint errors on the geometry's
+        :meth:`~kincal.kinematics.models.KinematicModel.with_exact_parallels`."""
+        g = self.geometry.with_exact_parallels(tol_rad)
+        return self if g is self.geometry else self._new(geometry=g)
+
     def with_geometry(self, geometry: KinematicModel) -> "JointErrorModel":
         """The same joint errors on another geometry of the same arm (e.g. the converted table, in
         the same ``fk`` frame), carried over through each term's convention-free description."""

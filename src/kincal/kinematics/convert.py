@@ -46,27 +46,38 @@ __all__ = [
 PARALLEL_THRESHOLD_RAD = np.deg2rad(10.0)
 
 
-def _lines_in_base(model: KinematicModel):
-    """Joint points and directions in the source's base frame, plus base_T_flange and tool at q = 0."""
+def _lines_in_base(model: KinematicModel, base: np.ndarray | None = None):
+    """Joint points and directions in the frame ``base`` (world_T_base; default the source's base
+    frame), plus base_T_flange at q = 0."""
     p_w, u_w = model.joint_axes()
-    Binv = inv_T(model.base)
+    Binv = inv_T(model.base if base is None else base)
     p = p_w @ Binv[:3, :3].T + Binv[:3, 3]
     u = u_w @ Binv[:3, :3].T
     return p, u / np.linalg.norm(u, axis=1, keepdims=True), Binv @ model.flange_zero()
 
 
-def to_poe(model: KinematicModel) -> POEModel:
-    """Exact POE model: the source's joint lines, base frame, flange at q = 0 and tool."""
-    p, u, base_T_flange = _lines_in_base(model)
-    return POEModel(model.joint_types, model.base, model.tool, axis=u, point=p, M=base_T_flange)
+def to_poe(model: KinematicModel, base: np.ndarray | None = None) -> POEModel:
+    """Exact POE model: the source's joint lines, base frame, flange at q = 0 and tool.
+
+    ``base`` (world_T_base, 4 × 4), optional: the frame to express the lines in instead of the
+    source's base frame (e.g. the identity, the world frame of the robot file, for a DH-family
+    source, whose base is its frame 0 with z along axis 1).
+    """
+    B = model.base if base is None else np.asarray(base, dtype=float)
+    p, u, base_T_flange = _lines_in_base(model, B)
+    return POEModel(model.joint_types, B, model.tool, axis=u, point=p, M=base_T_flange)
 
 
-def to_zrm(model: KinematicModel) -> ZRMModel:
-    """Exact ZRM: ``b`` vectors between the source's joint points; the flange rotation moves to the tool."""
-    p, u, base_T_flange = _lines_in_base(model)
+def to_zrm(model: KinematicModel, base: np.ndarray | None = None) -> ZRMModel:
+    """Exact ZRM: ``b`` vectors between the source's joint points; the flange rotation moves to the tool.
+
+    ``base``: the frame to express ``u`` and ``b`` in, as for :func:`to_poe`.
+    """
+    B = model.base if base is None else np.asarray(base, dtype=float)
+    p, u, base_T_flange = _lines_in_base(model, B)
     pts = np.vstack([np.zeros(3), p, base_T_flange[:3, 3]])
     tool = make_T(base_T_flange[:3, :3]) @ model.tool
-    return ZRMModel(model.joint_types, model.base, tool, u=u, b=np.diff(pts, axis=0))
+    return ZRMModel(model.joint_types, B, tool, u=u, b=np.diff(pts, axis=0))
 
 
 def _closest_angle(candidates, ref):

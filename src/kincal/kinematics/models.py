@@ -71,6 +71,11 @@ _FRAME_PAR = ("x", "y", "z", "roll", "pitch", "yaw")
 _FRAME_UNITS = ("mm", "mm", "mm", "rad", "rad", "rad")
 
 
+#: Consecutive axes within this angle (rad) of parallel are parallel by design for
+#: :meth:`KinematicModel.with_exact_parallels` (0.57°: a calibration moves an axis by ~0.5 mrad).
+EXACT_PARALLEL_RAD = 1e-2
+
+
 def frame_from_xyz_rpy(xyz, rpy) -> np.ndarray:
     """Transform from a translation (mm) and roll-pitch-yaw angles (rad, ``Rz Ry Rx``)."""
     return make_T(rpy_to_matrix(np.asarray(rpy, float)), np.asarray(xyz, float))
@@ -253,6 +258,19 @@ class KinematicModel(ABC):
         """``(name, value, unit)`` rows of the flat parameter vector."""
         return list(zip(self.param_names, self.params.tolist(), self.param_units))
 
+    def with_exact_parallels(self, tol_rad: float | None = None) -> "KinematicModel":
+        """This model with the joint axes that are parallel by design made exactly parallel.
+
+        A convention with a parameter that degenerates at parallel axes (the DH family's ``d``
+        and ``θ`` beside a DH-form link, ``α`` within ``tol_rad`` — default
+        :data:`EXACT_PARALLEL_RAD` — of 0 or ±π) is identified with those axes treated as
+        parallel: a calibrated arm, whose axes are a few µrad to mrad off, then has the nominal's
+        identifiable set rather than a coordinate that only the tilt makes visible (condition
+        number ~1e7). The axis-line conventions (ZRM, POE) have no such parameter: the model
+        itself.
+        """
+        return self
+
 
 def _error_unit(name: str) -> str:
     """Unit of an error coordinate, from its name (lengths: d, a, b*, *.t*; the rest angles)."""
@@ -319,6 +337,16 @@ class _LinkTableModel(KinematicModel):
 
     def _retract_geometry(self, delta, **fields):
         return self._with_geometry(self._geometry()[2] + delta, **fields)
+
+    def with_exact_parallels(self, tol_rad: float | None = None) -> "KinematicModel":
+        tol = EXACT_PARALLEL_RAD if tol_rad is None else tol_rad
+        alpha = np.array(self.alpha, dtype=float)
+        hayati = getattr(self, "hayati", ()) or (False,) * self.n_joints
+        for i in range(self.n_joints):
+            k = np.round(alpha[i] / np.pi)
+            if not hayati[i] and 0.0 < abs(alpha[i] - k * np.pi) < tol:  # the Hayati form does not degenerate
+                alpha[i] = k * np.pi
+        return self if np.array_equal(alpha, self.alpha) else replace(self, alpha=alpha)
 
     def _indexed(self, e0):
         """Per joint: {column: error index}, and the flat error names."""
