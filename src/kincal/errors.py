@@ -98,4 +98,6 @@ def _rebuild_input_error(cls, message, file, row, column, hint, key=None):
 
 
 class StrictQualityError(KincalError):
-    """A calibration raised quality warnings and the caller asked for none (``--strict``: exit 3)."""
+    """A calibration that is not published (exit 3): quality warnings when the caller asked for
+    none (``--strict``), or a fit kincal does not trust (a wrong input, see
+    :data:`kincal.calibration.quality.UNTRUSTED_CODES`) without ``--accept-bad-fit``."""

@@ -279,8 +279,17 @@ def test_cli_bad_fit_warns_and_strict_exits_3_writing_nothing(meas_files, capsys
     assert any(ln.startswith("warning: [length-unit]") and "metres written as mm" in ln for ln in lines)
     assert err.strip().splitlines()[-1].startswith("kincal: error: --strict:")
     assert "Traceback" not in out + err
-    # without --strict: exit 0, same warnings, and CAL.json and the report list them
-    assert main(args + ["--report", str(rep)]) == 0
+    # without --strict: still exit 3 and nothing written (a unit mix-up is a fit kincal does not trust),
+    # the same warnings and one error line that names the way out
+    assert main(args + ["--report", str(rep)]) == 3
+    _, err3 = capsys.readouterr()
+    assert not cal.exists() and not rep.exists()
+    assert _warning_lines(err3) == lines
+    last = err3.strip().splitlines()[-1]
+    assert last.startswith("kincal: error: kincal does not trust this fit (length-unit") and "--accept-bad-fit" in last
+    assert sum(ln.startswith("kincal: error:") for ln in err3.splitlines()) == 1
+    # with --accept-bad-fit: exit 0, same warnings, and CAL.json and the report list them
+    assert main(args + ["--report", str(rep), "--accept-bad-fit"]) == 0
     _, err2 = capsys.readouterr()
     assert _warning_lines(err2) == lines
     d = json.loads(cal.read_text(encoding="utf-8"))

@@ -1239,3 +1239,94 @@ def test_iso9283_positions_equal_to_the_commands_are_refused(tmp_path):
     run = IsoRun(meas=meas, pose_id=plan.pose_id, cycle=plan.cycle)
     with pytest.raises(KincalInputError, match="equals the command pose of its row"):
         evaluate_model(run, tx60, tx60.model, np.eye(4))
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 21: calibrating from a CAL.json; fits kincal does not trust
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def recal_ws(tmp_path_factory) -> Path:
+    """TX60 poses and held-out poses, the same in metres, and a UR5e's poses (another robot)."""
+    from dataclasses import replace
+
+    from kincal.io.measurements import write_measurements
+    from kincal.robots import load_robot
+    from kincal.sim.simulate import simulate_sets
+
+    ws = tmp_path_factory.mktemp("recal")
+    (meas, val), _ = simulate_sets(load_robot("staubli-tx60"), [50, 40], seed=1)
+    write_measurements(ws / "meas.csv", meas)
+    write_measurements(ws / "val.csv", val)
+    write_measurements(ws / "metres.csv", replace(meas, position=meas.position / 1000.0))
+    (ur,), _ = simulate_sets(load_robot("ur5e"), [50], seed=2)
+    write_measurements(ws / "ur5e.csv", ur)
+    # A mediocre arm, not a wrong input: gravity deflection and gear errors the rigid model lacks (σ0 ≈ 4).
+    (soft,), _ = simulate_sets(load_robot("staubli-tx60"), [50], seed=2, compliance=True, transmission=True)
+    write_measurements(ws / "soft.csv", soft)
+    return ws
+
+
+def test_calibrating_from_the_cal_json_of_the_readme_tour_is_conditioned_as_from_the_nominal(recal_ws, capsys,
+                                                                                              monkeypatch):
+    """``calibrate meas.csv --robot cal.json`` gave condition number 9 → 2.4e4, two parameters at
+    σ 23 mm with correlation −0.99999998 and another redundant set; now the nominal's."""
+    import json
+
+    monkeypatch.chdir(recal_ws)
+    assert main(["calibrate", "meas.csv", "--robot", "staubli-tx60", "--validate", "val.csv", "-o", "cal.json"]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", "meas.csv", "--robot", "cal.json", "--validate", "val.csv", "-o", "cal2.json"]) == 0
+    _, err = capsys.readouterr()
+    assert "correlate above" not in err
+    a, b = (json.loads((recal_ws / f).read_text(encoding="utf-8")) for f in ("cal.json", "cal2.json"))
+    assert b["analysis"]["redundant"] == a["analysis"]["redundant"]
+    assert b["analysis"]["condition"] < 1.5 * a["analysis"]["condition"] < 15
+    v1, v2 = a["validation"]["after"]["pos_mean"], b["validation"]["after"]["pos_mean"]
+    assert abs(v2 - v1) < 0.02 * v1
+
+
+def _untrusted_run(argv, ws, capsys) -> tuple[list[str], str]:
+    before = _snapshot(ws)
+    assert main(list(argv)) == 3
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("kincal: error:")]
+    assert len(errors) == 1 and lines[-1] == errors[0], err
+    assert all(ln.startswith(("warning:", "note:")) for ln in lines[:-1]), err
+    assert _snapshot(ws) == before  # nothing written: no CAL.json, report or residuals
+    return [ln for ln in lines if ln.startswith("warning:")], errors[0]
+
+
+@pytest.mark.parametrize(("meas", "code"), [("metres.csv", "length-unit"), ("ur5e.csv", "wrong-robot")],
+                         ids=["metres", "another-robot"])
+def test_a_fit_kincal_does_not_trust_exits_3_and_writes_nothing_unless_accepted(recal_ws, capsys, monkeypatch,
+                                                                                 meas, code):
+    import json
+
+    monkeypatch.chdir(recal_ws)
+    argv = ["calibrate", meas, "--robot", "staubli-tx60", "-o", "bad.json", "--report", "rep", "--residuals",
+            "res.csv"]
+    warned, line = _untrusted_run(argv, recal_ws, capsys)
+    assert f"[{code}]" in " ".join(warned)
+    assert f"kincal does not trust this fit ({code}" in line or f", {code}" in line
+    assert "bad.json not written" in line and "--accept-bad-fit" in line
+    # --accept-bad-fit: today's behaviour, the warnings on stderr and in CAL.json, exit 0
+    assert main(argv + ["--accept-bad-fit"]) == 0
+    _, err = capsys.readouterr()
+    assert [ln for ln in err.splitlines() if ln.startswith("warning:")] == warned
+    assert code in [w["code"] for w in json.loads((recal_ws / "bad.json").read_text(encoding="utf-8"))["warnings"]]
+    for name in ("bad.json", "res.csv"):
+        (recal_ws / name).unlink()
+    shutil.rmtree(recal_ws / "rep")
+
+
+def test_a_mediocre_arm_is_warned_not_refused(recal_ws, capsys, monkeypatch):
+    """σ0 ≈ 4 from errors the rigid model lacks is a warning (exit 0), not a wrong input."""
+    monkeypatch.chdir(recal_ws)
+    assert main(["calibrate", "soft.csv", "--robot", "staubli-tx60", "-o", "soft.json"]) == 0
+    _, err = capsys.readouterr()
+    assert "warning: [sigma0]" in err and "kincal: error:" not in err
+    (recal_ws / "soft.json").unlink()

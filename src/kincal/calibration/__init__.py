@@ -93,10 +93,12 @@ _HOMES = {
     "GeometryChange": "quality",
     "QualityWarning": "quality",
     "Thresholds": "quality",
+    "UNTRUSTED_CODES": "quality",
     "arm_reach": "quality",
     "check_fit": "quality",
     "complete_count": "quality",
     "geometry_change": "quality",
+    "untrusted": "quality",
     "workspace_scale": "quality",
     # uncertainty
     "ParameterCovariance": "uncertainty",

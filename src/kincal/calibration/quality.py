@@ -31,6 +31,21 @@ conversion: 1 µm, 1 µrad
     kincal's exact conversions lose ~1e-12 mm; anything above 1 µm is a lossy conversion. A loss
     above the length limit (the paper's CPA on the UR5e, ABB, Puma: 0.3–1 m) is refused.
 
+misfit: the calibrated model misses the data by more than the length limit (RMS)
+    The fit may move every parameter, so a calibrated arm that still misses the measured
+    positions by more than all of a real arm's geometric errors together explains nothing —
+    unmodelled compliance, thermal drift and transmission errors of real arms leave tenths of a
+    millimetre. Clean simulated calibrations leave 0.02–0.05 mm.
+
+A fit kincal does not trust
+---------------------------
+Some warnings say the *input* is wrong, not that the arm is mediocre: ``length-unit``,
+``angle-unit`` and ``wrong-robot`` (a named cause: the data are of another unit or another arm)
+and ``misfit``. :data:`UNTRUSTED_CODES` lists them and :func:`untrusted` picks them out;
+``kincal calibrate`` then writes nothing and exits with status 3 unless ``--accept-bad-fit``.
+σ0 alone is not among them: it is measured against the *stated* noise, so a file whose
+``sigma_p`` is ten times too optimistic gives σ0 ≈ 10 for a good calibration.
+
 Diagnosis of causes, run only when the nominal arm with its best rig frames misses the data by
 more than the length limit (RMS), as each of these causes makes it do: the scale of the measured
 point cloud relative to the nominal arm's (a factor near 0.001 is metres written as mm, 1/25.4
@@ -65,7 +80,19 @@ __all__ = [
     "workspace_scale",
     "arm_reach",
     "complete_count",
+    "UNTRUSTED_CODES",
+    "untrusted",
 ]
+
+#: Warning codes that say the input is wrong (another length or angle unit, another robot, data
+#: the calibrated arm does not explain): a fit kincal does not trust (module docstring).
+UNTRUSTED_CODES = ("length-unit", "angle-unit", "wrong-robot", "misfit")
+
+
+def untrusted(warnings) -> list:
+    """The warnings among ``warnings`` (:class:`QualityWarning`) that make a fit one kincal does
+    not trust: a wrong input rather than a mediocre arm (:data:`UNTRUSTED_CODES`)."""
+    return [w for w in warnings if w.code in UNTRUSTED_CODES]
 
 
 @dataclass(frozen=True)
@@ -75,9 +102,9 @@ class QualityWarning:
     Attributes
     ----------
     code : str
-        Stable identifier: ``not-converged``, ``sigma0``, ``geometry``, ``length-unit``,
-        ``angle-unit``, ``wrong-robot``, ``incomplete-model``, ``conversion-loss``,
-        ``joint-limits``, ``outliers``.
+        Stable identifier: ``not-converged``, ``sigma0``, ``geometry``, ``misfit``,
+        ``length-unit``, ``angle-unit``, ``wrong-robot``, ``incomplete-model``,
+        ``conversion-loss``, ``joint-limits``, ``outliers``.
     message : str
         One line: what is wrong, the numbers that show it, what is likely the cause and what
         to check.
@@ -108,6 +135,8 @@ class Thresholds:
     transmission_rad : largest plausible first-harmonic transmission error of a joint, rad: a
         gear's eccentricity is tens of µrad; a strain-wave gear's whole transmission error is
         about 1 arc-minute (0.3 mrad).
+    misfit_mm, misfit_reach_fraction : a calibrated arm that still misses the measured positions by
+        more than ``misfit_mm + misfit_reach_fraction · reach`` (RMS) is a ``misfit``, mm.
     """
 
     sigma0: float = 3.0
@@ -118,10 +147,17 @@ class Thresholds:
     conversion_mm: float = 1e-3
     conversion_rad: float = 1e-6
     transmission_rad: float = 2e-3
+    misfit_mm: float = 5.0
+    misfit_reach_fraction: float = 0.005
 
     def length_limit(self, reach_mm: float) -> float:
         """Largest plausible length change for an arm of ``reach_mm``, mm."""
         return self.length_mm + self.length_reach_fraction * reach_mm
+
+    def misfit_limit(self, reach_mm: float) -> float:
+        """Largest position RMS (mm) a calibrated arm of ``reach_mm`` may leave: all of a real arm's
+        errors together (by default the same 5 mm + 0.5 % of the reach as :meth:`length_limit`)."""
+        return self.misfit_mm + self.misfit_reach_fraction * reach_mm
 
 
 def complete_count(joint_types, error_model: str) -> int:
@@ -384,6 +420,13 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
                                               f"{th.length_limit(reach):.3g} mm, {np.rad2deg(th.axis_rad):.3g}°, "
                                               f"{np.rad2deg(th.zero_rad):.3g}°) — check the length and angle units "
                                               "and --robot"))
+    rms_after = float(res.fit_stats.get("after", {}).get("pos_rms", np.nan)) if res.fit_stats else np.nan
+    if rms_after > th.misfit_limit(reach):
+        out.append(QualityWarning("misfit", f"the calibrated arm still misses the measured positions by "
+                                            f"{rms_after:.4g} mm RMS, more than all of a real arm's errors "
+                                            f"({th.misfit_limit(reach):.3g} mm): these do not look like "
+                                            f"measurements of the {robot.name} in mm — check the units of x,y,z "
+                                            "and q, the joint columns and --robot"))
     rms_nominal = float(res.fit_stats.get("before", {}).get("pos_rms", np.nan)) if res.fit_stats else np.nan
     if not np.isfinite(rms_nominal):
         rms_nominal = _rig_rms(res.before, meas, weights, error_model)

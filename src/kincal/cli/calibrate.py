@@ -131,6 +131,10 @@ def _print_cv(cvr: dict) -> None:
               help="Levenberg–Marquardt iteration limit")
 @click.option("--strict", is_flag=True,
               help="treat every fit-quality warning as a failure: exit status 3 and no output written")
+@click.option("--accept-bad-fit", is_flag=True,
+              help="write CAL.json (exit status 0, with the warnings) even for a fit kincal does not trust: "
+                   "data in another length or angle unit, of another robot, or that the calibrated arm "
+                   "misses by more than a real arm's errors")
 @click.option("--cv", type=int, default=None, help="K-fold cross-validation by pose (K ≥ 2), reported per fold "
                                                   "and in total")
 @click.option("--compliance", is_flag=True, help="identify joint compliance under gravity with the geometry")
@@ -145,8 +149,9 @@ def _print_cv(cvr: dict) -> None:
                                                    "harmonic: gear eccentricity) with the geometry")
 @_ERROR_MODEL
 @ANGLE_UNIT
-def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, cv, compliance,
-                  compliance_form, payload, compliance_alpha, transmission, error_model, angle_unit):
+def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals, max_iter, strict, accept_bad_fit,
+                  cv, compliance, compliance_form, payload, compliance_alpha, transmission, error_model,
+                  angle_unit):
     """Identify ROBOT's geometry, base and tool frames from MEAS.csv.
 
     ROBOT may be an earlier CAL.json: the calibration then starts from that result (the rig frames
@@ -158,9 +163,14 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
     (length or angle unit, wrong --robot) where the data show it; CAL.json lists them too.
     With --cv K it also cross-validates: K fits, each scored on the poses it left out.
 
+    A fit kincal does not trust — a warning that names a wrong input (length-unit, angle-unit,
+    wrong-robot) or a calibrated arm that still misses the data by more than a real arm's errors
+    (misfit) — writes nothing and exits with status 3; --accept-bad-fit writes it anyway.
+
     Exit status: 0 success (possibly with warnings); 2 bad input, or a method whose conversion
-    cannot represent this arm (the paper's CPA on arms it was not designed for); 3 with --strict
-    when any fit-quality warning was raised — then no file is written.
+    cannot represent this arm (the paper's CPA on arms it was not designed for); 3 a fit kincal
+    does not trust (without --accept-bad-fit), or with --strict when any fit-quality warning was
+    raised — then no file is written.
     """
     if cv is not None and cv < 2:
         raise KincalInputError(f"--cv {cv}: needs K ≥ 2 folds", hint="use e.g. --cv 5")
@@ -185,7 +195,7 @@ def calibrate_cmd(meas, robot, method, output, val, loss, fix, report, residuals
         dest = out.file(output, "-o")
         res_dest = out.file(residuals, "--residuals") if residuals else None
         _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit,
-                   dest, report_stage, residuals, res_dest, cv, comp)
+                   dest, report_stage, residuals, res_dest, cv, comp, accept_bad_fit)
 
 
 def _significance(text: str) -> float | None:
@@ -202,8 +212,9 @@ def _significance(text: str) -> float | None:
 
 
 def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, strict, error_model, angle_unit, dest,
-               report_stage, residuals, res_dest, cv=None, comp=None):
+               report_stage, residuals, res_dest, cv=None, comp=None, accept_bad_fit=False):
     from ..calibration.pipeline import run_calibration
+    from ..calibration.quality import untrusted
     from ..io.calfile import save_calibration
 
     r = load_robot(robot)
@@ -235,6 +246,11 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
         warn(str(w))
     if strict and res.warnings:  # raised inside the Outputs block: nothing is published
         raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
+    bad = untrusted(res.warnings)
+    if bad and not accept_bad_fit:
+        codes = ", ".join(dict.fromkeys(w.code for w in bad))
+        raise StrictQualityError(f"kincal does not trust this fit ({codes}: a wrong input, see the warnings above); "
+                                 f"{output} not written — fix the input, or add --accept-bad-fit to write it anyway")
     if res.conversion_discrepancy:
         say(f"conversion to {res.model.convention}: largest FK discrepancy "
                       f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")
