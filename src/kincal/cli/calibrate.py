@@ -65,15 +65,15 @@ _ERROR_MODEL = click.option("--error-model", type=LibraryChoice(_error_models), 
 @ANGLE_UNIT
 def analyze_cmd(meas, robot, convention, error_model, angle_unit):
     """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD)."""
+    from ..calibration.calibrate import starting_model
     from ..calibration.identify import analyze, fit_rig
-    from ..kinematics.convert import convert
 
     r = load_robot(robot)
     m = _read_meas(meas, r, angle_unit)
     check_limits(r, m.q, m.rows, meas)
     m = r.model_measurements(m)  # controller readings → the model's joint variables
     em = error_model or ("pose" if m.full_pose else "position")
-    _, model = fit_rig(convert(r.model, convention), m, error_model=em)
+    _, model = fit_rig(starting_model(r.model, convention), m, error_model=em)  # as calibrate starts
     a = analyze(model, m, error_model=em)
     console.print(f"[bold]{r.name}[/bold], {convention}, {m.n_poses} poses, {em} residuals ({a.n_rows} rows)")
     console.print(a.summary())
