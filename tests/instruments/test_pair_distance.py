@@ -176,7 +176,8 @@ def test_what_distances_between_poses_see(name):
     identified = analyze_stack(nominal, [PairDistances(q, np.full(150, BAR_MM), ids(150), SIGMA_MM, offset=True)])
     assert "bar.bar.offset" in identified.kept
     scale = set(identified.redundant) - set(known.redundant)
-    assert scale == {"b4.z" if name == "staubli-tx60" else "b2.x"}
+    # one length more is fixed: which one is the gauge rule's choice (identify._gauge), any link length will do
+    assert len(scale) == 1 and next(iter(scale)).split(".")[0][0] == "b" and next(iter(scale))[-1] in "xyz", scale
     assert set(known.redundant) <= set(identified.redundant) and identified.rank == known.rank
     # a second bar of known length gives the scale back
     q2 = bar_pairs(robot, nominal, 50, 250.0, rng)

@@ -19,7 +19,15 @@ import numpy as np
 
 from ..instruments.base import Nuisance, Observations
 from ..kinematics.models import KinematicModel
-from .identify import FitResult, Identifiability, _priority, covariance_summary, lm_iterate, rank_analysis
+from .identify import (
+    FitResult,
+    Identifiability,
+    _priority,
+    covariance_summary,
+    lm_iterate,
+    rank_analysis,
+    unit_columns,
+)
 
 __all__ = ["Stack", "StackFit", "predicted_frames", "block_rows", "analyze_stack", "fit_stack"]
 
@@ -145,7 +153,7 @@ def analyze_stack(model: KinematicModel, blocks: Sequence[Observations], free: s
     all_names = tuple(names) + nu_names
     order = list(range(len(names), len(all_names))) + _priority(names, free, model.joint_types)
     labels = "+".join(dict.fromkeys(b.instrument for b in stack.blocks))
-    return rank_analysis(J[:, order], all_names, order, len(J), labels, rank_tol)
+    return rank_analysis(unit_columns(J[:, order]), all_names, order, len(J), labels, rank_tol)
 
 
 @dataclass(frozen=True)
