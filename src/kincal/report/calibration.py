@@ -19,12 +19,16 @@ from .figures import (
     _AFTER,
     _AXES,
     _BEFORE,
+    _bars,
     _distribution_figure,
     _figure,
+    _grid,
     _grouped_bars,
     _integer_ticks,
+    _log_scale,
     _per_pose_figure,
     _save,
+    _text_width,
 )
 from .page import (
     _DEG,
@@ -94,21 +98,21 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
             None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose"),
             f"Orientation error (rotation-vector magnitude, mrad) of each {short} pose before and after "
             "calibration. Bottom: the components after calibration (robot base axes)."))
-    fig = _figure(10.0, 3.8)
-    axs = fig.subplots(1, 2 if has_rot else 1, squeeze=False)[0]
+    fig = _figure(10.0, 3.8, layout=None)
+    axs = _grid(fig, 1, 2 if has_rot else 1, left=0.8, right=0.15, top=0.75, bottom=0.35, wgap=0.95)[0]
     cats = ["|Δx|", "|Δy|", "|Δz|", "comprehensive"]
     sers = []
     for lab, s, c in (("before", b, _BEFORE), ("after", a, _AFTER)):
         if s.get("pos_mean_abs") is not None:
             sers.append((lab, list(s["pos_mean_abs"]) + [s.get("pos_mean")], None, c))
     _grouped_bars(axs[0], cats, sers, "mm")
-    axs[0].set_title("position: mean error per axis")
+    axs[0].set_title("position: mean error per axis", y=1.0)
     axs[0].legend(fontsize=9)
     if has_rot:
         sers = [(lab, [v * 1e3 for v in s["rot_mean_abs"]] + [s["rot_mean"] * 1e3], None, c)
                 for lab, s, c in (("before", b, _BEFORE), ("after", a, _AFTER))]
         _grouped_bars(axs[1], ["|δx|", "|δy|", "|δz|", "comprehensive"], sers, "mrad")
-        axs[1].set_title("orientation: mean error per axis")
+        axs[1].set_title("orientation: mean error per axis", y=1.0)
         axs[1].legend(fontsize=9)
     fig.suptitle(f"Mean error per axis, {label} ({method})")
     out.append(_img(_save(fig, folder, f"{tag}_axis_means.png"),
@@ -213,19 +217,23 @@ def _parameter_change_figure(folder: Path, res) -> str | None:
     groups = [("mm", [i for i, n in enumerate(free) if units.get(n) == "mm"], 1.0, "mm"),
               ("rad", [i for i, n in enumerate(free) if units.get(n) == "rad"], _DEG, "deg")]
     groups = [g for g in groups if g[1]]
-    fig = _figure(10.0, 3.4 * len(groups) + 0.5)
-    axs = fig.subplots(len(groups), 1, squeeze=False)[:, 0]
+    fig = _figure(10.0, 3.4 * len(groups) + 0.5, layout=None)
+    names = _text_width(fig, free, 8) * np.sin(np.radians(70.0)) + 0.35  # the names, turned 70°, below each axes
+    axs = _grid(fig, len(groups), 1, left=0.9, right=0.15, top=0.4, bottom=names, hgap=names + 0.15)[:, 0]
     for ax, (_, idx, scale, unit) in zip(axs, groups):
         x = np.arange(len(idx))
-        ax.bar(x, delta[idx] * scale, 0.7, yerr=2 * std[idx] * scale, capsize=2, color=_AFTER,
-               error_kw={"lw": 0.8}, label="identified change ± 2σ")
+        _bars(ax, x, delta[idx] * scale, 0.7, _AFTER, label="identified change ± 2σ")
+        ax.errorbar(x, delta[idx] * scale, yerr=2 * std[idx] * scale, fmt="none", ecolor="black", elinewidth=0.8,
+                    capsize=2)
+        ax.set_xlim(-0.6, len(idx) - 0.4)  # as ax.bar's margins
         ax.axhline(0, color="0.4", lw=0.6)
         ax.set_xticks(x)
         ax.set_xticklabels([free[i] for i in idx], rotation=70, fontsize=8)
         ax.set_ylabel(f"change ({unit})")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=9)
-    axs[0].set_title(f"Identified error coordinates of the {res.identified_model.convention} model (change from start)")
+    axs[0].set_title(f"Identified error coordinates of the {res.identified_model.convention} model (change from start)",
+                     y=1.0)
     return _save(fig, folder, "parameter_changes.png")
 
 
@@ -234,26 +242,30 @@ def _identifiability_figure(folder: Path, res) -> str:
     s = np.asarray(an.singular_values, dtype=float)
     rd = np.asarray(an.r_diag, dtype=float)
     names = list(an.names)
-    fig = _figure(10.0, 7.0)
-    ax1, ax2 = fig.subplots(2, 1, height_ratios=[1, 1.3])
-    ax1.semilogy(np.arange(1, len(s) + 1), np.maximum(s, 1e-300), "o-", color=_AFTER, ms=4)
+    fig = _figure(10.0, 7.0, layout=None)
+    names_h = _text_width(fig, names, 7) + 0.2  # the coordinate names, turned 90°, below the lower axes
+    ax1, ax2 = _grid(fig, 2, 1, left=1.0, right=0.15, top=0.35, bottom=names_h, hgap=0.85,
+                     height_ratios=[1, 1.3])[:, 0]
+    ax1.plot(np.arange(1, len(s) + 1), np.maximum(s, 1e-300), "o-", color=_AFTER, ms=4)
+    _log_scale(ax1, "y")
     ax1.set_xlabel("index (descending)")
     _integer_ticks(ax1)
     ax1.set_ylabel("singular value (dimensionless)")
     ax1.set_title(f"Singular values of the unit-column-scaled Jacobian of the {len(an.kept)} kept coordinates "
-                  f"(condition {an.condition:.4g})", fontsize=10)
+                  f"(condition {an.condition:.4g})", fontsize=10, y=1.0)
     ax1.grid(alpha=0.3, which="both")
     kept = set(an.kept)
     col = ["#2ca02c" if n in kept else "#d62728" for n in names]
     x = np.arange(len(names))
-    ax2.bar(x, np.maximum(rd, 1e-17), 0.75, color=col)
-    ax2.set_yscale("log")
+    _bars(ax2, x, np.maximum(rd, 1e-17), 0.75, col)
+    ax2.set_xlim(-0.6, len(names) - 0.4)  # as ax.bar's margins
+    _log_scale(ax2, "y")
     tol = float(res.options.get("rank_tol", 1e-7)) if isinstance(res.options, dict) else 1e-7
     ax2.axhline(tol, color="black", ls="--", lw=0.8, label=f"rank tolerance {tol:g}")
     ax2.set_xticks(x)
     ax2.set_xticklabels(names, rotation=90, fontsize=7)
     ax2.set_ylabel("|R_kk| (dimensionless)")
-    ax2.set_title("QR in priority order: green kept, red redundant / fixed", fontsize=10)
+    ax2.set_title("QR in priority order: green kept, red redundant / fixed", fontsize=10, y=1.0)
     ax2.grid(axis="y", alpha=0.3, which="both")
     ax2.legend(fontsize=9, loc="lower left")
     return _save(fig, folder, "singular_values.png")
@@ -263,15 +275,17 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
     """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
     p = np.asarray(amap["position_mm"], float)
     s = np.asarray(amap["sigma_pos_mm"], float)
-    fig = _figure(9.0, 3.8)
-    axes = fig.subplots(1, 2)
+    fig = _figure(9.0, 3.8, layout=None)
+    axes = _grid(fig, 1, 2, left=0.85, right=1.3, top=0.35, bottom=0.55, wgap=0.85)[0]
     for ax, (i, j, lab) in zip(axes, ((0, 1, "x–y (top view)"), (0, 2, "x–z (side view)"))):
         sc = ax.scatter(p[:, i], p[:, j], c=s, s=14, cmap="viridis", vmin=0.0)
         ax.set_xlabel("xyz"[i] + " (mm)")
         ax.set_ylabel("xyz"[j] + " (mm)")
-        ax.set_title(lab, fontsize=9)
+        ax.set_title(lab, fontsize=9, y=1.0)
         ax.set_aspect("equal", adjustable="datalim")
-    fig.colorbar(sc, ax=axes, label="predicted σ_pos (mm)")
+    w, h = fig.get_size_inches()
+    cax = fig.add_axes([1.0 - 1.05 / w, 0.55 / h, 0.18 / w, 1.0 - 0.9 / h])  # 0.25 in right of the axes
+    fig.colorbar(sc, cax=cax, label="predicted σ_pos (mm)")
     name = _save(fig, folder, "accuracy_map.png")
     out = ["<h2>Predicted accuracy</h2>",
            '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '

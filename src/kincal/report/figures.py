@@ -8,6 +8,7 @@ one PNG into the report folder and returns its file name.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -27,19 +28,92 @@ _PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#
 # as the rest of kincal.report's, and a program that imports kincal.report need not draw anything.
 
 
-def _figure(width: float, height: float):
-    """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch)."""
+def _figure(width: float, height: float, layout: str | None = "constrained"):
+    """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch).
+
+    ``layout=None``: no layout engine; the caller places the axes with :func:`_grid` on margins
+    it states in inches. Constrained layout measures every text of the figure once more before
+    drawing it, about a third of a figure's time; the calibration report's figures skip it.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+    fig = Figure(figsize=(width, height), dpi=_DPI, layout=layout)
     FigureCanvasAgg(fig)
     return fig
+
+
+def _grid(fig, nrows: int, ncols: int, *, left: float, right: float, top: float, bottom: float,
+          hgap: float = 0.0, wgap: float = 0.0, height_ratios=None) -> np.ndarray:
+    """``nrows`` x ``ncols`` axes (2-D array) on fixed margins and gaps, all in inches."""
+    w, h = fig.get_size_inches()
+    aw = (w - left - right - wgap * (ncols - 1)) / ncols
+    ah = (h - top - bottom - hgap * (nrows - 1)) / nrows
+    fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h, top=1.0 - top / h,
+                        wspace=wgap / aw if ncols > 1 else 0.0, hspace=hgap / ah if nrows > 1 else 0.0)
+    return fig.subplots(nrows, ncols, squeeze=False, height_ratios=height_ratios)
+
+
+def _text_width(fig, texts, fontsize: float) -> float:
+    """Width in inches of the widest line of ``texts`` at ``fontsize`` (the figure's own renderer, cached)."""
+    from matplotlib.font_manager import FontProperties
+
+    renderer = fig.canvas.get_renderer()
+    prop = FontProperties(size=fontsize)
+    lines = [line for t in texts for line in str(t).split("\n")] or [""]
+    return max(renderer.get_text_width_height_descent(line, prop, ismath=False)[0] for line in lines) / fig.dpi
+
+
+def _legend_width(fig, labels, fontsize: float) -> float:
+    """Width in inches of a legend of ``labels`` (handle, pads and the frame included)."""
+    return _text_width(fig, labels, fontsize) + 4.4 * fontsize / 72.0
 
 
 def _save(fig, folder: Path, name: str) -> str:
     fig.savefig(folder / name, dpi=_DPI, format="png")
     return name
+
+
+def _bars(ax, x, heights, width: float, color, label=None):
+    """Vertical bars from 0 as one PolyCollection: what ``ax.bar`` draws, without a Rectangle artist (and a
+    data-limit update) per bar. ``color`` is one colour or one per bar."""
+    from matplotlib.collections import PolyCollection
+
+    x = np.asarray(x, dtype=float)
+    h = np.asarray(heights, dtype=float)
+    x0, x1, zero = x - width / 2, x + width / 2, np.zeros_like(x)
+    verts = np.stack([np.stack(c, axis=-1) for c in ((x0, zero), (x0, h), (x1, h), (x1, zero))], axis=1)
+    bars = PolyCollection(verts, facecolors=color, edgecolors="none", linewidths=0.0, label=label)
+    bars.sticky_edges.y.append(0.0)  # as ax.bar: the value axis starts at 0, without a margin below
+    ax.add_collection(bars)
+    ax.autoscale_view()
+    return bars
+
+
+_SUPERSCRIPT = str.maketrans("0123456789-−", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻")
+
+
+def _plain_power(label: str) -> str:
+    """A log-axis tick label ``$\\mathdefault{2\\times10^{-3}}$`` as the plain text ``2×10⁻³`` (else unchanged)."""
+    m = re.fullmatch(r"\$\\mathdefault\{(?:([^{}]*?)\\times)?10\^\{([^{}]*)\}\}\$", label)
+    if m is None:
+        return label
+    return (f"{m.group(1)}×" if m.group(1) else "") + "10" + m.group(2).translate(_SUPERSCRIPT)
+
+
+def _log_scale(ax, which: str) -> None:
+    """A log scale on ``ax``'s ``which`` axis ("x" or "y") with its usual tick labels written as plain text
+    (``10⁻³``): the same labels without the mathtext parser, which costs more than the rest of the axis."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class _Plain(LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return _plain_power(super().__call__(x, pos))
+
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    axis.set_major_formatter(_Plain(10.0))
+    axis.set_minor_formatter(_Plain(10.0, labelOnlyBase=False))
 
 
 def _integer_ticks(ax) -> None:
@@ -68,23 +142,25 @@ def _per_pose_figure(folder: Path, name: str, title: str, unit: str, before_norm
     e = _arr(after_err, 3)
     symbol = symbol or ("δ" if unit == "mrad" else "Δ")
     rows = 2 if (a is not None) else 1
-    fig = _figure(10.0, 3.2 * rows + 0.6)
-    axs = fig.subplots(rows, 1, squeeze=False)[:, 0]
-    ax = axs[0]
     n = max(len(b) if b is not None else 0, len(a) if a is not None else 0)
     idx = np.arange(1, n + 1)
+    labels = [f"{lab}\nmean {v.mean():.4g} {unit}" for v, lab in ((b, before_label), (a, after_label)) if v is not None]
+    fig = _figure(10.0, 3.2 * rows + 0.6, layout=None)
+    legend_w = _legend_width(fig, labels + [f"|{symbol}| comprehensive"], 8)
+    axs = _grid(fig, rows, 1, left=0.95, right=legend_w + 0.12, top=0.4, bottom=0.55, hgap=0.95)[:, 0]
+    ax = axs[0]
     if n <= 60:
         w = 0.4
         if b is not None:
-            ax.bar(idx[:len(b)] - w / 2, b, w, color=_BEFORE, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+            _bars(ax, idx[:len(b)] - w / 2, b, w, _BEFORE, label=labels[0])
         if a is not None:
-            ax.bar(idx[:len(a)] + w / 2, a, w, color=_AFTER, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
+            _bars(ax, idx[:len(a)] + w / 2, a, w, _AFTER, label=labels[-1])
     else:
         if b is not None:
-            ax.plot(idx[:len(b)], b, "-", color=_BEFORE, lw=1.2, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+            ax.plot(idx[:len(b)], b, "-", color=_BEFORE, lw=1.2, label=labels[0])
         if a is not None:
-            ax.plot(idx[:len(a)], a, "-", color=_AFTER, lw=1.2, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
-    ax.set_title(title)
+            ax.plot(idx[:len(a)], a, "-", color=_AFTER, lw=1.2, label=labels[-1])
+    ax.set_title(title, y=1.0)  # y given: matplotlib need not measure the axis to place the title
     ax.set_xlabel(f"{set_label} number")
     ax.set_ylabel(f"comprehensive error ({unit})")
     ax.set_xlim(0.3, n + 0.7)
@@ -100,7 +176,7 @@ def _per_pose_figure(folder: Path, name: str, title: str, unit: str, before_norm
                         label=f"{symbol}{_AXES[k]}")
         ax.plot(idx[:len(a)], a, marker=m, ms=3, lw=1.6, color="black", label=f"|{symbol}| comprehensive")
         ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set_title(f"{after_label}: error components per {set_label} (own scale)")
+        ax.set_title(f"{after_label}: error components per {set_label} (own scale)", y=1.0)
         ax.set_xlabel(f"{set_label} number")
         ax.set_ylabel(f"error after calibration ({unit})")
         ax.set_xlim(0.3, n + 0.7)
@@ -156,8 +232,8 @@ def _grouped_bars(ax, categories, series, unit: str, markers=(), annotate: bool 
 
 def _distribution_figure(folder: Path, name: str, title: str, unit: str, before, after) -> str:
     b, a = _arr(before), _arr(after)
-    fig = _figure(10.0, 3.8)
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = _figure(10.0, 3.8, layout=None)
+    ax1, ax2 = _grid(fig, 1, 2, left=0.75, right=0.15, top=0.75, bottom=0.6, wgap=0.9)[0]
     data = [(v, lab, c) for v, lab, c in ((b, "before", _BEFORE), (a, "after", _AFTER)) if v is not None]
     allv = np.concatenate([v for v, _, _ in data])
     pos = allv[allv > 0]
@@ -166,20 +242,21 @@ def _distribution_figure(folder: Path, name: str, title: str, unit: str, before,
         hi = lo * 10
     bins = np.geomspace(lo * 0.9, hi * 1.1, 30)
     for v, lab, c in data:
-        ax1.hist(np.maximum(v, lo * 0.9), bins=bins, color=c, alpha=0.75, label=f"{lab} (n={len(v)})")
+        counts, _ = np.histogram(np.maximum(v, lo * 0.9), bins=bins)  # one filled outline, not a bar per bin
+        ax1.stairs(counts, bins, fill=True, color=c, alpha=0.75, label=f"{lab} (n={len(v)})")
         s = np.sort(v)
         ax2.step(np.maximum(s, lo * 0.9), np.arange(1, len(s) + 1) / len(s), where="post", color=c, lw=1.8,
                  label=f"{lab}: median {np.median(v):.3g}, 95 % {np.percentile(v, 95):.3g} {unit}")
     for ax in (ax1, ax2):
-        ax.set_xscale("log")
+        _log_scale(ax, "x")
         ax.set_xlabel(f"comprehensive error ({unit}, log scale)")
         ax.grid(alpha=0.3)
     ax1.set_ylabel("number of poses")
-    ax1.set_title("histogram")
+    ax1.set_title("histogram", y=1.0)
     ax1.legend(fontsize=9)
     ax2.set_ylabel("fraction of poses ≤ error")
     ax2.set_ylim(0, 1.02)
-    ax2.set_title("cumulative distribution")
+    ax2.set_title("cumulative distribution", y=1.0)
     ax2.legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
     return _save(fig, folder, name)
