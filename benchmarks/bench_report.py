@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Run in a fresh process: calibrate as `kincal calibrate` does, then time the report twice.
 _IN_PROCESS = r"""
-import json, sys, time, tempfile, cProfile, pstats, io
+import json, os, sys, time, tempfile, cProfile, pstats, io
 from pathlib import Path
 meas_path, val_path, profile = sys.argv[1], sys.argv[2] or None, int(sys.argv[3])
 t0 = time.perf_counter()
@@ -61,14 +61,16 @@ with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / k
         folder.mkdir()
         prof = cProfile.Profile() if (profile and k == "first") else None
-        t, c = time.perf_counter(), time.process_time()
+        t, c, ch = time.perf_counter(), time.process_time(), os.times()
         if prof:
             prof.enable()
         build_calibration_report(res, folder, accuracy_map=_report_accuracy_map(res, r, m, v))
         if prof:
             prof.disable()
         out[k + "_s"] = time.perf_counter() - t
-        out[k + "_cpu"] = time.process_time() - c
+        ch2 = os.times()  # CPU time of the forked figure workers too
+        out[k + "_cpu"] = (time.process_time() - c + ch2.children_user - ch.children_user
+                           + ch2.children_system - ch.children_system)
         out[k + "_files"] = len(list(folder.iterdir()))
         out[k + "_bytes"] = sum(f.stat().st_size for f in folder.iterdir())
         if prof:

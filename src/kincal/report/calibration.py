@@ -20,6 +20,7 @@ from .figures import (
     _AXES,
     _BEFORE,
     _bars,
+    _batch,
     _distribution_figure,
     _figure,
     _grid,
@@ -303,6 +304,11 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
 
 
 def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) -> None:
+    with _batch():  # the figures are drawn together at the end, in parallel where possible
+        _build_calibration_page(folder, res, validation_meas, accuracy_map)
+
+
+def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=None) -> None:
     validation = res.validation
     if validation_meas is not None:
         validation = validate(res, validation_meas)

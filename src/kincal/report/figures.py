@@ -4,18 +4,29 @@ Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figur
 ``FigureCanvasAgg``), so writing a report neither needs a display nor changes the pyplot
 backend of the calling program. Lengths are shown in mm, angles in mrad. Every helper writes
 one PNG into the report folder and returns its file name.
+
+Inside :func:`_batch` the figures are only built; drawing them and writing their PNGs (nine
+tenths of a figure's time) waits for the end of the block and is shared among forked worker
+processes where the platform can fork (Linux) and more than one CPU is free (environment variable
+``KINCAL_REPORT_PROCESSES``: at most this many processes, 1 to draw everything in the calling
+process). A worker that fails leaves its figures to the calling process, which draws them itself.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 
 __all__: list[str] = []
 
-_DPI = 120
+_DPI = 100  # a 10-inch figure is 1000 px wide: the width of the page's column, shown without scaling
+_PNG = {"compress_level": 1}  # zlib's fastest level: files ~5 % larger, written in half the time
 _BEFORE = "#8c8c8c"
 _AFTER = "#1f77b4"
 _AXES = ("x", "y", "z")
@@ -69,9 +80,102 @@ def _legend_width(fig, labels, fontsize: float) -> float:
     return _text_width(fig, labels, fontsize) + 4.4 * fontsize / 72.0
 
 
+_PENDING: list | None = None  # figures built inside _batch, drawn when it ends
+
+
 def _save(fig, folder: Path, name: str) -> str:
-    fig.savefig(folder / name, dpi=_DPI, format="png")
+    """Draw ``fig`` into ``folder/name`` (PNG) now, or at the end of the enclosing :func:`_batch`."""
+    if _PENDING is not None:
+        _PENDING.append((fig, Path(folder) / name))
+    else:
+        _write(fig, Path(folder) / name)
     return name
+
+
+def _write(fig, path: Path) -> None:
+    fig.savefig(path, dpi=_DPI, format="png", pil_kwargs=_PNG)
+
+
+def _processes(n_jobs: int) -> int:
+    """How many processes draw a batch of ``n_jobs`` figures (1: the calling process alone)."""
+    if n_jobs < 2 or not sys.platform.startswith("linux") or not hasattr(os, "fork"):
+        return 1
+    if threading.active_count() > 1:  # forking a process with other Python threads could deadlock the child
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    limit = os.environ.get("KINCAL_REPORT_PROCESSES", "").strip()
+    if limit.isdigit() and int(limit) >= 1:
+        cpus = min(cpus, int(limit))
+    return max(1, min(cpus, 4, n_jobs))
+
+
+@contextlib.contextmanager
+def _batch():
+    """Build the figures of the block, then draw them all, in parallel where possible (see the module notes).
+
+    Nesting is allowed (the outermost block draws). An exception in the block draws nothing.
+    """
+    global _PENDING
+    if _PENDING is not None:
+        yield
+        return
+    _PENDING = []
+    try:
+        yield
+        jobs = _PENDING
+    finally:
+        _PENDING = None
+    _draw_all(jobs)
+
+
+def _draw_all(jobs) -> None:
+    """Draw ``jobs`` ((figure, path) pairs): shares in forked children, one share here; failed shares again here."""
+    n = _processes(len(jobs))
+    if n == 1:
+        for fig, path in jobs:
+            _write(fig, path)
+        return
+    # Largest first to the least loaded process; a figure's axes count stands for its cost.
+    shares: list[list] = [[] for _ in range(n)]
+    load = [0] * n
+    for job in sorted(jobs, key=lambda j: -len(j[0].axes)):
+        k = load.index(min(load))
+        shares[k].append(job)
+        load[k] += len(job[0].axes)
+    children: dict[int, list] = {}
+    try:
+        for share in shares[1:]:
+            pid = os.fork()
+            if pid == 0:  # the child: draw its share and leave at once, never unwinding the caller's stack
+                code = 1
+                try:
+                    for fig, path in share:
+                        _write(fig, path)
+                    code = 0
+                except BaseException:
+                    pass
+                finally:
+                    os._exit(code)
+            children[pid] = share
+        for fig, path in shares[0]:
+            _write(fig, path)
+        failed = []
+        while children:
+            pid, status = os.waitpid(next(iter(children)), 0)
+            share = children.pop(pid)
+            if os.waitstatus_to_exitcode(status) != 0:
+                failed.extend(share)
+    except BaseException:  # interrupted: no child may write into the folder after the caller removes it
+        for pid in children:
+            with contextlib.suppress(OSError):
+                os.kill(pid, 9)
+                os.waitpid(pid, 0)
+        raise
+    for fig, path in failed:  # e.g. a child killed from outside: the figure is drawn here (or fails here, loudly)
+        _write(fig, path)
 
 
 def _bars(ax, x, heights, width: float, color, label=None):
