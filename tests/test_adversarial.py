@@ -820,3 +820,14 @@ def test_sigterm_at_publication_leaves_nothing(writer, bad_ws, capsys, monkeypat
     assert code == 143, f"{cid}: exit {code}: {err}"
     assert "Traceback" not in out + err
     assert _snapshot(bad_ws) == before
+
+
+def test_rerun_keeps_a_users_file_in_the_report_folder(ws, capsys):
+    """Issue 21: replacing a kincal-made report folder deleted a file the user had put there."""
+    argv = ["calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c-user.json", "--report", "rep-user"]
+    assert main(argv) == 0
+    (ws / "rep-user" / "notes.txt").write_text("measured on the second shift\n")
+    assert main(argv) == 0
+    assert (ws / "rep-user" / "notes.txt").read_text() == "measured on the second shift\n"
+    assert (ws / "rep-user" / "index.html").is_file()
+    assert not [p for p in ws.iterdir() if p.name.startswith(".rep-user")]

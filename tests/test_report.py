@@ -156,3 +156,76 @@ def test_experiment_report_minimal_and_invalid(tmp_path):
     with pytest.raises(KincalInputError):
         write_experiment_report({"title": "no methods"}, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
+
+
+def test_replacing_a_report_keeps_the_users_files(tmp_path):
+    """A report folder is replaced by the next run, but only what kincal wrote: a user's notes and
+    folders in it are kept as they were; a user's file the new report would overwrite stops the run."""
+    from kincal.io.outputs import MARKER
+
+    out = tmp_path / "report"
+    write_experiment_report(dict(_MINIMAL, title="first"), out)
+    listed = (out / MARKER).read_text(encoding="utf-8").splitlines()
+    assert "index.html" in listed and "notes.txt" not in listed
+    (out / "notes.txt").write_text("mine\n")
+    (out / "photos").mkdir()
+    (out / "photos" / "rig.jpg").write_bytes(b"\xff\xd8 not really a jpeg")
+    write_experiment_report(dict(_MINIMAL, title="second"), out)
+    assert "second" in (out / "index.html").read_text(encoding="utf-8")
+    assert (out / "notes.txt").read_text() == "mine\n"
+    assert (out / "photos" / "rig.jpg").read_bytes() == b"\xff\xd8 not really a jpeg"
+    assert "notes.txt" not in (out / MARKER).read_text(encoding="utf-8").splitlines()  # still the user's
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]  # no staging or old copy left
+
+    # The user deletes kincal's index.html and puts their own there: the next run must not overwrite it.
+    (out / MARKER).write_text((out / MARKER).read_text(encoding="utf-8").replace("index.html\n", ""))
+    (out / "index.html").write_text("my page\n")
+    with pytest.raises(KincalInputError, match="index.html"):
+        write_experiment_report(dict(_MINIMAL, title="third"), out)
+    assert (out / "index.html").read_text() == "my page\n" and (out / "notes.txt").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+
+
+def test_report_folder_of_an_older_kincal_keeps_unknown_files(tmp_path):
+    """A marker without the list of files (older kincal): the files of the new report's names are
+    replaced, every other file is kept."""
+    from kincal.io.outputs import MARKER
+
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / MARKER).write_text("kincal 0.0.9 output folder\n")
+    (out / "index.html").write_text("old report\n")
+    (out / "notes.txt").write_text("mine\n")
+    write_experiment_report(dict(_MINIMAL, title="new"), out)
+    assert "new" in (out / "index.html").read_text(encoding="utf-8")
+    assert (out / "notes.txt").read_text() == "mine\n"
+
+
+def test_figures_drawn_by_workers_match_and_a_failed_worker_is_made_up_for(tmp_path, monkeypatch):
+    """The calibration report's figures are drawn in forked workers where possible: the files are the
+    same as drawn in one process, and a worker that fails leaves its figures to the caller."""
+    import os
+
+    import kincal.report.figures as figures
+
+    res = _simulated_result()
+    monkeypatch.setenv("KINCAL_REPORT_PROCESSES", "1")
+    write_calibration_report(res, tmp_path / "one")
+    monkeypatch.delenv("KINCAL_REPORT_PROCESSES")
+    monkeypatch.setattr(figures, "_processes", lambda n: 3)
+    write_calibration_report(res, tmp_path / "forked")
+    parent, real = os.getpid(), figures._write
+
+    def fails_in_a_worker(fig, path):
+        if os.getpid() != parent:
+            raise OSError("worker lost")
+        real(fig, path)
+
+    monkeypatch.setattr(figures, "_write", fails_in_a_worker)
+    write_calibration_report(res, tmp_path / "made-up")
+    pngs = sorted(p.name for p in (tmp_path / "one").glob("*.png"))
+    assert len(pngs) >= 5
+    for name in pngs:
+        one = (tmp_path / "one" / name).read_bytes()
+        assert (tmp_path / "forked" / name).read_bytes() == one, name
+        assert (tmp_path / "made-up" / name).read_bytes() == one, name

@@ -8,8 +8,13 @@ writer. Leaving the block normally publishes everything (one rename per output);
 Ctrl-C or a SIGTERM removes every staged file instead, so a failed command leaves nothing behind
 and never touches an existing file.
 
-Report folders carry a marker file; kincal replaces only a folder that has its marker (or an
-empty one), never a folder of the user's, and never one that holds an input of the command.
+Report folders carry a marker file that lists the files kincal wrote there. kincal replaces only
+a folder that has its marker (or an empty one), never a folder of the user's, and never one that
+holds an input of the command. Replacing it replaces only what kincal wrote: anything else found
+in the folder (a user's notes, a sub-folder) is moved into the new folder unchanged. If the new
+report would write a file of the same name as such a file, the command is refused instead and
+the old folder is left as it was. A marker without a list (kincal before this change) counts as
+listing the files of the new run's names, so those are replaced and the rest is kept.
 """
 
 from __future__ import annotations
@@ -115,7 +120,7 @@ class Outputs:
         """Declare an output folder (a report); returns the staging folder to build it in.
 
         An existing folder is replaced only if kincal made it (it holds the marker file) or it is
-        empty.
+        empty; files in it that kincal did not write are kept (moved into the new folder).
         """
         final = self._check_common(path, option)
         if final.exists():
@@ -243,8 +248,19 @@ class Outputs:
             if final.is_dir() and any(final.iterdir()) and not (final / MARKER).is_file():
                 raise KincalInputError(f"{option}: files not made by kincal appeared in {final} while the command "
                                        "ran", file=self._given(final), hint="choose a new folder name")
-        for _, stage, _ in self._folders:
-            (stage / MARKER).write_text(f"kincal {__version__} output folder\n", encoding="utf-8")
+        kept = {}  # final folder -> the entries in it that kincal did not write (moved into the new one)
+        for final, stage, option in self._folders:
+            written = _files_in(stage)
+            if final.is_dir() and (final / MARKER).is_file():
+                kept[final] = _foreign_entries(final, written)
+                for rel in kept[final]:
+                    if _taken(stage, rel):
+                        raise KincalInputError(
+                            f"{option}: {rel} in {self._given(final)} was not written by kincal and the new report "
+                            "would replace it", file=self._given(final / rel),
+                            hint="move or rename that file (kincal keeps every file of yours in a report folder), "
+                                 "or choose a new folder name")
+            (stage / MARKER).write_text(_marker_text(written), encoding="utf-8")
             os.chmod(stage, 0o777 & ~_UMASK)
         for final, stage, _ in self._files:
             if final.exists():
@@ -258,9 +274,16 @@ class Outputs:
             if replaced:
                 old = final.parent / f".{final.name[:40]}.{uuid.uuid4().hex[:8]}.old"
                 os.rename(final, old)
+                moved = []
                 try:
+                    for rel in kept.get(final, ()):
+                        (stage / rel).parent.mkdir(parents=True, exist_ok=True)
+                        os.rename(old / rel, stage / rel)
+                        moved.append(rel)
                     os.rename(stage, final)
                 except BaseException:
+                    for rel in reversed(moved):  # the user's files go back where they were
+                        os.rename(stage / rel, old / rel)
                     os.rename(old, final)
                     raise
                 _rmtree(old)
@@ -281,6 +304,60 @@ class Outputs:
             published.append((final, replaced))
         self._files, self._folders = [], []
         self.published = published
+
+
+_MARKER_LIST = "# files written by kincal; a later run replaces these and keeps anything else in the folder:\n"
+
+
+def _marker_text(written) -> str:
+    return f"kincal {__version__} output folder\n" + _MARKER_LIST + "".join(f"{rel}\n" for rel in sorted(written))
+
+
+def _files_in(folder: Path) -> set[str]:
+    """Every file below ``folder`` (not the folders themselves), as relative POSIX paths."""
+    out = set()
+    for root, dirs, files in os.walk(folder):
+        rel_root = Path(root).relative_to(folder)
+        out.update((rel_root / name).as_posix() for name in files + [d for d in dirs if Path(root, d).is_symlink()])
+    return out
+
+
+def _kincal_files(folder: Path, written: set[str]) -> set[str]:
+    """The files kincal wrote into ``folder`` by its marker (an older marker without a list: ``written``)."""
+    try:
+        lines = (folder / MARKER).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        lines = []
+    if _MARKER_LIST.strip() not in lines:
+        return set(written)
+    listed = lines[lines.index(_MARKER_LIST.strip()) + 1:]
+    return {line for line in listed if line and not line.startswith("#")}
+
+
+def _foreign_entries(folder: Path, written: set[str]) -> list[str]:
+    """Entries of ``folder`` that kincal did not write: files, links, and folders holding none of kincal's files."""
+    owned = _kincal_files(folder, written) | {MARKER}
+    parents = {p.as_posix() for rel in owned for p in Path(rel).parents if p != Path(".")}
+    out = []
+
+    def walk(path: Path, prefix: str) -> None:
+        for entry in sorted(os.scandir(path), key=lambda e: e.name):
+            rel = prefix + entry.name
+            if rel in parents and entry.is_dir(follow_symlinks=False):
+                walk(Path(entry.path), rel + "/")
+            elif rel not in owned:
+                out.append(rel)
+
+    walk(folder, "")
+    return out
+
+
+def _taken(stage: Path, rel: str) -> bool:
+    """Would moving an entry to ``stage/rel`` collide with what the new run wrote (the name or a parent as a file)?"""
+    target = stage / rel
+    if os.path.lexists(target):
+        return True
+    return any(os.path.lexists(p) and not p.is_dir() for p in target.parents if p != stage and _inside(p, stage))
 
 
 def _rmtree(path) -> None:
