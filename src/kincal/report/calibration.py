@@ -26,6 +26,7 @@ from .figures import (
     _grid,
     _grouped_bars,
     _integer_ticks,
+    _later,
     _log_scale,
     _per_pose_figure,
     _save,
@@ -85,20 +86,32 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
     b, a = st.get("before", {}), st.get("after", {})
     short = "validation" if tag == "validation" else "calibration"
     out = []
-    out.append(_img(_per_pose_figure(
-        folder, f"{tag}_position_per_pose.png", f"Position error per pose, {label}: before vs after ({method})",
+    out.append(_img(_later(
+        _per_pose_figure, folder, f"{tag}_position_per_pose.png",
+        f"Position error per pose, {label}: before vs after ({method})",
         "mm", b.get("pos_norm"), a.get("pos_norm"), a.get("pos_error"), set_label="pose"),
         f"Position error of each {short} pose (mm). Top: comprehensive (Euclidean) error before and after "
         "calibration. Bottom: the components after calibration on their own scale (robot base axes)."))
     has_rot = "rot_norm" in b and "rot_norm" in a
     if has_rot:
-        out.append(_img(_per_pose_figure(
-            folder, f"{tag}_orientation_per_pose.png",
+        out.append(_img(_later(
+            _per_pose_figure, folder, f"{tag}_orientation_per_pose.png",
             f"Orientation error per pose, {label}: before vs after ({method})", "mrad",
             np.asarray(b["rot_norm"]) * 1e3, np.asarray(a["rot_norm"]) * 1e3,
             None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose"),
             f"Orientation error (rotation-vector magnitude, mrad) of each {short} pose before and after "
             "calibration. Bottom: the components after calibration (robot base axes)."))
+    out.append(_img(_later(_axis_means_figure, folder, f"{tag}_axis_means.png", label, b, a, has_rot, method),
+                    f"Mean absolute error per base axis and mean comprehensive error, {label}, before vs after."))
+    if b.get("pos_norm") is not None or a.get("pos_norm") is not None:
+        out.append(_img(_later(_distribution_figure, folder, f"{tag}_error_distribution.png",
+                               f"Comprehensive position error, {label}", "mm", b.get("pos_norm"), a.get("pos_norm")),
+                        f"Distribution of the comprehensive position error over the {short} poses (mm), "
+                        "before and after calibration."))
+    return out
+
+
+def _axis_means_figure(folder: Path, name: str, label: str, b: dict, a: dict, has_rot: bool, method: str) -> str:
     fig = _figure(10.0, 3.8, layout=None)
     axs = _grid(fig, 1, 2 if has_rot else 1, left=0.8, right=0.15, top=0.75, bottom=0.35, wgap=0.95)[0]
     cats = ["|Δx|", "|Δy|", "|Δz|", "comprehensive"]
@@ -116,15 +129,7 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
         axs[1].set_title("orientation: mean error per axis", y=1.0)
         axs[1].legend(fontsize=9)
     fig.suptitle(f"Mean error per axis, {label} ({method})")
-    out.append(_img(_save(fig, folder, f"{tag}_axis_means.png"),
-                    f"Mean absolute error per base axis and mean comprehensive error, {label}, before vs after."))
-    if b.get("pos_norm") is not None or a.get("pos_norm") is not None:
-        out.append(_img(_distribution_figure(folder, f"{tag}_error_distribution.png",
-                                             f"Comprehensive position error, {label}", "mm",
-                                             b.get("pos_norm"), a.get("pos_norm")),
-                        f"Distribution of the comprehensive position error over the {short} poses (mm), "
-                        "before and after calibration."))
-    return out
+    return _save(fig, folder, name)
 
 
 def _transmission_html(res) -> list[str]:
@@ -208,10 +213,8 @@ def _frames_html(res) -> str:
     return out
 
 
-def _parameter_change_figure(folder: Path, res) -> str | None:
+def _parameter_change_figure(folder: Path, name: str, res) -> str:
     free = list(res.fit.free)
-    if not free:
-        return None
     delta = np.asarray(res.fit.delta, dtype=float)
     std = np.asarray(res.fit.std, dtype=float)
     units = dict(zip(res.identified_model.error_names, res.identified_model.error_units))
@@ -235,10 +238,10 @@ def _parameter_change_figure(folder: Path, res) -> str | None:
         ax.legend(fontsize=9)
     axs[0].set_title(f"Identified error coordinates of the {res.identified_model.convention} model (change from start)",
                      y=1.0)
-    return _save(fig, folder, "parameter_changes.png")
+    return _save(fig, folder, name)
 
 
-def _identifiability_figure(folder: Path, res) -> str:
+def _identifiability_figure(folder: Path, name: str, res) -> str:
     an = res.analysis
     s = np.asarray(an.singular_values, dtype=float)
     rd = np.asarray(an.r_diag, dtype=float)
@@ -269,11 +272,10 @@ def _identifiability_figure(folder: Path, res) -> str:
     ax2.set_title("QR in priority order: green kept, red redundant / fixed", fontsize=10, y=1.0)
     ax2.grid(axis="y", alpha=0.3, which="both")
     ax2.legend(fontsize=9, loc="lower left")
-    return _save(fig, folder, "singular_values.png")
+    return _save(fig, folder, name)
 
 
-def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
-    """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
+def _accuracy_map_figure(folder: Path, name: str, amap: dict) -> str:
     p = np.asarray(amap["position_mm"], float)
     s = np.asarray(amap["sigma_pos_mm"], float)
     fig = _figure(9.0, 3.8, layout=None)
@@ -287,20 +289,25 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
     w, h = fig.get_size_inches()
     cax = fig.add_axes([1.0 - 1.05 / w, 0.55 / h, 0.18 / w, 1.0 - 0.9 / h])  # 0.25 in right of the axes
     fig.colorbar(sc, cax=cax, label="predicted σ_pos (mm)")
-    name = _save(fig, folder, "accuracy_map.png")
-    out = ["<h2>Predicted accuracy</h2>",
-           '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '
-           "parameter covariance (σ0² (JᵀWJ)⁻¹ propagated through the pose Jacobian), RMS of the 3-D error, "
-           f"at {len(s)} {_e(amap.get('label', 'configurations'))}; parameter uncertainty only — a measurement "
-           "adds its own noise.</p>",
-           _kv_table([("median σ_pos", f"{np.median(s):.4f} mm"),
-                      ("95th percentile", f"{np.percentile(s, 95):.4f} mm"), ("max", f"{s.max():.4f} mm")]
-                     + ([("mean validation error: predicted / measured",
-                          f"{amap['predicted_validation_mm']:.4f} / {amap['measured_validation_mm']:.4f} mm "
-                          "(against the measurements, their noise included)")]
-                        if amap.get("predicted_validation_mm") is not None else [])),
-           _img(name, "Predicted position σ of the calibrated model over the configurations, robot base frame.")]
-    return out
+    return _save(fig, folder, name)
+
+
+def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
+    """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
+    s = np.asarray(amap["sigma_pos_mm"], float)
+    name = _later(_accuracy_map_figure, folder, "accuracy_map.png", amap)
+    return ["<h2>Predicted accuracy</h2>",
+            '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '
+            "parameter covariance (σ0² (JᵀWJ)⁻¹ propagated through the pose Jacobian), RMS of the 3-D error, "
+            f"at {len(s)} {_e(amap.get('label', 'configurations'))}; parameter uncertainty only — a measurement "
+            "adds its own noise.</p>",
+            _kv_table([("median σ_pos", f"{np.median(s):.4f} mm"),
+                       ("95th percentile", f"{np.percentile(s, 95):.4f} mm"), ("max", f"{s.max():.4f} mm")]
+                      + ([("mean validation error: predicted / measured",
+                           f"{amap['predicted_validation_mm']:.4f} / {amap['measured_validation_mm']:.4f} mm "
+                           "(against the measurements, their noise included)")]
+                         if amap.get("predicted_validation_mm") is not None else [])),
+            _img(name, "Predicted position σ of the calibrated model over the configurations, robot base frame.")]
 
 
 def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) -> None:
@@ -378,8 +385,8 @@ def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=Non
                 f"{', ' + str(counts.get('fixed')) + ' fixed' if counts.get('fixed') else ''} "
                 "(analogue of the paper's Table 3). std: one standard deviation from the fit covariance.</p>")
     body.append(table)
-    name = _parameter_change_figure(folder, res)
-    if name:
+    if len(res.fit.free):
+        name = _later(_parameter_change_figure, folder, "parameter_changes.png", res)
         body.append(_img(name, "Identified change of each free error coordinate with ±2σ bars (mm, deg)."))
     body.extend(_transmission_html(res))
     if res.model.convention != res.identified_model.convention:
@@ -418,7 +425,7 @@ def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=Non
                     f"smallest |t| = |estimate| / std goes back to zero and the rest are refitted while |t| &lt; "
                     f"{el.t_critical:.2f}, the two-sided Bonferroni-corrected {el.alpha:.0%} level over the family."
                     "</p>")
-    body.append(_img(_identifiability_figure(folder, res),
+    body.append(_img(_later(_identifiability_figure, folder, "singular_values.png", res, cost=3.0),
                      "Top: singular values of the scaled identification Jacobian (kept columns). Bottom: |R_kk| of "
                      "the priority-order QR per error coordinate; below the tolerance a coordinate is redundant."))
 

@@ -5,9 +5,9 @@ Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figur
 backend of the calling program. Lengths are shown in mm, angles in mrad. Every helper writes
 one PNG into the report folder and returns its file name.
 
-Inside :func:`_batch` the figures are only built; drawing them and writing their PNGs (nine
-tenths of a figure's time) waits for the end of the block and is shared among forked worker
-processes where the platform can fork (Linux) and more than one CPU is free (environment variable
+Inside :func:`_batch` a figure given to :func:`_later` is neither built nor drawn, and one given
+to :func:`_save` is built but not drawn: the work waits for the end of the block and is shared
+among forked worker processes where the platform can fork (Linux) and more than one CPU is free (environment variable
 ``KINCAL_REPORT_PROCESSES``: at most this many processes, 1 to draw everything in the calling
 process). A worker that fails leaves its figures to the calling process, which draws them itself.
 """
@@ -80,15 +80,27 @@ def _legend_width(fig, labels, fontsize: float) -> float:
     return _text_width(fig, labels, fontsize) + 4.4 * fontsize / 72.0
 
 
-_PENDING: list | None = None  # figures built inside _batch, drawn when it ends
+_PENDING: list | None = None  # (job, cost) of the figures left to the end of _batch
 
 
 def _save(fig, folder: Path, name: str) -> str:
     """Draw ``fig`` into ``folder/name`` (PNG) now, or at the end of the enclosing :func:`_batch`."""
+    path = Path(folder) / name
     if _PENDING is not None:
-        _PENDING.append((fig, Path(folder) / name))
+        _PENDING.append((lambda: _write(fig, path), len(fig.axes)))
     else:
-        _write(fig, Path(folder) / name)
+        _write(fig, path)
+    return name
+
+
+def _later(draw, folder: Path, name: str, *args, cost: float = 2.0, **kwargs) -> str:
+    """``draw(folder, name, *args, **kwargs)`` — a function that builds a figure, writes it as
+    ``folder/name`` and returns ``name`` — now, or at the end of the enclosing :func:`_batch`, where
+    it may run in a worker process. ``cost`` (about the figure's number of axes) balances the
+    workers. Returns ``name``."""
+    if _PENDING is None:
+        return draw(folder, name, *args, **kwargs)
+    _PENDING.append((lambda: draw(folder, name, *args, **kwargs), cost))
     return name
 
 
@@ -132,19 +144,20 @@ def _batch():
 
 
 def _draw_all(jobs) -> None:
-    """Draw ``jobs`` ((figure, path) pairs): shares in forked children, one share here; failed shares again here."""
+    """Run ``jobs`` ((job, cost) pairs): shares in forked children, one share here; failed shares again here."""
     n = _processes(len(jobs))
     if n == 1:
-        for fig, path in jobs:
-            _write(fig, path)
+        for job, _ in jobs:
+            job()
         return
-    # Largest first to the least loaded process; a figure's axes count stands for its cost.
+    from matplotlib.backends import backend_agg  # noqa: F401  (imported once, before the fork, for every worker)
+
     shares: list[list] = [[] for _ in range(n)]
-    load = [0] * n
-    for job in sorted(jobs, key=lambda j: -len(j[0].axes)):
+    load = [0.0] * n
+    for job, cost in sorted(jobs, key=lambda j: -j[1]):  # the costliest first, to the least loaded process
         k = load.index(min(load))
         shares[k].append(job)
-        load[k] += len(job[0].axes)
+        load[k] += cost
     children: dict[int, list] = {}
     try:
         for share in shares[1:]:
@@ -152,16 +165,16 @@ def _draw_all(jobs) -> None:
             if pid == 0:  # the child: draw its share and leave at once, never unwinding the caller's stack
                 code = 1
                 try:
-                    for fig, path in share:
-                        _write(fig, path)
+                    for job in share:
+                        job()
                     code = 0
                 except BaseException:
                     pass
                 finally:
                     os._exit(code)
             children[pid] = share
-        for fig, path in shares[0]:
-            _write(fig, path)
+        for job in shares[0]:
+            job()
         failed = []
         while children:
             pid, status = os.waitpid(next(iter(children)), 0)
@@ -174,8 +187,8 @@ def _draw_all(jobs) -> None:
                 os.kill(pid, 9)
                 os.waitpid(pid, 0)
         raise
-    for fig, path in failed:  # e.g. a child killed from outside: the figure is drawn here (or fails here, loudly)
-        _write(fig, path)
+    for job in failed:  # e.g. a child killed from outside: the figure is drawn here (or fails here, loudly)
+        job()
 
 
 def _bars(ax, x, heights, width: float, color, label=None):
