@@ -11,17 +11,21 @@ is simulated once with ``kincal simulate`` (seeded, not timed). Then:
 * **whole process**: ``kincal calibrate MEAS --robot staubli-tx60 -o CAL.json`` with and without
   ``--report DIR``, ``--repeats`` runs each after one warm-up (byte code cached), the two
   commands alternating so that a change of the machine's load falls on both alike; median and
-  minimum wall time and the median CPU time (user + system) of the process.
+  minimum wall time and the median CPU time (user + system) of the process and its workers.
 
-The first ``kincal`` process and the first report process are untimed warm-ups (byte code, OS file
-cache). The machine may be shared: the CPU time and the minimum estimate an idle machine best.
+The CPU time of the report counts the forked figure workers too; that of the calling process
+alone is the report's critical path where each worker finds a free core (on an idle machine the
+wall time is close to it). The first ``kincal`` process and the first report process are untimed
+warm-ups (byte code, OS file cache). The machine may be shared: the CPU times and the minimum
+estimate an idle machine best. ``--against SRC`` times a second source tree's whole process in
+turn with this one's, so that both see the same load.
 
 Run from the repository root::
 
     python benchmarks/bench_report.py                 # 50 poses, 3 repeats
     python benchmarks/bench_report.py --repeats 5 --validation 25
     python benchmarks/bench_report.py --profile 30    # also the 30 costliest functions of one report (cProfile)
-    git archive COMMIT src | tar -x -C /tmp/before && python benchmarks/bench_report.py --src /tmp/before/src
+    git archive COMMIT src | tar -x -C /tmp/before && python benchmarks/bench_report.py --against /tmp/before/src
 
 Target (idle machine): the 50-pose ``kincal calibrate --report`` ≤ 1.5 s.
 """
@@ -69,7 +73,8 @@ with tempfile.TemporaryDirectory() as tmp:
             prof.disable()
         out[k + "_s"] = time.perf_counter() - t
         ch2 = os.times()  # CPU time of the forked figure workers too
-        out[k + "_cpu"] = (time.process_time() - c + ch2.children_user - ch.children_user
+        out[k + "_own"] = time.process_time() - c
+        out[k + "_cpu"] = (out[k + "_own"] + ch2.children_user - ch.children_user
                            + ch2.children_system - ch.children_system)
         out[k + "_files"] = len(list(folder.iterdir()))
         out[k + "_bytes"] = sum(f.stat().st_size for f in folder.iterdir())
@@ -118,6 +123,9 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", type=int, default=0, help="print the N costliest functions (cumulative) of one report")
     ap.add_argument("--no-process", action="store_true", help="skip the whole-process timing")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="kincal source tree to time (default ./src)")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="another kincal source tree: its whole `calibrate --report` process is timed in turn with "
+                         "this one's (e.g. an extracted older commit), so that both see the same machine load")
     a = ap.parse_args(argv)
     py = sys.executable
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, load average "
@@ -140,13 +148,14 @@ def main(argv=None) -> int:
             out = _run([py, "-c", _IN_PROCESS, meas, val, str(a.profile)], env)
             runs.append(json.loads(out))
         med = {k: statistics.median(r[k] for r in runs)
-               for k in ("calibrate_s", "first_s", "second_s", "first_cpu", "second_cpu")}
+               for k in ("calibrate_s", "first_s", "second_s", "first_cpu", "second_cpu", "first_own", "second_own")}
         print(f"{a.poses} poses{f' + {a.validation} validation' if a.validation else ''}: calibration "
               f"{med['calibrate_s']:.3f} s (incl. imports); report {runs[0]['first_files']} files, "
               f"{runs[0]['first_bytes'] / 1e3:.0f} kB")
         for k, label in (("first", "first (matplotlib imported in it)"), ("second", "second (same process)")):
             print(f"report, in process, {label:<34} wall median {med[k + '_s']:6.3f} s   CPU median "
-                  f"{med[k + '_cpu']:6.3f} s   (wall runs " + ", ".join(f"{r[k + '_s']:.3f}" for r in runs) + ")")
+                  f"{med[k + '_cpu']:6.3f} s, of it the calling process {med[k + '_own']:6.3f} s   (wall runs "
+                  + ", ".join(f"{r[k + '_s']:.3f}" for r in runs) + ")")
         if a.profile:
             print(runs[0]["profile"])
 
@@ -154,18 +163,21 @@ def main(argv=None) -> int:
             cal = [py, "-m", "kincal", "calibrate", meas, "--robot", "staubli-tx60", "-o", str(Path(tmp) / "cal.json")]
             if a.validation:
                 cal += ["--validate", val]
-            cases = [("kincal calibrate", cal), ("kincal calibrate --report DIR", [*cal, "--report",
-                                                                                  str(Path(tmp) / "rep")])]
-            for _, args in cases:
-                _run_cpu(args, env)  # warm-up: byte code, OS file cache, matplotlib's font cache
-            res = {label: [] for label, _ in cases}
+            report = [*cal, "--report", str(Path(tmp) / "rep")]
+            cases = [("kincal calibrate", cal, env), ("kincal calibrate --report DIR", report, env)]
+            if a.against:
+                env_b = _env(str(Path(tmp) / "pycache-against"), a.against)
+                cases.append((f"  the same, kincal from {a.against}", report, env_b))
+            for _, args, e in cases:
+                _run_cpu(args, e)  # warm-up: byte code, OS file cache, matplotlib's font cache
+            res = {label: [] for label, _, _ in cases}
             for _ in range(a.repeats):
-                for label, args in cases:
-                    res[label].append(_run_cpu(args, env))
+                for label, args, e in cases:
+                    res[label].append(_run_cpu(args, e))
             for label, r in res.items():
                 wall, cpu = [w for w, _ in r], [c for _, c in r]
                 print(f"{label:<32} wall median {statistics.median(wall):6.3f} s  min {min(wall):6.3f} s   "
-                      f"CPU median {statistics.median(cpu):6.3f} s")
+                      f"CPU median {statistics.median(cpu):6.3f} s (all processes)")
     return 0
 
 
