@@ -3,12 +3,16 @@
 Each report is a folder with ``index.html`` (inline CSS, no scripts, no network) and the PNG
 figures it shows. The folder is built under a temporary name beside ``out_dir`` and renamed
 into place only when complete, so a failed run leaves nothing partial; an earlier kincal report
-at ``out_dir`` is replaced, any other non-empty directory there is left alone (error).
+at ``out_dir`` is replaced, any other non-empty directory there is left alone (error). Replacing
+a report replaces only the files kincal wrote: a file or folder the user put in it is kept (see
+:mod:`kincal.io.outputs`).
 
 Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figure`` with
 ``FigureCanvasAgg``), so writing a report neither needs a display nor changes the pyplot
-backend of the calling program. Lengths are shown in mm, angles in mrad (tables of model
-parameters keep rad for the values themselves and give changes in mrad).
+backend of the calling program. The calibration report's figures are drawn at the end, shared
+among forked worker processes where possible (:mod:`kincal.report.figures`). Lengths are shown
+in mm, angles in mrad (tables of model parameters keep rad for the values themselves and give
+changes in mrad).
 
 :func:`write_experiment_report` takes a plain ``dict`` (documented on the function), so the
 code that runs the experiment and this package depend on nothing but that layout.

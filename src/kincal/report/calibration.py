@@ -499,8 +499,8 @@ def write_calibration_report(res, out_dir, validation_meas=None) -> Path:
     res : CalibrationResult
         The result of :func:`kincal.calibration.calibrate.calibrate`.
     out_dir : str or path-like
-        Folder to create (an earlier kincal report there is replaced; any other non-empty folder
-        is an error).
+        Folder to create (an earlier kincal report there is replaced, files the user added to it
+        kept; any other non-empty folder is an error).
     validation_meas : Measurements, optional
         Held-out poses to validate on (controller joint readings, rad / mm, as for ``calibrate``);
         overrides ``res.validation`` for the report.

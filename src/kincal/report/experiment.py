@@ -576,8 +576,8 @@ def write_experiment_report(experiment: dict, out_dir) -> Path:
     experiment : dict
         The layout above.
     out_dir : str or path-like
-        Folder to create (an earlier kincal report there is replaced; any other non-empty folder
-        is an error).
+        Folder to create (an earlier kincal report there is replaced, files the user added to it
+        kept; any other non-empty folder is an error).
 
     Returns
     -------
