@@ -89,7 +89,7 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
     out.append(_img(_later(
         _per_pose_figure, folder, f"{tag}_position_per_pose.png",
         f"Position error per pose, {label}: before vs after ({method})",
-        "mm", b.get("pos_norm"), a.get("pos_norm"), a.get("pos_error"), set_label="pose"),
+        "mm", b.get("pos_norm"), a.get("pos_norm"), a.get("pos_error"), set_label="pose", cost=1.7),
         f"Position error of each {short} pose (mm). Top: comprehensive (Euclidean) error before and after "
         "calibration. Bottom: the components after calibration on their own scale (robot base axes)."))
     has_rot = "rot_norm" in b and "rot_norm" in a
@@ -98,14 +98,16 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
             _per_pose_figure, folder, f"{tag}_orientation_per_pose.png",
             f"Orientation error per pose, {label}: before vs after ({method})", "mrad",
             np.asarray(b["rot_norm"]) * 1e3, np.asarray(a["rot_norm"]) * 1e3,
-            None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose"),
+            None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose", cost=1.7),
             f"Orientation error (rotation-vector magnitude, mrad) of each {short} pose before and after "
             "calibration. Bottom: the components after calibration (robot base axes)."))
-    out.append(_img(_later(_axis_means_figure, folder, f"{tag}_axis_means.png", label, b, a, has_rot, method),
+    out.append(_img(_later(_axis_means_figure, folder, f"{tag}_axis_means.png", label, b, a, has_rot, method,
+                           cost=1.6 if has_rot else 1.0),
                     f"Mean absolute error per base axis and mean comprehensive error, {label}, before vs after."))
     if b.get("pos_norm") is not None or a.get("pos_norm") is not None:
         out.append(_img(_later(_distribution_figure, folder, f"{tag}_error_distribution.png",
-                               f"Comprehensive position error, {label}", "mm", b.get("pos_norm"), a.get("pos_norm")),
+                               f"Comprehensive position error, {label}", "mm", b.get("pos_norm"), a.get("pos_norm"),
+                               cost=2.0),
                         f"Distribution of the comprehensive position error over the {short} poses (mm), "
                         "before and after calibration."))
     return out
@@ -295,7 +297,7 @@ def _accuracy_map_figure(folder: Path, name: str, amap: dict) -> str:
 def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
     """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
     s = np.asarray(amap["sigma_pos_mm"], float)
-    name = _later(_accuracy_map_figure, folder, "accuracy_map.png", amap)
+    name = _later(_accuracy_map_figure, folder, "accuracy_map.png", amap, cost=1.2)
     return ["<h2>Predicted accuracy</h2>",
             '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '
             "parameter covariance (σ0² (JᵀWJ)⁻¹ propagated through the pose Jacobian), RMS of the 3-D error, "
@@ -386,7 +388,7 @@ def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=Non
                 "(analogue of the paper's Table 3). std: one standard deviation from the fit covariance.</p>")
     body.append(table)
     if len(res.fit.free):
-        name = _later(_parameter_change_figure, folder, "parameter_changes.png", res)
+        name = _later(_parameter_change_figure, folder, "parameter_changes.png", res, cost=1.8)
         body.append(_img(name, "Identified change of each free error coordinate with ±2σ bars (mm, deg)."))
     body.extend(_transmission_html(res))
     if res.model.convention != res.identified_model.convention:
@@ -425,7 +427,7 @@ def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=Non
                     f"smallest |t| = |estimate| / std goes back to zero and the rest are refitted while |t| &lt; "
                     f"{el.t_critical:.2f}, the two-sided Bonferroni-corrected {el.alpha:.0%} level over the family."
                     "</p>")
-    body.append(_img(_later(_identifiability_figure, folder, "singular_values.png", res, cost=3.0),
+    body.append(_img(_later(_identifiability_figure, folder, "singular_values.png", res, cost=2.7),
                      "Top: singular values of the scaled identification Jacobian (kept columns). Bottom: |R_kk| of "
                      "the priority-order QR per error coordinate; below the tolerance a coordinate is redundant."))
 

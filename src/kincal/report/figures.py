@@ -87,17 +87,18 @@ def _save(fig, folder: Path, name: str) -> str:
     """Draw ``fig`` into ``folder/name`` (PNG) now, or at the end of the enclosing :func:`_batch`."""
     path = Path(folder) / name
     if _PENDING is not None:
-        _PENDING.append((lambda: _write(fig, path), len(fig.axes)))
+        _PENDING.append((lambda: _write(fig, path), 1.2 * len(fig.axes)))  # drawing: ~0.12 s per axes
     else:
         _write(fig, path)
     return name
 
 
-def _later(draw, folder: Path, name: str, *args, cost: float = 2.0, **kwargs) -> str:
+def _later(draw, folder: Path, name: str, *args, cost: float = 1.5, **kwargs) -> str:
     """``draw(folder, name, *args, **kwargs)`` — a function that builds a figure, writes it as
     ``folder/name`` and returns ``name`` — now, or at the end of the enclosing :func:`_batch`, where
-    it may run in a worker process. ``cost`` (about the figure's number of axes) balances the
-    workers. Returns ``name``."""
+    it may run in a worker process. ``cost`` (its time in tenths of a second on the machine of
+    ``benchmarks/bench_report.py``; relative values are what count) balances the workers. Returns
+    ``name``."""
     if _PENDING is None:
         return draw(folder, name, *args, **kwargs)
     _PENDING.append((lambda: draw(folder, name, *args, **kwargs), cost))
