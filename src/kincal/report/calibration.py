@@ -19,12 +19,18 @@ from .figures import (
     _AFTER,
     _AXES,
     _BEFORE,
+    _bars,
+    _batch,
     _distribution_figure,
     _figure,
+    _grid,
     _grouped_bars,
     _integer_ticks,
+    _later,
+    _log_scale,
     _per_pose_figure,
     _save,
+    _text_width,
 )
 from .page import (
     _DEG,
@@ -80,46 +86,52 @@ def _calibration_set_figures(folder: Path, tag: str, label: str, st: dict, metho
     b, a = st.get("before", {}), st.get("after", {})
     short = "validation" if tag == "validation" else "calibration"
     out = []
-    out.append(_img(_per_pose_figure(
-        folder, f"{tag}_position_per_pose.png", f"Position error per pose, {label}: before vs after ({method})",
-        "mm", b.get("pos_norm"), a.get("pos_norm"), a.get("pos_error"), set_label="pose"),
+    out.append(_img(_later(
+        _per_pose_figure, folder, f"{tag}_position_per_pose.png",
+        f"Position error per pose, {label}: before vs after ({method})",
+        "mm", b.get("pos_norm"), a.get("pos_norm"), a.get("pos_error"), set_label="pose", cost=1.7),
         f"Position error of each {short} pose (mm). Top: comprehensive (Euclidean) error before and after "
         "calibration. Bottom: the components after calibration on their own scale (robot base axes)."))
     has_rot = "rot_norm" in b and "rot_norm" in a
     if has_rot:
-        out.append(_img(_per_pose_figure(
-            folder, f"{tag}_orientation_per_pose.png",
+        out.append(_img(_later(
+            _per_pose_figure, folder, f"{tag}_orientation_per_pose.png",
             f"Orientation error per pose, {label}: before vs after ({method})", "mrad",
             np.asarray(b["rot_norm"]) * 1e3, np.asarray(a["rot_norm"]) * 1e3,
-            None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose"),
+            None if a.get("rot_error") is None else np.asarray(a["rot_error"]) * 1e3, set_label="pose", cost=1.7),
             f"Orientation error (rotation-vector magnitude, mrad) of each {short} pose before and after "
             "calibration. Bottom: the components after calibration (robot base axes)."))
-    fig = _figure(10.0, 3.8)
-    axs = fig.subplots(1, 2 if has_rot else 1, squeeze=False)[0]
+    out.append(_img(_later(_axis_means_figure, folder, f"{tag}_axis_means.png", label, b, a, has_rot, method,
+                           cost=1.6 if has_rot else 1.0),
+                    f"Mean absolute error per base axis and mean comprehensive error, {label}, before vs after."))
+    if b.get("pos_norm") is not None or a.get("pos_norm") is not None:
+        out.append(_img(_later(_distribution_figure, folder, f"{tag}_error_distribution.png",
+                               f"Comprehensive position error, {label}", "mm", b.get("pos_norm"), a.get("pos_norm"),
+                               cost=2.0),
+                        f"Distribution of the comprehensive position error over the {short} poses (mm), "
+                        "before and after calibration."))
+    return out
+
+
+def _axis_means_figure(folder: Path, name: str, label: str, b: dict, a: dict, has_rot: bool, method: str) -> str:
+    fig = _figure(10.0, 3.8, layout=None)
+    axs = _grid(fig, 1, 2 if has_rot else 1, left=0.8, right=0.15, top=0.75, bottom=0.35, wgap=0.95)[0]
     cats = ["|Δx|", "|Δy|", "|Δz|", "comprehensive"]
     sers = []
     for lab, s, c in (("before", b, _BEFORE), ("after", a, _AFTER)):
         if s.get("pos_mean_abs") is not None:
             sers.append((lab, list(s["pos_mean_abs"]) + [s.get("pos_mean")], None, c))
     _grouped_bars(axs[0], cats, sers, "mm")
-    axs[0].set_title("position: mean error per axis")
+    axs[0].set_title("position: mean error per axis", y=1.0)
     axs[0].legend(fontsize=9)
     if has_rot:
         sers = [(lab, [v * 1e3 for v in s["rot_mean_abs"]] + [s["rot_mean"] * 1e3], None, c)
                 for lab, s, c in (("before", b, _BEFORE), ("after", a, _AFTER))]
         _grouped_bars(axs[1], ["|δx|", "|δy|", "|δz|", "comprehensive"], sers, "mrad")
-        axs[1].set_title("orientation: mean error per axis")
+        axs[1].set_title("orientation: mean error per axis", y=1.0)
         axs[1].legend(fontsize=9)
     fig.suptitle(f"Mean error per axis, {label} ({method})")
-    out.append(_img(_save(fig, folder, f"{tag}_axis_means.png"),
-                    f"Mean absolute error per base axis and mean comprehensive error, {label}, before vs after."))
-    if b.get("pos_norm") is not None or a.get("pos_norm") is not None:
-        out.append(_img(_distribution_figure(folder, f"{tag}_error_distribution.png",
-                                             f"Comprehensive position error, {label}", "mm",
-                                             b.get("pos_norm"), a.get("pos_norm")),
-                        f"Distribution of the comprehensive position error over the {short} poses (mm), "
-                        "before and after calibration."))
-    return out
+    return _save(fig, folder, name)
 
 
 def _transmission_html(res) -> list[str]:
@@ -203,92 +215,109 @@ def _frames_html(res) -> str:
     return out
 
 
-def _parameter_change_figure(folder: Path, res) -> str | None:
+def _parameter_change_figure(folder: Path, name: str, res) -> str:
     free = list(res.fit.free)
-    if not free:
-        return None
     delta = np.asarray(res.fit.delta, dtype=float)
     std = np.asarray(res.fit.std, dtype=float)
     units = dict(zip(res.identified_model.error_names, res.identified_model.error_units))
     groups = [("mm", [i for i, n in enumerate(free) if units.get(n) == "mm"], 1.0, "mm"),
               ("rad", [i for i, n in enumerate(free) if units.get(n) == "rad"], _DEG, "deg")]
     groups = [g for g in groups if g[1]]
-    fig = _figure(10.0, 3.4 * len(groups) + 0.5)
-    axs = fig.subplots(len(groups), 1, squeeze=False)[:, 0]
+    fig = _figure(10.0, 3.4 * len(groups) + 0.5, layout=None)
+    names = _text_width(fig, free, 8) * np.sin(np.radians(70.0)) + 0.35  # the names, turned 70°, below each axes
+    axs = _grid(fig, len(groups), 1, left=0.9, right=0.15, top=0.4, bottom=names, hgap=names + 0.15)[:, 0]
     for ax, (_, idx, scale, unit) in zip(axs, groups):
         x = np.arange(len(idx))
-        ax.bar(x, delta[idx] * scale, 0.7, yerr=2 * std[idx] * scale, capsize=2, color=_AFTER,
-               error_kw={"lw": 0.8}, label="identified change ± 2σ")
+        _bars(ax, x, delta[idx] * scale, 0.7, _AFTER, label="identified change ± 2σ")
+        ax.errorbar(x, delta[idx] * scale, yerr=2 * std[idx] * scale, fmt="none", ecolor="black", elinewidth=0.8,
+                    capsize=2)
+        ax.set_xlim(-0.6, len(idx) - 0.4)  # as ax.bar's margins
         ax.axhline(0, color="0.4", lw=0.6)
         ax.set_xticks(x)
         ax.set_xticklabels([free[i] for i in idx], rotation=70, fontsize=8)
         ax.set_ylabel(f"change ({unit})")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=9)
-    axs[0].set_title(f"Identified error coordinates of the {res.identified_model.convention} model (change from start)")
-    return _save(fig, folder, "parameter_changes.png")
+    axs[0].set_title(f"Identified error coordinates of the {res.identified_model.convention} model (change from start)",
+                     y=1.0)
+    return _save(fig, folder, name)
 
 
-def _identifiability_figure(folder: Path, res) -> str:
+def _identifiability_figure(folder: Path, name: str, res) -> str:
     an = res.analysis
     s = np.asarray(an.singular_values, dtype=float)
     rd = np.asarray(an.r_diag, dtype=float)
     names = list(an.names)
-    fig = _figure(10.0, 7.0)
-    ax1, ax2 = fig.subplots(2, 1, height_ratios=[1, 1.3])
-    ax1.semilogy(np.arange(1, len(s) + 1), np.maximum(s, 1e-300), "o-", color=_AFTER, ms=4)
+    fig = _figure(10.0, 7.0, layout=None)
+    names_h = _text_width(fig, names, 7) + 0.2  # the coordinate names, turned 90°, below the lower axes
+    ax1, ax2 = _grid(fig, 2, 1, left=1.0, right=0.15, top=0.35, bottom=names_h, hgap=0.85,
+                     height_ratios=[1, 1.3])[:, 0]
+    ax1.plot(np.arange(1, len(s) + 1), np.maximum(s, 1e-300), "o-", color=_AFTER, ms=4)
+    _log_scale(ax1, "y")
     ax1.set_xlabel("index (descending)")
     _integer_ticks(ax1)
     ax1.set_ylabel("singular value (dimensionless)")
     ax1.set_title(f"Singular values of the unit-column-scaled Jacobian of the {len(an.kept)} kept coordinates "
-                  f"(condition {an.condition:.4g})", fontsize=10)
+                  f"(condition {an.condition:.4g})", fontsize=10, y=1.0)
     ax1.grid(alpha=0.3, which="both")
     kept = set(an.kept)
     col = ["#2ca02c" if n in kept else "#d62728" for n in names]
     x = np.arange(len(names))
-    ax2.bar(x, np.maximum(rd, 1e-17), 0.75, color=col)
-    ax2.set_yscale("log")
+    _bars(ax2, x, np.maximum(rd, 1e-17), 0.75, col)
+    ax2.set_xlim(-0.6, len(names) - 0.4)  # as ax.bar's margins
+    _log_scale(ax2, "y")
     tol = float(res.options.get("rank_tol", 1e-7)) if isinstance(res.options, dict) else 1e-7
     ax2.axhline(tol, color="black", ls="--", lw=0.8, label=f"rank tolerance {tol:g}")
     ax2.set_xticks(x)
     ax2.set_xticklabels(names, rotation=90, fontsize=7)
     ax2.set_ylabel("|R_kk| (dimensionless)")
-    ax2.set_title("QR in priority order: green kept, red redundant / fixed", fontsize=10)
+    ax2.set_title("QR in priority order: green kept, red redundant / fixed", fontsize=10, y=1.0)
     ax2.grid(axis="y", alpha=0.3, which="both")
     ax2.legend(fontsize=9, loc="lower left")
-    return _save(fig, folder, "singular_values.png")
+    return _save(fig, folder, name)
 
 
-def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
-    """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
+def _accuracy_map_figure(folder: Path, name: str, amap: dict) -> str:
     p = np.asarray(amap["position_mm"], float)
     s = np.asarray(amap["sigma_pos_mm"], float)
-    fig = _figure(9.0, 3.8)
-    axes = fig.subplots(1, 2)
+    fig = _figure(9.0, 3.8, layout=None)
+    axes = _grid(fig, 1, 2, left=0.85, right=1.3, top=0.35, bottom=0.55, wgap=0.85)[0]
     for ax, (i, j, lab) in zip(axes, ((0, 1, "x–y (top view)"), (0, 2, "x–z (side view)"))):
         sc = ax.scatter(p[:, i], p[:, j], c=s, s=14, cmap="viridis", vmin=0.0)
         ax.set_xlabel("xyz"[i] + " (mm)")
         ax.set_ylabel("xyz"[j] + " (mm)")
-        ax.set_title(lab, fontsize=9)
+        ax.set_title(lab, fontsize=9, y=1.0)
         ax.set_aspect("equal", adjustable="datalim")
-    fig.colorbar(sc, ax=axes, label="predicted σ_pos (mm)")
-    name = _save(fig, folder, "accuracy_map.png")
-    out = ["<h2>Predicted accuracy</h2>",
-           '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '
-           "parameter covariance (σ0² (JᵀWJ)⁻¹ propagated through the pose Jacobian), RMS of the 3-D error, "
-           f"at {len(s)} {_e(amap.get('label', 'configurations'))}; parameter uncertainty only — a measurement "
-           "adds its own noise.</p>",
-           _kv_table([("median σ_pos", f"{np.median(s):.4f} mm"),
-                      ("95th percentile", f"{np.percentile(s, 95):.4f} mm"), ("max", f"{s.max():.4f} mm")]
-                     + ([("mean validation error: predicted / measured",
-                          f"{amap['predicted_validation_mm']:.4f} / {amap['measured_validation_mm']:.4f} mm "
-                          "(against the measurements, their noise included)")]
-                        if amap.get("predicted_validation_mm") is not None else [])),
-           _img(name, "Predicted position σ of the calibrated model over the configurations, robot base frame.")]
-    return out
+    w, h = fig.get_size_inches()
+    cax = fig.add_axes([1.0 - 1.05 / w, 0.55 / h, 0.18 / w, 1.0 - 0.9 / h])  # 0.25 in right of the axes
+    fig.colorbar(sc, cax=cax, label="predicted σ_pos (mm)")
+    return _save(fig, folder, name)
+
+
+def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
+    """Predicted accuracy (kincal.calibration.uncertainty.accuracy_map) as a figure and a few numbers."""
+    s = np.asarray(amap["sigma_pos_mm"], float)
+    name = _later(_accuracy_map_figure, folder, "accuracy_map.png", amap, cost=1.2)
+    return ["<h2>Predicted accuracy</h2>",
+            '<p class="small">Standard deviation of the calibrated model\'s target position predicted from the '
+            "parameter covariance (σ0² (JᵀWJ)⁻¹ propagated through the pose Jacobian), RMS of the 3-D error, "
+            f"at {len(s)} {_e(amap.get('label', 'configurations'))}; parameter uncertainty only — a measurement "
+            "adds its own noise.</p>",
+            _kv_table([("median σ_pos", f"{np.median(s):.4f} mm"),
+                       ("95th percentile", f"{np.percentile(s, 95):.4f} mm"), ("max", f"{s.max():.4f} mm")]
+                      + ([("mean validation error: predicted / measured",
+                           f"{amap['predicted_validation_mm']:.4f} / {amap['measured_validation_mm']:.4f} mm "
+                           "(against the measurements, their noise included)")]
+                         if amap.get("predicted_validation_mm") is not None else [])),
+            _img(name, "Predicted position σ of the calibrated model over the configurations, robot base frame.")]
 
 
 def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) -> None:
+    with _batch():  # the figures are drawn together at the end, in parallel where possible
+        _build_calibration_page(folder, res, validation_meas, accuracy_map)
+
+
+def _build_calibration_page(folder: Path, res, validation_meas, accuracy_map=None) -> None:
     validation = res.validation
     if validation_meas is not None:
         validation = validate(res, validation_meas)
@@ -358,8 +387,8 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
                 f"{', ' + str(counts.get('fixed')) + ' fixed' if counts.get('fixed') else ''} "
                 "(analogue of the paper's Table 3). std: one standard deviation from the fit covariance.</p>")
     body.append(table)
-    name = _parameter_change_figure(folder, res)
-    if name:
+    if len(res.fit.free):
+        name = _later(_parameter_change_figure, folder, "parameter_changes.png", res, cost=1.8)
         body.append(_img(name, "Identified change of each free error coordinate with ±2σ bars (mm, deg)."))
     body.extend(_transmission_html(res))
     if res.model.convention != res.identified_model.convention:
@@ -398,7 +427,7 @@ def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None) ->
                     f"smallest |t| = |estimate| / std goes back to zero and the rest are refitted while |t| &lt; "
                     f"{el.t_critical:.2f}, the two-sided Bonferroni-corrected {el.alpha:.0%} level over the family."
                     "</p>")
-    body.append(_img(_identifiability_figure(folder, res),
+    body.append(_img(_later(_identifiability_figure, folder, "singular_values.png", res, cost=2.7),
                      "Top: singular values of the scaled identification Jacobian (kept columns). Bottom: |R_kk| of "
                      "the priority-order QR per error coordinate; below the tolerance a coordinate is redundant."))
 
@@ -472,8 +501,8 @@ def write_calibration_report(res, out_dir, validation_meas=None) -> Path:
     res : Calibration
         The result of :func:`kincal.calibration.calibrate.calibrate`.
     out_dir : str or path-like
-        Folder to create (an earlier kincal report there is replaced; any other non-empty folder
-        is an error).
+        Folder to create (an earlier kincal report there is replaced, files the user added to it
+        kept; any other non-empty folder is an error).
     validation_meas : Measurements, optional
         Held-out poses to validate on (controller joint readings, rad / mm, as for ``calibrate``);
         overrides ``res.validation`` for the report.

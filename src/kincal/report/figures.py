@@ -4,17 +4,29 @@ Figures are drawn on matplotlib's Agg canvas directly (``matplotlib.figure.Figur
 ``FigureCanvasAgg``), so writing a report neither needs a display nor changes the pyplot
 backend of the calling program. Lengths are shown in mm, angles in mrad. Every helper writes
 one PNG into the report folder and returns its file name.
+
+Inside :func:`_batch` a figure given to :func:`_later` is neither built nor drawn, and one given
+to :func:`_save` is built but not drawn: the work waits for the end of the block and is shared
+among forked worker processes where the platform can fork (Linux) and more than one CPU is free (environment variable
+``KINCAL_REPORT_PROCESSES``: at most this many processes, 1 to draw everything in the calling
+process). A worker that fails leaves its figures to the calling process, which draws them itself.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import re
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 
 __all__: list[str] = []
 
-_DPI = 120
+_DPI = 100  # a 10-inch figure is 1000 px wide: the width of the page's column, shown without scaling
+_PNG = {"compress_level": 1}  # zlib's fastest level: files ~5 % larger, written in half the time
 _BEFORE = "#8c8c8c"
 _AFTER = "#1f77b4"
 _AXES = ("x", "y", "z")
@@ -27,19 +39,199 @@ _PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#
 # as the rest of kincal.report's, and a program that imports kincal.report need not draw anything.
 
 
-def _figure(width: float, height: float):
-    """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch)."""
+def _figure(width: float, height: float, layout: str | None = "constrained"):
+    """A matplotlib Figure on an Agg canvas (no pyplot, no global backend switch).
+
+    ``layout=None``: no layout engine; the caller places the axes with :func:`_grid` on margins
+    it states in inches. Constrained layout measures every text of the figure once more before
+    drawing it, about a third of a figure's time; the calibration report's figures skip it.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+    fig = Figure(figsize=(width, height), dpi=_DPI, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
 
+def _grid(fig, nrows: int, ncols: int, *, left: float, right: float, top: float, bottom: float,
+          hgap: float = 0.0, wgap: float = 0.0, height_ratios=None) -> np.ndarray:
+    """``nrows`` x ``ncols`` axes (2-D array) on fixed margins and gaps, all in inches."""
+    w, h = fig.get_size_inches()
+    aw = (w - left - right - wgap * (ncols - 1)) / ncols
+    ah = (h - top - bottom - hgap * (nrows - 1)) / nrows
+    fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h, top=1.0 - top / h,
+                        wspace=wgap / aw if ncols > 1 else 0.0, hspace=hgap / ah if nrows > 1 else 0.0)
+    return fig.subplots(nrows, ncols, squeeze=False, height_ratios=height_ratios)
+
+
+def _text_width(fig, texts, fontsize: float) -> float:
+    """Width in inches of the widest line of ``texts`` at ``fontsize`` (the figure's own renderer, cached)."""
+    from matplotlib.font_manager import FontProperties
+
+    renderer = fig.canvas.get_renderer()
+    prop = FontProperties(size=fontsize)
+    lines = [line for t in texts for line in str(t).split("\n")] or [""]
+    return max(renderer.get_text_width_height_descent(line, prop, ismath=False)[0] for line in lines) / fig.dpi
+
+
+def _legend_width(fig, labels, fontsize: float) -> float:
+    """Width in inches of a legend of ``labels`` (handle, pads and the frame included)."""
+    return _text_width(fig, labels, fontsize) + 4.4 * fontsize / 72.0
+
+
+_PENDING: list | None = None  # (job, cost) of the figures left to the end of _batch
+
+
 def _save(fig, folder: Path, name: str) -> str:
-    fig.savefig(folder / name, dpi=_DPI, format="png")
+    """Draw ``fig`` into ``folder/name`` (PNG) now, or at the end of the enclosing :func:`_batch`."""
+    path = Path(folder) / name
+    if _PENDING is not None:
+        _PENDING.append((lambda: _write(fig, path), 1.2 * len(fig.axes)))  # drawing: ~0.12 s per axes
+    else:
+        _write(fig, path)
     return name
+
+
+def _later(draw, folder: Path, name: str, *args, cost: float = 1.5, **kwargs) -> str:
+    """``draw(folder, name, *args, **kwargs)`` — a function that builds a figure, writes it as
+    ``folder/name`` and returns ``name`` — now, or at the end of the enclosing :func:`_batch`, where
+    it may run in a worker process. ``cost`` (its time in tenths of a second on the machine of
+    ``benchmarks/bench_report.py``; relative values are what count) balances the workers. Returns
+    ``name``."""
+    if _PENDING is None:
+        return draw(folder, name, *args, **kwargs)
+    _PENDING.append((lambda: draw(folder, name, *args, **kwargs), cost))
+    return name
+
+
+def _write(fig, path: Path) -> None:
+    fig.savefig(path, dpi=_DPI, format="png", pil_kwargs=_PNG)
+
+
+def _processes(n_jobs: int) -> int:
+    """How many processes draw a batch of ``n_jobs`` figures (1: the calling process alone)."""
+    if n_jobs < 2 or not sys.platform.startswith("linux") or not hasattr(os, "fork"):
+        return 1
+    if threading.active_count() > 1:  # forking a process with other Python threads could deadlock the child
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    limit = os.environ.get("KINCAL_REPORT_PROCESSES", "").strip()
+    if limit.isdigit() and int(limit) >= 1:
+        cpus = min(cpus, int(limit))
+    return max(1, min(cpus, 4, n_jobs))
+
+
+@contextlib.contextmanager
+def _batch():
+    """Build the figures of the block, then draw them all, in parallel where possible (see the module notes).
+
+    Nesting is allowed (the outermost block draws). An exception in the block draws nothing.
+    """
+    global _PENDING
+    if _PENDING is not None:
+        yield
+        return
+    _PENDING = []
+    try:
+        yield
+        jobs = _PENDING
+    finally:
+        _PENDING = None
+    _draw_all(jobs)
+
+
+def _draw_all(jobs) -> None:
+    """Run ``jobs`` ((job, cost) pairs): shares in forked children, one share here; failed shares again here."""
+    n = _processes(len(jobs))
+    if n == 1:
+        for job, _ in jobs:
+            job()
+        return
+    from matplotlib.backends import backend_agg  # noqa: F401  (imported once, before the fork, for every worker)
+
+    shares: list[list] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for job, cost in sorted(jobs, key=lambda j: -j[1]):  # the costliest first, to the least loaded process
+        k = load.index(min(load))
+        shares[k].append(job)
+        load[k] += cost
+    children: dict[int, list] = {}
+    try:
+        for share in shares[1:]:
+            pid = os.fork()
+            if pid == 0:  # the child: draw its share and leave at once, never unwinding the caller's stack
+                code = 1
+                try:
+                    for job in share:
+                        job()
+                    code = 0
+                except BaseException:
+                    pass
+                finally:
+                    os._exit(code)
+            children[pid] = share
+        for job in shares[0]:
+            job()
+        failed = []
+        while children:
+            pid, status = os.waitpid(next(iter(children)), 0)
+            share = children.pop(pid)
+            if os.waitstatus_to_exitcode(status) != 0:
+                failed.extend(share)
+    except BaseException:  # interrupted: no child may write into the folder after the caller removes it
+        for pid in children:
+            with contextlib.suppress(OSError):
+                os.kill(pid, 9)
+                os.waitpid(pid, 0)
+        raise
+    for job in failed:  # e.g. a child killed from outside: the figure is drawn here (or fails here, loudly)
+        job()
+
+
+def _bars(ax, x, heights, width: float, color, label=None):
+    """Vertical bars from 0 as one PolyCollection: what ``ax.bar`` draws, without a Rectangle artist (and a
+    data-limit update) per bar. ``color`` is one colour or one per bar."""
+    from matplotlib.collections import PolyCollection
+
+    x = np.asarray(x, dtype=float)
+    h = np.asarray(heights, dtype=float)
+    x0, x1, zero = x - width / 2, x + width / 2, np.zeros_like(x)
+    verts = np.stack([np.stack(c, axis=-1) for c in ((x0, zero), (x0, h), (x1, h), (x1, zero))], axis=1)
+    bars = PolyCollection(verts, facecolors=color, edgecolors="none", linewidths=0.0, label=label)
+    bars.sticky_edges.y.append(0.0)  # as ax.bar: the value axis starts at 0, without a margin below
+    ax.add_collection(bars)
+    ax.autoscale_view()
+    return bars
+
+
+_SUPERSCRIPT = str.maketrans("0123456789-−", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻")
+
+
+def _plain_power(label: str) -> str:
+    """A log-axis tick label ``$\\mathdefault{2\\times10^{-3}}$`` as the plain text ``2×10⁻³`` (else unchanged)."""
+    m = re.fullmatch(r"\$\\mathdefault\{(?:([^{}]*?)\\times)?10\^\{([^{}]*)\}\}\$", label)
+    if m is None:
+        return label
+    return (f"{m.group(1)}×" if m.group(1) else "") + "10" + m.group(2).translate(_SUPERSCRIPT)
+
+
+def _log_scale(ax, which: str) -> None:
+    """A log scale on ``ax``'s ``which`` axis ("x" or "y") with its usual tick labels written as plain text
+    (``10⁻³``): the same labels without the mathtext parser, which costs more than the rest of the axis."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class _Plain(LogFormatterSciNotation):
+        def __call__(self, x, pos=None):
+            return _plain_power(super().__call__(x, pos))
+
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    axis.set_major_formatter(_Plain(10.0))
+    axis.set_minor_formatter(_Plain(10.0, labelOnlyBase=False))
 
 
 def _integer_ticks(ax) -> None:
@@ -68,23 +260,25 @@ def _per_pose_figure(folder: Path, name: str, title: str, unit: str, before_norm
     e = _arr(after_err, 3)
     symbol = symbol or ("δ" if unit == "mrad" else "Δ")
     rows = 2 if (a is not None) else 1
-    fig = _figure(10.0, 3.2 * rows + 0.6)
-    axs = fig.subplots(rows, 1, squeeze=False)[:, 0]
-    ax = axs[0]
     n = max(len(b) if b is not None else 0, len(a) if a is not None else 0)
     idx = np.arange(1, n + 1)
+    labels = [f"{lab}\nmean {v.mean():.4g} {unit}" for v, lab in ((b, before_label), (a, after_label)) if v is not None]
+    fig = _figure(10.0, 3.2 * rows + 0.6, layout=None)
+    legend_w = _legend_width(fig, labels + [f"|{symbol}| comprehensive"], 8)
+    axs = _grid(fig, rows, 1, left=0.95, right=legend_w + 0.12, top=0.4, bottom=0.55, hgap=0.95)[:, 0]
+    ax = axs[0]
     if n <= 60:
         w = 0.4
         if b is not None:
-            ax.bar(idx[:len(b)] - w / 2, b, w, color=_BEFORE, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+            _bars(ax, idx[:len(b)] - w / 2, b, w, _BEFORE, label=labels[0])
         if a is not None:
-            ax.bar(idx[:len(a)] + w / 2, a, w, color=_AFTER, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
+            _bars(ax, idx[:len(a)] + w / 2, a, w, _AFTER, label=labels[-1])
     else:
         if b is not None:
-            ax.plot(idx[:len(b)], b, "-", color=_BEFORE, lw=1.2, label=f"{before_label}\nmean {b.mean():.4g} {unit}")
+            ax.plot(idx[:len(b)], b, "-", color=_BEFORE, lw=1.2, label=labels[0])
         if a is not None:
-            ax.plot(idx[:len(a)], a, "-", color=_AFTER, lw=1.2, label=f"{after_label}\nmean {a.mean():.4g} {unit}")
-    ax.set_title(title)
+            ax.plot(idx[:len(a)], a, "-", color=_AFTER, lw=1.2, label=labels[-1])
+    ax.set_title(title, y=1.0)  # y given: matplotlib need not measure the axis to place the title
     ax.set_xlabel(f"{set_label} number")
     ax.set_ylabel(f"comprehensive error ({unit})")
     ax.set_xlim(0.3, n + 0.7)
@@ -100,7 +294,7 @@ def _per_pose_figure(folder: Path, name: str, title: str, unit: str, before_norm
                         label=f"{symbol}{_AXES[k]}")
         ax.plot(idx[:len(a)], a, marker=m, ms=3, lw=1.6, color="black", label=f"|{symbol}| comprehensive")
         ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set_title(f"{after_label}: error components per {set_label} (own scale)")
+        ax.set_title(f"{after_label}: error components per {set_label} (own scale)", y=1.0)
         ax.set_xlabel(f"{set_label} number")
         ax.set_ylabel(f"error after calibration ({unit})")
         ax.set_xlim(0.3, n + 0.7)
@@ -156,8 +350,8 @@ def _grouped_bars(ax, categories, series, unit: str, markers=(), annotate: bool 
 
 def _distribution_figure(folder: Path, name: str, title: str, unit: str, before, after) -> str:
     b, a = _arr(before), _arr(after)
-    fig = _figure(10.0, 3.8)
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = _figure(10.0, 3.8, layout=None)
+    ax1, ax2 = _grid(fig, 1, 2, left=0.75, right=0.15, top=0.75, bottom=0.6, wgap=0.9)[0]
     data = [(v, lab, c) for v, lab, c in ((b, "before", _BEFORE), (a, "after", _AFTER)) if v is not None]
     allv = np.concatenate([v for v, _, _ in data])
     pos = allv[allv > 0]
@@ -166,20 +360,21 @@ def _distribution_figure(folder: Path, name: str, title: str, unit: str, before,
         hi = lo * 10
     bins = np.geomspace(lo * 0.9, hi * 1.1, 30)
     for v, lab, c in data:
-        ax1.hist(np.maximum(v, lo * 0.9), bins=bins, color=c, alpha=0.75, label=f"{lab} (n={len(v)})")
+        counts, _ = np.histogram(np.maximum(v, lo * 0.9), bins=bins)  # one filled outline, not a bar per bin
+        ax1.stairs(counts, bins, fill=True, color=c, alpha=0.75, label=f"{lab} (n={len(v)})")
         s = np.sort(v)
         ax2.step(np.maximum(s, lo * 0.9), np.arange(1, len(s) + 1) / len(s), where="post", color=c, lw=1.8,
                  label=f"{lab}: median {np.median(v):.3g}, 95 % {np.percentile(v, 95):.3g} {unit}")
     for ax in (ax1, ax2):
-        ax.set_xscale("log")
+        _log_scale(ax, "x")
         ax.set_xlabel(f"comprehensive error ({unit}, log scale)")
         ax.grid(alpha=0.3)
     ax1.set_ylabel("number of poses")
-    ax1.set_title("histogram")
+    ax1.set_title("histogram", y=1.0)
     ax1.legend(fontsize=9)
     ax2.set_ylabel("fraction of poses ≤ error")
     ax2.set_ylim(0, 1.02)
-    ax2.set_title("cumulative distribution")
+    ax2.set_title("cumulative distribution", y=1.0)
     ax2.legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
     return _save(fig, folder, name)
