@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kincal.calibration.stack import Stack, analyze_stack, block_rows, fit_stack
+from kincal.calibration.stack import Stack, analyze_stack, fit_stack
 from kincal.errors import KincalInputError
 from kincal.instruments import INSTRUMENT_NAMES, Camera, CameraObservations, project, project_jacobian
 from kincal.instruments.camera import INTRINSICS, undistort
@@ -17,6 +17,7 @@ from kincal.kinematics.transforms import exp_se3, exp_so3, log_so3, make_T, rpy_
 from kincal.robots import load_robot
 from kincal.robots.workspace import sample_poses
 from kincal.sim.errors import perturb_model
+from tests.instruments.derivatives import assert_block_derivatives
 
 SIGMA_PX = 0.2
 #: A 1920 × 1200 camera with a 6 mm class lens (≈ 77° × 54° field) and a little distortion.
@@ -156,20 +157,9 @@ def test_block_derivatives_match_finite_differences(mounting, world, flange):
     block = scene.block(q[:12], identify=INTRINSICS)
     model = scene.nominal
     nu = block.nuisance(model.fk(block.q))
-    r, J, Jn = block_rows(model, block, nu)
+    r, _, Jn = assert_block_derivatives(model, block, nu, nuisance_rtol=1e-5,
+                                        nuisance_step=lambda j: 1e-6 * max(1.0, abs(nu.values[j]) if j >= 6 else 1.0))
     assert Jn.shape == (len(r), 6 + 9)
-    h = 1e-6
-    for i in range(len(model.error_names)):
-        delta = np.zeros(len(model.error_names))
-        delta[i] = h
-        fd = (block_rows(model.retract(delta), block, nu)[0] - block_rows(model.retract(-delta), block, nu)[0]) / (2 * h)
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5 * max(np.abs(fd).max(), 1.0)), model.error_names[i]
-    for j in range(len(nu)):
-        e = np.zeros(len(nu))
-        e[j] = 1e-6 * max(1.0, abs(nu.values[j]) if j >= 6 else 1.0)
-        fd = (block_rows(model, block, block.retract_nuisance(nu, e))[0]
-              - block_rows(model, block, block.retract_nuisance(nu, -e))[0]) / (2 * e[j])
-        assert np.allclose(Jn[:, j], fd, rtol=1e-5, atol=1e-5 * max(np.abs(fd).max(), 1.0)), nu.names[j]
 
 
 @pytest.mark.parametrize("mounting", ["world", "flange"])

@@ -19,6 +19,7 @@ from kincal.kinematics.transforms import make_T
 from kincal.robots import load_robot
 from kincal.robots.workspace import sample_poses
 from kincal.sim.errors import perturb_model
+from tests.instruments.derivatives import assert_block_derivatives
 
 SIGMA_MM = 0.005  # a cone seat's repeatability
 RANK_TOL = 1e-4  # see test_seating_cannot_see_the_base_frame_nor_the_tool_rotation
@@ -72,20 +73,8 @@ def test_fixed_point_derivatives_match_finite_differences(tx60):
     assert nu.names[:3] == ("point.P0.x", "point.P0.y", "point.P0.z") and len(nu) == 9
     # the start: each centre is the mean of its predicted tips
     assert np.allclose(nu.values[:3], nominal.fk(block.q[:20])[:, :3, 3].mean(axis=0))
-    r, J, Jn = block_rows(nominal, block, nu)
+    r, _, _ = assert_block_derivatives(nominal, block, nu, every=2)
     assert r.shape == (3 * block.n,)
-    h = 1e-6
-    for i in range(0, len(nominal.error_names), 2):
-        delta = np.zeros(len(nominal.error_names))
-        delta[i] = h
-        fd = (block_rows(nominal.retract(delta), block, nu)[0] - block_rows(nominal.retract(-delta), block, nu)[0]) / (2 * h)
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5 * max(np.abs(fd).max(), 1.0)), nominal.error_names[i]
-    for j in range(len(nu)):
-        e = np.zeros(len(nu))
-        e[j] = h
-        fd = (block_rows(nominal, block, nu.with_values(nu.values + e))[0]
-              - block_rows(nominal, block, nu.with_values(nu.values - e))[0]) / (2 * h)
-        assert np.allclose(Jn[:, j], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max()), nu.names[j]
 
 
 def test_fixed_points_refuse_bad_input(tx60):

@@ -16,6 +16,7 @@ from kincal.robots import load_robot
 from kincal.robots.workspace import sample_poses
 from kincal.sim.errors import perturb_model
 from kincal.sim.simulate import simulate_sets
+from tests.instruments.derivatives import assert_block_derivatives
 
 SIGMA_MM = 0.001  # a ballbar's (Renishaw QC20-W class) distance noise
 
@@ -68,21 +69,7 @@ def ballbar():
 def test_pivot_distance_derivatives_match_finite_differences(ballbar):
     robot, nominal, true, pivots, block = ballbar
     nu = block.nuisance(nominal.fk(block.q))
-    r, J, Jn = block_rows(nominal, block, nu)
-    h = 1e-6
-    for i in range(0, len(nominal.error_names), 3):
-        delta = np.zeros(len(nominal.error_names))
-        delta[i] = h
-        rp, _, _ = block_rows(nominal.retract(delta), block, nu)
-        rm, _, _ = block_rows(nominal.retract(-delta), block, nu)
-        fd = (rp - rm) / (2 * h)
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5 * max(np.abs(fd).max(), 1.0)), nominal.error_names[i]
-    for j in range(len(nu)):
-        e = np.zeros(len(nu))
-        e[j] = h
-        fd = (block_rows(nominal, block, nu.with_values(nu.values + e))[0]
-              - block_rows(nominal, block, nu.with_values(nu.values - e))[0]) / (2 * h)
-        assert np.allclose(Jn[:, j], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max()), nu.names[j]
+    assert_block_derivatives(nominal, block, nu, every=3)
 
 
 def test_sphere_centre_is_exact_without_noise():

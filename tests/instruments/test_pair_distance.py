@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kincal.calibration.stack import analyze_stack, block_rows, fit_stack, predicted_frames
+from kincal.calibration.stack import analyze_stack, fit_stack, predicted_frames
 from kincal.instruments import INSTRUMENT_NAMES, PairDistances
 from kincal.instruments.base import Observations
 from kincal.kinematics.convert import convert
@@ -16,6 +16,7 @@ from kincal.kinematics.transforms import make_T
 from kincal.robots import load_robot
 from kincal.robots.workspace import sample_poses
 from kincal.sim.errors import perturb_model
+from tests.instruments.derivatives import assert_block_derivatives
 
 SIGMA_MM = 0.001  # a calibrated length bar / interferometer
 BAR_MM = 400.0
@@ -95,20 +96,9 @@ def test_derivatives_by_both_ends_match_finite_differences(bar, offset):
             fd = (block.residuals(Tp, nu) - block.residuals(Tm, nu)) / (2 * h)
             assert np.allclose(A_p[:, f, :, c], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max()), (f, c)
     # through the chain: the sum of both ends' terms is the derivative by the model's coordinates
-    r, J, Jn = block_rows(nominal, block, nu)
+    r, J, Jn = assert_block_derivatives(nominal, block, nu, model_atol_of_J=1e-8)
     assert r.shape == (30,) and J.shape == (30, len(nominal.error_names))
-    h = 1e-6
-    for i in range(len(nominal.error_names)):
-        delta = np.zeros(len(nominal.error_names))
-        delta[i] = h
-        fd = (block_rows(nominal.retract(delta), block, nu)[0] - block_rows(nominal.retract(-delta), block, nu)[0]) / (2 * h)
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-8 * np.abs(J).max()), nominal.error_names[i]
     assert Jn.shape == (30, 1 if offset else 0)
-    if offset:
-        e = np.array([h])
-        fd = (block_rows(nominal, block, nu.with_values(nu.values + e))[0]
-              - block_rows(nominal, block, nu.with_values(nu.values - e))[0]) / (2 * h)
-        assert np.allclose(Jn[:, 0], fd, rtol=1e-6)
 
 
 def test_rows_are_grouped_into_pairs():

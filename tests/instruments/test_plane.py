@@ -21,6 +21,7 @@ from kincal.kinematics.transforms import make_T
 from kincal.robots import load_robot
 from kincal.robots.workspace import sample_poses
 from kincal.sim.errors import perturb_model
+from tests.instruments.derivatives import assert_block_derivatives
 
 SIGMA_MM = 0.002  # a touch probe's repeatability (Renishaw OMP40-2 class, 2σ ≈ 1 µm… a few µm)
 BASE = {f"base.{s}" for s in ("tx", "ty", "tz", "rx", "ry", "rz")}
@@ -98,19 +99,7 @@ def test_derivatives_match_finite_differences(probe):
     nu = block.nuisance(nominal.fk(q))
     assert nu.names == tuple(f"plane.{p}.{a}" for p in "AB" for a in "uvd")
     nu = nu.with_values(nu.values + rng.normal(0, [0.01, 0.01, 0.5] * 2))  # away from u = v = 0
-    r, J, Jn = block_rows(nominal, block, nu)
-    h = 1e-6
-    for i in range(len(nominal.error_names)):
-        delta = np.zeros(len(nominal.error_names))
-        delta[i] = h
-        fd = (block_rows(nominal.retract(delta), block, nu)[0] - block_rows(nominal.retract(-delta), block, nu)[0]) / (2 * h)
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5 * max(np.abs(fd).max(), 1.0)), nominal.error_names[i]
-    for j in range(len(nu)):
-        e = np.zeros(len(nu))
-        e[j] = h
-        fd = (block_rows(nominal, block, nu.with_values(nu.values + e))[0]
-              - block_rows(nominal, block, nu.with_values(nu.values - e))[0]) / (2 * h)
-        assert np.allclose(Jn[:, j], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max()), nu.names[j]
+    _, _, Jn = assert_block_derivatives(nominal, block, nu)
     assert np.all(Jn[np.array(ids) == "C"] == 0)  # the known plane has no nuisance
 
 

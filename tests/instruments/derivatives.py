@@ -1,0 +1,35 @@
+"""One finite-difference check of an instrument block's derivatives, shared by the instruments' tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kincal.calibration.stack import block_rows
+
+
+def assert_block_derivatives(model, block, nuisance, *, every: int = 1, h: float = 1e-6, model_rtol: float = 1e-5,
+                             nuisance_rtol: float = 1e-6, nuisance_step=None, model_atol_of_J: float | None = None):
+    """Central differences of the block's weighted residuals against :func:`block_rows`' Jacobians:
+    by the model's error coordinates (every ``every``-th, through ``model.retract``) and by each
+    nuisance value (through the block's own ``retract_nuisance``; ``nuisance_step(j)`` the step of
+    value j, default ``h``). ``model_atol_of_J``: the absolute tolerance of the model columns as a
+    fraction of the largest Jacobian entry (for columns that are zero by symmetry, where the
+    difference quotient is round-off), default ``model_rtol`` × max(|difference|, 1). Returns
+    ``(r, J, Jn)``."""
+    r, J, Jn = block_rows(model, block, nuisance)
+    names = model.error_names
+    for i in range(0, len(names), every):
+        delta = np.zeros(len(names))
+        delta[i] = h
+        fd = (block_rows(model.retract(delta), block, nuisance)[0]
+              - block_rows(model.retract(-delta), block, nuisance)[0]) / (2 * h)
+        atol = model_rtol * max(np.abs(fd).max(), 1.0) if model_atol_of_J is None else model_atol_of_J * np.abs(J).max()
+        assert np.allclose(J[:, i], fd, rtol=model_rtol, atol=atol), names[i]
+    for j in range(len(nuisance)):
+        e = np.zeros(len(nuisance))
+        e[j] = h if nuisance_step is None else nuisance_step(j)
+        fd = (block_rows(model, block, block.retract_nuisance(nuisance, e))[0]
+              - block_rows(model, block, block.retract_nuisance(nuisance, -e))[0]) / (2 * e[j])
+        assert np.allclose(Jn[:, j], fd, rtol=nuisance_rtol, atol=nuisance_rtol * max(np.abs(fd).max(), 1e-300)), \
+            nuisance.names[j]
+    return r, J, Jn
