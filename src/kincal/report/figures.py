@@ -15,6 +15,8 @@ process). A worker that fails leaves its figures to the calling process, which d
 from __future__ import annotations
 
 import contextlib
+import contextvars
+import multiprocessing
 import os
 import re
 import sys
@@ -80,14 +82,17 @@ def _legend_width(fig, labels, fontsize: float) -> float:
     return _text_width(fig, labels, fontsize) + 4.4 * fontsize / 72.0
 
 
-_PENDING: list | None = None  # (job, cost) of the figures left to the end of _batch
+#: (job, cost) of the figures left to the end of the current :func:`_batch`; None outside one. A context
+#: variable, not a module global: each thread (and asyncio task) has its own batch.
+_PENDING: contextvars.ContextVar[list | None] = contextvars.ContextVar("kincal_report_batch", default=None)
 
 
 def _save(fig, folder: Path, name: str) -> str:
     """Draw ``fig`` into ``folder/name`` (PNG) now, or at the end of the enclosing :func:`_batch`."""
     path = Path(folder) / name
-    if _PENDING is not None:
-        _PENDING.append((lambda: _write(fig, path), 1.2 * len(fig.axes)))  # drawing: ~0.12 s per axes
+    pending = _PENDING.get()
+    if pending is not None:
+        pending.append((lambda: _write(fig, path), 1.2 * len(fig.axes)))  # drawing: ~0.12 s per axes
     else:
         _write(fig, path)
     return name
@@ -99,9 +104,10 @@ def _later(draw, folder: Path, name: str, *args, cost: float = 1.5, **kwargs) ->
     it may run in a worker process. ``cost`` (its time in tenths of a second on the machine of
     ``benchmarks/bench_report.py``; relative values are what count) balances the workers. Returns
     ``name``."""
-    if _PENDING is None:
+    pending = _PENDING.get()
+    if pending is None:
         return draw(folder, name, *args, **kwargs)
-    _PENDING.append((lambda: draw(folder, name, *args, **kwargs), cost))
+    pending.append((lambda: draw(folder, name, *args, **kwargs), cost))
     return name
 
 
@@ -131,16 +137,15 @@ def _batch():
 
     Nesting is allowed (the outermost block draws). An exception in the block draws nothing.
     """
-    global _PENDING
-    if _PENDING is not None:
+    if _PENDING.get() is not None:
         yield
         return
-    _PENDING = []
+    jobs: list = []
+    token = _PENDING.set(jobs)
     try:
         yield
-        jobs = _PENDING
     finally:
-        _PENDING = None
+        _PENDING.reset(token)
     _draw_all(jobs)
 
 
@@ -159,37 +164,40 @@ def _draw_all(jobs) -> None:
         k = load.index(min(load))
         shares[k].append(job)
         load[k] += cost
-    children: dict[int, list] = {}
+    # multiprocessing's fork start method: the children inherit the jobs (closures, never pickled)
+    # and end as that library ends its processes, never unwinding the caller's stack.
+    fork = multiprocessing.get_context("fork")
+    children: list = []
     try:
         for share in shares[1:]:
-            pid = os.fork()
-            if pid == 0:  # the child: draw its share and leave at once, never unwinding the caller's stack
-                code = 1
-                try:
-                    for job in share:
-                        job()
-                    code = 0
-                except BaseException:
-                    pass
-                finally:
-                    os._exit(code)
-            children[pid] = share
+            child = fork.Process(target=_draw_share, args=(share,), daemon=True)
+            child.start()
+            children.append((child, share))
         for job in shares[0]:
             job()
         failed = []
-        while children:
-            pid, status = os.waitpid(next(iter(children)), 0)
-            share = children.pop(pid)
-            if os.waitstatus_to_exitcode(status) != 0:
+        for child, share in children:
+            child.join()
+            if child.exitcode != 0:
                 failed.extend(share)
     except BaseException:  # interrupted: no child may write into the folder after the caller removes it
-        for pid in children:
-            with contextlib.suppress(OSError):
-                os.kill(pid, 9)
-                os.waitpid(pid, 0)
+        for child, _ in children:
+            if child.is_alive():
+                child.kill()
+                child.join()
         raise
     for job in failed:  # e.g. a child killed from outside: the figure is drawn here (or fails here, loudly)
         job()
+
+
+def _draw_share(share) -> None:
+    """A forked child's work: draw ``share``; any failure is exit status 1 (the caller draws the
+    share again), without a traceback on the command's stderr."""
+    try:
+        for job in share:
+            job()
+    except BaseException:
+        sys.exit(1)
 
 
 def _bars(ax, x, heights, width: float, color, label=None):
