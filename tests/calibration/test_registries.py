@@ -37,6 +37,7 @@ from kincal.calibration.methods import METHOD_REGISTRY, Method
 from kincal.calibration.plan import CRITERIA
 from kincal.calibration.quality import QualityWarning
 from kincal.cli import cli
+from kincal.instruments import INSTRUMENTS
 from kincal.io.programs import DIALECTS
 from kincal.io.tracker import EULER_CONVENTIONS
 from kincal.kinematics.convert import convert
@@ -224,6 +225,7 @@ LIBRARY_LISTS = {
     "--method": METHODS, "--error-model": ERROR_MODELS, "--loss": LOSSES, "--compliance-form": FORM_CHOICES,
     "--to": tuple(CONVENTIONS), "--model": tuple(CONVENTIONS), "--criterion": CRITERIA, "--dialect": tuple(DIALECTS),
     "--length-unit": tuple(LENGTH_UNITS), "--euler": tuple(EULER_CONVENTIONS),
+    "--instrument": tuple(n for n, c in INSTRUMENTS.items() if c.file_columns),
 }
 #: Choice options with no library constant yet (frames, output kinds, angle units).
 NO_LIBRARY_CONSTANT = {"--angle-unit", "--frame", "--output"}

@@ -58,19 +58,32 @@ _ERROR_MODEL = click.option("--error-model", type=LibraryChoice(_error_models), 
                             help="residuals (default: pose with orientation data, else position)")
 
 
+def _instruments():
+    from ..instruments import INSTRUMENTS
+
+    return [name for name, cls in INSTRUMENTS.items() if cls.file_columns]
+
+
 @cli.command("analyze")
 @click.argument("meas", type=click.Path(dir_okay=False))
 @click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
 @click.option("--model", "convention", default="zrm", show_default=True,
               type=CONVENTION)
 @_ERROR_MODEL
+@click.option("--instrument", type=LibraryChoice(_instruments), default=None,
+              help="the instrument of a data file that is not tracker measurements (default: from its columns)")
 @ANGLE_UNIT
-def analyze_cmd(meas, robot, convention, error_model, angle_unit):
-    """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD)."""
+def analyze_cmd(meas, robot, convention, error_model, instrument, angle_unit):
+    """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD): tracker
+    measurements, or any instrument's data file (docs/instruments.md)."""
     from ..calibration.calibrate import starting_model
     from ..calibration.identify import analyze, fit_rig
+    from ..io.observations import holds_observations
 
     r = load_robot(robot)
+    if holds_observations(meas, instrument):
+        _analyze_observations(meas, r, starting_model(r.model, convention), convention, instrument, angle_unit)
+        return
     m = _read_meas(meas, r, angle_unit)
     check_limits(r, m.q, m.rows, meas)
     m = r.model_measurements(m)  # controller readings → the model's joint variables
@@ -86,6 +99,23 @@ def analyze_cmd(meas, robot, convention, error_model, angle_unit):
     console.print(f"complete-model count N = 4R + 2P + 6{' − 3' if em == 'position' else ''} = {expected}; "
                   f"found {a.rank}" + ("" if a.rank == expected else " [yellow](the model is not complete here, "
                                                                       "or the poses do not excite it)[/yellow]"))
+
+
+def _analyze_observations(path, robot, model, convention, instrument, angle_unit) -> None:
+    """``kincal analyze`` of an instrument's data file: the stacked QR of the model's coordinates and
+    the instrument's own unknowns (the observed point is the robot's tool point)."""
+    from ..calibration.stack import analyze_stack
+    from ..io.observations import read_observations
+
+    obs = read_observations(path, robot, instrument, angle_unit)
+    a = analyze_stack(model, [obs])
+    own = [n for n in a.names if n not in model.error_names]
+    say(f"[bold]{robot.name}[/bold], {convention}, {obs.n} {obs.instrument} observations ({a.n_rows} rows)")
+    say(a.summary())
+    say(f"the instrument's own unknowns: {len(own)} ({', '.join(own[:6])}{', …' if len(own) > 6 else ''})",
+        markup=False)
+    say(f"redundant (not determined by this instrument and these poses): {', '.join(a.redundant) or 'none'}",
+        markup=False)
 
 
 def _print_stats(title, stats):

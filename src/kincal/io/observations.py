@@ -27,7 +27,7 @@ from .columns import (
 )
 from .table import Table, parse_groups, read_table
 
-__all__ = ["read_observations", "instrument_of"]
+__all__ = ["read_observations", "instrument_of", "holds_observations"]
 
 
 def _file_instruments() -> dict[str, type[Observations]]:
@@ -70,6 +70,23 @@ def instrument_of(table: Table, instrument: str | None = None) -> type[Observati
                                hint="an instrument file has q1..qN and: "
                                     + "; ".join(_describe(c) for c in (candidates or known.values())))
     return candidates[0]
+
+
+def holds_observations(path: str | os.PathLike, instrument: str | None = None) -> bool:
+    """Whether the file at ``path`` is an instrument's data file rather than tracker measurements:
+    ``instrument`` is given, or the header has no ``x`` column and some instrument's columns.
+
+    Raises
+    ------
+    KincalInputError
+        The file cannot be read as a table.
+    """
+    if instrument is not None:
+        return True
+    table = read_table(path)
+    keys = set(simple_columns(table))
+    return "x" not in keys and any(all(f.name in keys for f in c.file_columns if f.required)
+                                   for c in _file_instruments().values())
 
 
 def read_observations(path: str | os.PathLike, robot: Robot, instrument: str | None = None,
