@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import FileColumn, Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, group_ids, register_instrument
 
 __all__ = ["PivotDistances", "sphere_centre"]
 
@@ -74,12 +74,12 @@ class PivotDistances(Observations):
         for a in (q, d, s):
             a.setflags(write=False)
         ids = tuple(str(p) for p in self.pivot)
-        names = tuple(dict.fromkeys(ids))
+        names, index = group_ids(ids)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "distance_mm", d)
         object.__setattr__(self, "sigma_mm", s)
         object.__setattr__(self, "pivot", ids)
-        object.__setattr__(self, "_index", np.array([names.index(p) for p in ids]))
+        object.__setattr__(self, "_index", index)
         object.__setattr__(self, "pivots", names)
 
     def nuisance(self, T: np.ndarray) -> Nuisance:

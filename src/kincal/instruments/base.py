@@ -37,7 +37,17 @@ import numpy as np
 
 from ..registry import Registry
 
-__all__ = ["FileColumn", "Nuisance", "Observations", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument"]
+__all__ = ["FileColumn", "Nuisance", "Observations", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
+           "group_ids"]
+
+
+def group_ids(ids) -> tuple[tuple[str, ...], np.ndarray]:
+    """``(names, index)`` of per-row ids (a pivot, a plane, a point, a bar): the distinct names in
+    the order they first appear, and each row's position in ``names`` (N,) int, read-only."""
+    position: dict[str, int] = {}
+    index = np.array([position.setdefault(str(i), len(position)) for i in ids], dtype=int)
+    index.setflags(write=False)
+    return tuple(position), index
 
 
 @dataclass(frozen=True)

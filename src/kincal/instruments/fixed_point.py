@@ -40,7 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import FileColumn, Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, group_ids, register_instrument
 
 __all__ = ["FixedPoints", "orientation_spread", "MIN_SPREAD_RAD", "SINGULAR_SPREAD_RAD", "MIN_ORIENTATIONS"]
 
@@ -102,8 +102,7 @@ class FixedPoints(Observations):
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(s)) and np.all(s > 0)):
             raise ValueError("joint values must be finite and σ positive")
         ids = tuple(str(p) for p in self.point)
-        names = tuple(dict.fromkeys(ids))
-        index = np.array([names.index(p) for p in ids], dtype=int)
+        names, index = group_ids(ids)
         for j, name in enumerate(names):
             count = int(np.sum(index == j))
             if count < MIN_ORIENTATIONS:

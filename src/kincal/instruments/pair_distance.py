@@ -69,7 +69,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import FileColumn, Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, group_ids, register_instrument
 
 __all__ = ["PairDistances"]
 
@@ -146,14 +146,14 @@ class PairDistances(Observations):
             raise ValueError("pair ids must be unique")
         for a in (q, d, s):
             a.setflags(write=False)
-        bars = tuple(dict.fromkeys(bar))
+        bars, index = group_ids(bar)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "distance_mm", d)
         object.__setattr__(self, "sigma_mm", s)
         object.__setattr__(self, "pair", ids)
         object.__setattr__(self, "bar", bar)
         object.__setattr__(self, "bars", bars)
-        object.__setattr__(self, "_index", np.array([bars.index(b) for b in bar], dtype=int))
+        object.__setattr__(self, "_index", index)
 
     @classmethod
     def from_columns(cls, q: np.ndarray, columns: dict) -> PairDistances:

@@ -63,7 +63,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import FileColumn, Nuisance, Observations, register_instrument
+from .base import FileColumn, Nuisance, Observations, group_ids, register_instrument
 
 __all__ = ["PlaneContacts", "PlaneNuisance", "fit_plane", "tangent_basis"]
 
@@ -226,10 +226,9 @@ class PlaneContacts(Observations):
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(off)) and np.all(np.isfinite(s)) and np.all(s > 0)):
             raise ValueError("joint values and offsets must be finite, σ finite and positive")
         known = {str(k): _known_plane(str(k), v) for k, v in dict(self.known or {}).items()}
-        names = tuple(dict.fromkeys(ids))
-        index = np.array([names.index(p) for p in ids], dtype=int)
+        names, index = group_ids(ids)
         unknown = tuple(p for p in names if p not in known)
-        for a in (q, s, off, index):
+        for a in (q, s, off):
             a.setflags(write=False)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "plane", ids)
