@@ -1597,3 +1597,93 @@ def test_rerun_keeps_a_users_file_in_the_report_folder(ws, capsys):
     assert (ws / "rep-user" / "notes.txt").read_text() == "measured on the second shift\n"
     assert (ws / "rep-user" / "index.html").is_file()
     assert not [p for p in ws.iterdir() if p.name.startswith(".rep-user")]
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 18: instrument data files (kincal analyze) — malformed files and data that cannot place
+# an instrument's own unknowns
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def instrument_ws(tmp_path, monkeypatch) -> Path:
+    """Ballbar, plane, fixed-point and length-bar files of a TX60 and their broken variants."""
+    import csv
+
+    from kincal.robots import load_robot
+    from kincal.robots.workspace import sample_poses
+
+    monkeypatch.chdir(tmp_path)
+    tx60 = load_robot("staubli-tx60")
+    q = sample_poses(tx60, 24, np.random.default_rng(0))
+    p = tx60.model.fk(q)[:, :3, 3]
+    deg = np.rad2deg(q)
+    joints = [f"q{j + 1}" for j in range(6)]
+
+    def write(name, extra_header, extra, rows=range(24), header_joints=joints):
+        with open(name, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header_joints + extra_header)
+            for i in rows:
+                w.writerow([f"{v:.6f}" for v in deg[i][:len(header_joints)]] + [str(c) for c in extra(i)])
+
+    centre = np.array([400.0, 0.0, 300.0])
+    dist = np.linalg.norm(p - centre, axis=1)
+    bar = ["distance_mm", "pivot"]
+    write("bar.csv", bar, lambda i: [f"{dist[i]:.6f}", "AB"[i % 2]])
+    write("bar-five-joints.csv", bar, lambda i: [f"{dist[i]:.6f}", "AB"[i % 2]], header_joints=joints[:5])
+    write("bar-empty-id.csv", bar, lambda i: [f"{dist[i]:.6f}", "" if i == 3 else "A"])
+    write("bar-text.csv", bar, lambda i: ["far" if i == 3 else f"{dist[i]:.6f}", "A"])
+    write("bar-negative.csv", bar, lambda i: [f"{-dist[i] if i == 3 else dist[i]:.6f}", "A"])
+    write("bar-sigma.csv", bar + ["sigma_mm"], lambda i: [f"{dist[i]:.6f}", "A", "0" if i == 3 else "0.001"])
+    write("bar-lone-pivot.csv", bar, lambda i: [f"{dist[i]:.6f}", "Z" if i == 23 else "A"])
+    write("no-instrument.csv", ["length"], lambda i: [f"{dist[i]:.6f}"])
+    write("plane-two-contacts.csv", ["plane"], lambda i: ["B" if i >= 22 else "A"])
+    write("plane-one-pose.csv", ["plane"], lambda i: ["A"], rows=[0, 0, 0, 0])
+    write("point-two-orientations.csv", ["point"], lambda i: ["B" if i >= 22 else "A"])
+    write("pair-lone-end.csv", ["distance_mm", "pair"], lambda i: ["400", f"p{i // 2 if i < 22 else 99}"],
+          rows=range(23))
+    write("two-ids.csv", ["plane", "point"], lambda i: ["A", "A"])
+    return tmp_path
+
+
+INSTRUMENT_CASES = [
+    Case("analyze-instrument:wrong-joint-count", ("analyze", "bar-five-joints.csv", "--robot", "staubli-tx60"),
+         fragment="bar-five-joints.csv"),
+    Case("analyze-instrument:no-instrument", ("analyze", "no-instrument.csv", "--robot", "staubli-tx60",
+                                              "--instrument", "pivot-distance"), fragment="column distance_mm"),
+    Case("analyze-instrument:empty-id", ("analyze", "bar-empty-id.csv", "--robot", "staubli-tx60"),
+         fragment="bar-empty-id.csv, line 5, column pivot: empty pivot"),
+    Case("analyze-instrument:text", ("analyze", "bar-text.csv", "--robot", "staubli-tx60"),
+         fragment="bar-text.csv, line 5, column distance_mm"),
+    Case("analyze-instrument:negative-distance", ("analyze", "bar-negative.csv", "--robot", "staubli-tx60"),
+         fragment="bar-negative.csv, line 5, column distance_mm: distance_mm must be positive"),
+    Case("analyze-instrument:zero-sigma", ("analyze", "bar-sigma.csv", "--robot", "staubli-tx60"),
+         fragment="bar-sigma.csv, line 5, column sigma_mm"),
+    Case("analyze-instrument:lone-pivot", ("analyze", "bar-lone-pivot.csv", "--robot", "staubli-tx60"),
+         fragment="bar-lone-pivot.csv: pivot 'Z': 1 distances"),
+    Case("analyze-instrument:plane-two-contacts", ("analyze", "plane-two-contacts.csv", "--robot", "staubli-tx60"),
+         fragment="plane 'B': 2 contacts"),
+    Case("analyze-instrument:plane-one-pose", ("analyze", "plane-one-pose.csv", "--robot", "staubli-tx60"),
+         fragment="collinear"),
+    Case("analyze-instrument:point-two-orientations", ("analyze", "point-two-orientations.csv", "--robot",
+                                                        "staubli-tx60"), fragment="point 'B': 2 orientation(s)"),
+    Case("analyze-instrument:pair-lone-end", ("analyze", "pair-lone-end.csv", "--robot", "staubli-tx60"),
+         fragment="pair 'p99': 1 row"),
+    Case("analyze-instrument:several-instruments", ("analyze", "two-ids.csv", "--robot", "staubli-tx60"),
+         fragment="several instruments"),
+    Case("analyze-instrument:not-this-instrument", ("analyze", "bar.csv", "--robot", "staubli-tx60", "--instrument",
+                                                    "fixed-point"), fragment="missing column point of fixed-point"),
+    Case("analyze-instrument:unknown-instrument", ("analyze", "bar.csv", "--robot", "staubli-tx60", "--instrument",
+                                                   "sextant"), fragment="--instrument"),
+]
+
+
+@pytest.mark.parametrize("case", INSTRUMENT_CASES, ids=lambda c: c.id)
+def test_instrument_file_bad_inputs(case, instrument_ws, capsys):
+    _run_case(case, instrument_ws, capsys)
+
+
+def test_a_good_instrument_file_analyzes(instrument_ws, capsys):
+    assert main(["analyze", "bar.csv", "--robot", "staubli-tx60"]) == 0
+    assert "24 pivot-distance observations" in capsys.readouterr().out

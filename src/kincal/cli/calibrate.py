@@ -78,13 +78,16 @@ def analyze_cmd(meas, robot, convention, error_model, instrument, angle_unit):
     measurements, or any instrument's data file (docs/instruments.md)."""
     from ..calibration.calibrate import starting_model
     from ..calibration.identify import analyze, fit_rig
+    from ..io.measurements import measurements_from_table
     from ..io.observations import holds_observations
+    from ..io.table import read_table
 
     r = load_robot(robot)
-    if holds_observations(meas, instrument):
-        _analyze_observations(meas, r, starting_model(r.model, convention), convention, instrument, angle_unit)
+    table = read_table(meas)  # read once: it is tracker measurements or an instrument's data
+    if holds_observations(table, instrument):
+        _analyze_observations(table, r, starting_model(r.model, convention), convention, instrument, angle_unit)
         return
-    m = _read_meas(meas, r, angle_unit)
+    m = measurements_from_table(table, r.n_joints, r.model.joint_types, angle_unit)
     check_limits(r, m.q, m.rows, meas)
     m = r.model_measurements(m)  # controller readings → the model's joint variables
     em = error_model or ("pose" if m.full_pose else "position")
@@ -101,14 +104,17 @@ def analyze_cmd(meas, robot, convention, error_model, instrument, angle_unit):
                                                                       "or the poses do not excite it)[/yellow]"))
 
 
-def _analyze_observations(path, robot, model, convention, instrument, angle_unit) -> None:
-    """``kincal analyze`` of an instrument's data file: the stacked QR of the model's coordinates and
-    the instrument's own unknowns (the observed point is the robot's tool point)."""
+def _analyze_observations(table, robot, model, convention, instrument, angle_unit) -> None:
+    """``kincal analyze`` of an instrument's data file (its table): the stacked QR of the model's
+    coordinates and the instrument's own unknowns (the observed point is the robot's tool point)."""
     from ..calibration.stack import analyze_stack
-    from ..io.observations import read_observations
+    from ..io.observations import observations_from_table
 
-    obs = read_observations(path, robot, instrument, angle_unit)
-    a = analyze_stack(model, [obs])
+    obs = observations_from_table(table, robot, instrument, angle_unit)
+    try:
+        a = analyze_stack(model, [obs])
+    except ValueError as exc:  # the data cannot place the instrument's own unknowns (too few, collinear contacts)
+        raise KincalInputError(str(exc), file=table.file, hint=f"check the {obs.instrument} rows") from None
     own = [n for n in a.names if n not in model.error_names]
     say(f"[bold]{robot.name}[/bold], {convention}, {obs.n} {obs.instrument} observations ({a.n_rows} rows)")
     say(a.summary())

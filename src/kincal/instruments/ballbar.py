@@ -55,7 +55,7 @@ class PivotDistances(Observations):
     rows: ClassVar[int] = 1
     orientation: ClassVar[bool] = False
     file_columns: ClassVar[tuple[FileColumn, ...]] = (
-        FileColumn("distance_mm", "number"), FileColumn("pivot", "id"), FileColumn("sigma_mm", "sigma", False))
+        FileColumn("distance_mm", "positive"), FileColumn("pivot", "id"), FileColumn("sigma_mm", "sigma", False))
     default_sigma: ClassVar[float] = 0.001  # mm: a ballbar of the Renishaw QC20-W class
 
     q: np.ndarray

@@ -58,8 +58,9 @@ class FileColumn:
     ----------
     name : str
         The header name (``distance_mm``); the file's header is matched without case.
-    kind : {'number', 'id', 'sigma'}
-        A finite number; a text id (a pivot, a plane, a marker); a positive standard deviation.
+    kind : {'number', 'positive', 'id', 'sigma'}
+        A finite number; a finite number above 0 (a distance); a text id (a pivot, a plane, a
+        marker); a positive standard deviation.
     required : bool
         Whether the file must have it (an optional ``sigma`` column defaults to the
         instrument's :attr:`Observations.default_sigma`).

@@ -116,7 +116,7 @@ class PairDistances(Observations):
     orientation: ClassVar[bool] = False
     frames_per_observation: ClassVar[int] = 2
     file_columns: ClassVar[tuple[FileColumn, ...]] = (
-        FileColumn("distance_mm", "number"), FileColumn("pair", "id"), FileColumn("sigma_mm", "sigma", False),
+        FileColumn("distance_mm", "positive"), FileColumn("pair", "id"), FileColumn("sigma_mm", "sigma", False),
         FileColumn("bar", "id", False))
     default_sigma: ClassVar[float] = 0.001  # mm: a length bar or an interferometer
 

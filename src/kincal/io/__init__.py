@@ -46,6 +46,7 @@ _HOMES = {
     "read_joints": "measurements",
     "read_measurements": "measurements",
     "read_observations": "observations",
+    "observations_from_table": "observations",
     "instrument_of": "observations",
     "read_targets": "measurements",
     "write_joints": "measurements",

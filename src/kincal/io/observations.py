@@ -27,11 +27,16 @@ from .columns import (
 )
 from .table import Table, parse_groups, read_table
 
-__all__ = ["read_observations", "instrument_of", "holds_observations"]
+__all__ = ["read_observations", "observations_from_table", "instrument_of", "holds_observations"]
 
 
 def _file_instruments() -> dict[str, type[Observations]]:
     return {name: cls for name, cls in INSTRUMENTS.items() if cls.file_columns}
+
+
+def _missing(cls: type[Observations], keys: set[str]) -> list[str]:
+    """The required columns of ``cls`` a header with the column ``keys`` lacks."""
+    return [f.name for f in cls.file_columns if f.required and f.name not in keys]
 
 
 def _describe(cls: type[Observations]) -> str:
@@ -57,12 +62,11 @@ def instrument_of(table: Table, instrument: str | None = None) -> type[Observati
                                    hint=f"use one of {', '.join(known)}")
         candidates = [cls]
     else:
-        candidates = [c for c in known.values() if all(f.name in keys for f in c.file_columns if f.required)]
+        candidates = [c for c in known.values() if not _missing(c, keys)]
     if len(candidates) > 1:
         raise KincalInputError(f"the columns fit several instruments: {', '.join(c.instrument for c in candidates)}",
                                file=table.file, row=table.header_line, hint="name it with --instrument")
-    missing = [] if not candidates else [f.name for f in candidates[0].file_columns
-                                           if f.required and f.name not in keys]
+    missing = _missing(candidates[0], keys) if candidates else []
     if not candidates or missing:
         what = (f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} of {candidates[0].instrument}"
                 if candidates else "the columns are no instrument's")
@@ -72,21 +76,23 @@ def instrument_of(table: Table, instrument: str | None = None) -> type[Observati
     return candidates[0]
 
 
-def holds_observations(path: str | os.PathLike, instrument: str | None = None) -> bool:
-    """Whether the file at ``path`` is an instrument's data file rather than tracker measurements:
-    ``instrument`` is given, or the header has no ``x`` column and some instrument's columns.
+def _require_positive(table: Table, records, values: np.ndarray, column) -> None:
+    """Refuse, naming the first line, a value of a ``positive`` column that is not above 0."""
+    bad = np.flatnonzero(~(values > 0))
+    if bad.size:
+        line = records[bad[0]][0]
+        raise KincalInputError(f"{column.name} must be positive, got {float(values[bad[0]])!r}", file=table.file,
+                               row=line, column=column.name, hint="fix or remove the row")
 
-    Raises
-    ------
-    KincalInputError
-        The file cannot be read as a table.
-    """
+
+def holds_observations(table: Table, instrument: str | None = None) -> bool:
+    """Whether ``table`` (:func:`~kincal.io.table.read_table`) is an instrument's data file rather
+    than tracker measurements: ``instrument`` is given, or the header has no ``x`` column and some
+    instrument's required columns."""
     if instrument is not None:
         return True
-    table = read_table(path)
     keys = set(simple_columns(table))
-    return "x" not in keys and any(all(f.name in keys for f in c.file_columns if f.required)
-                                   for c in _file_instruments().values())
+    return "x" not in keys and any(not _missing(c, keys) for c in _file_instruments().values())
 
 
 def read_observations(path: str | os.PathLike, robot: Robot, instrument: str | None = None,
@@ -111,8 +117,13 @@ def read_observations(path: str | os.PathLike, robot: Robot, instrument: str | N
         Naming the file, the line and the column: a malformed file, missing columns, a cell that is
         not a number, an empty id, a σ that is not positive, or values the instrument refuses.
     """
+    return observations_from_table(read_table(path), robot, instrument, angle_unit)
+
+
+def observations_from_table(table: Table, robot: Robot, instrument: str | None = None,
+                            angle_unit: str = "deg") -> Observations:
+    """:func:`read_observations` of a table already read (:func:`~kincal.io.table.read_table`)."""
     check_angle_unit(angle_unit)
-    table = read_table(path)
     cls = instrument_of(table, instrument)
     columns = simple_columns(table)
     joint_types = tuple(robot.model.joint_types)
@@ -138,7 +149,11 @@ def read_observations(path: str | os.PathLike, robot: Robot, instrument: str | N
         else:
             (v,) = parse_groups(table, records, [col])
             v = v[:, 0]
-            values[spec.name] = positive_uncertainties(table, records, v, col) if spec.kind == "sigma" else v
+            if spec.kind == "sigma":
+                v = positive_uncertainties(table, records, v, col)
+            elif spec.kind == "positive":
+                _require_positive(table, records, v, col)
+            values[spec.name] = v
     try:
         return cls.from_columns(q, values)
     except ValueError as exc:
