@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KincalError, KincalInputError
-from ..instruments.tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel
+from ..instruments.tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
 from ..kinematics.models import KinematicModel
 from ..kinematics.transforms import make_T, quat_to_matrix, rotation_error
 from ..measurements import Measurements
@@ -119,18 +119,14 @@ def _error_model(em: ErrorModel | str | int) -> ErrorModel:
 
 def residuals(model: KinematicModel, meas: Measurements, weights: Weights, error_model: str = "pose") -> np.ndarray:
     """Weighted residuals (N, k): measured minus predicted, in units of σ."""
-    em = get_error_model(error_model, meas)
-    return _residuals(model, meas, weights, em, quat_to_matrix(meas.quaternion) if em.orientation else None)
+    block = _tracker_block(meas, weights, get_error_model(error_model, meas))
+    return block.residuals(model.fk(meas.q))
 
 
-def _residuals(model: KinematicModel, meas: Measurements, weights: Weights, em: ErrorModel, Rm: np.ndarray | None):
-    """:func:`residuals` of the error model ``em`` with the measured rotations ``Rm`` (N, 3, 3) given."""
-    T = model.fk(meas.q)
-    rp = (meas.position - T[:, :3, 3]) / weights.sigma_p[:, None]
-    if not em.orientation:
-        return rp
-    rr = em.rotation_residual(Rm, T[:, :3, :3]) / weights.sigma_r[:, None]
-    return np.concatenate([rp, rr], axis=1)
+def _tracker_block(meas: Measurements, weights: Weights, em: ErrorModel) -> TrackerObservations:
+    """The tracker data as the instrument block whose rows :func:`residuals` are (the measured
+    rotations converted once)."""
+    return TrackerObservations(meas, weights.sigma_p, weights.sigma_r, em)
 
 
 def identification_jacobian(model: KinematicModel, meas: Measurements, weights: Weights,
@@ -647,10 +643,10 @@ def levenberg_marquardt(model: KinematicModel, meas: Measurements, free, weights
 
     em = get_error_model(error_model, meas)
     k = em.rows
-    Rm = quat_to_matrix(meas.quaternion) if em.orientation else None  # once, not at every trial
+    block = _tracker_block(meas, weights, em)  # the measured rotations once, not at every trial
 
     def evaluate(mdl):
-        r = _residuals(mdl, meas, weights, em, Rm)
+        r = block.residuals(mdl.fk(meas.q))
         return r, np.sum(r * r, axis=1)
 
     def retract(mdl, step):
