@@ -188,16 +188,16 @@ def pos_errors(p, val: Measurements) -> dict:
 LAST_CPU = [0.0]
 
 
-def best_time(fn, repeats: int):
-    """(best wall time in s, all times, last result) of ``repeats`` calls after one warm-up call;
-    the best user CPU time goes to ``LAST_CPU[0]``."""
+def best_time(fn, repeats: int, *args, **kwargs):
+    """(best wall time in s, all times, last result) of ``repeats`` calls ``fn(*args, **kwargs)`` after
+    one warm-up call; the best user CPU time goes to ``LAST_CPU[0]``."""
     import resource
 
-    out = fn()
+    out = fn(*args, **kwargs)
     times, cpu = [], []
     for _ in range(max(repeats, 1)):
         u0, t0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
-        out = fn()
+        out = fn(*args, **kwargs)
         times.append(time.perf_counter() - t0)
         cpu.append(resource.getrusage(resource.RUSAGE_SELF).ru_utime - u0)
     LAST_CPU[0] = min(cpu)
@@ -330,28 +330,28 @@ def main(argv=None) -> int:
             small = N <= 500
             reps = args.repeats if small else args.repeats_large
             w = Weights.from_measurements(meas)
-            t_reg, _, registered = best_time(lambda: register_rig(nominal, meas), reps)
-            t_an, _, an = best_time(lambda: analyze(registered, meas, w, "pose"), reps)
+            t_reg, _, registered = best_time(register_rig, reps, nominal, meas)
+            t_an, _, an = best_time(analyze, reps, registered, meas, w, "pose")
             t_lm, times_lm, fit = best_time(
-                lambda: levenberg_marquardt(registered, meas, an.kept, w, "pose"), reps)
+                levenberg_marquardt, reps, registered, meas, an.kept, w, "pose")
             cpu_lm = LAST_CPU[0]
             mpos = position_only(meas)
             wpos = Weights.from_measurements(mpos)
             an_p = analyze(registered, mpos, wpos, "position")
             t_lmp, times_lmp, fit_p = best_time(
-                lambda: levenberg_marquardt(registered, mpos, an_p.kept, wpos, "position"), reps)
+                levenberg_marquardt, reps, registered, mpos, an_p.kept, wpos, "position")
             # kincal's default model, as bench_peers.py's "kincal" row: ZRM from the same registration
             zrm = {d: register_rig(to_zrm(nominal), m) for d, m in (("pose", meas), ("position", mpos))}
             zrm_rows = []
             for d, m, wd in (("pose", meas, w), ("position", mpos, wpos)):
                 kept = analyze(zrm[d], m, wd, d).kept
-                t_z, times_z, fit_z = best_time(lambda: levenberg_marquardt(zrm[d], m, kept, wd, d), reps)
+                t_z, times_z, fit_z = best_time(levenberg_marquardt, reps, zrm[d], m, kept, wd, d)
                 zrm_rows.append({"tool": f"kincal LM zrm {d}", "n_poses": N, "data": d, "n_free": len(fit_z.free),
                                  "time_s": t_z, "times_s": times_z, "cpu_s": LAST_CPU[0],
                                  "iterations": fit_z.iterations, "converged": bool(fit_z.converged),
                                  "sigma0": fit_z.sigma0, "validation": val_errors(fit_z.model, val)})
-            t_cal, times_cal, res = best_time(lambda: calibrate(robot, meas, "zrm", validation=val),
-                                              max(reps // 3, 1) if small else 1)
+            t_cal, times_cal, res = best_time(calibrate, max(reps // 3, 1) if small else 1,
+                                              robot, meas, "zrm", validation=val)
             case = {
                 "n_poses": N,
                 "before": val_errors(registered, val),
