@@ -72,6 +72,7 @@ from figaroh_mocap import convert_file  # noqa: E402
 from kincal.calibration.identify import Weights, fit_rig, levenberg_marquardt  # noqa: E402
 from kincal.calibration.observe import calibrate_observations  # noqa: E402
 from kincal.calibration.tree import calibrate_tree  # noqa: E402
+from kincal.instruments.station import StationObservations  # noqa: E402
 from kincal.io.urdf import tree_robots  # noqa: E402
 from kincal.kinematics.transforms import quat_to_matrix  # noqa: E402
 from kincal.measurements import Measurements  # noqa: E402
@@ -140,55 +141,88 @@ def reregistered(model, q, p):
     return levenberg_marquardt(model, m, free, Weights.from_measurements(m), "position", max_iter=100).model
 
 
+def station_block(q, p) -> StationObservations:
+    """The right run's positions in a frame of their own (its waist body's registration its own)."""
+    b = tracker_block(_meas(q, p))
+    return StationObservations(b.meas, b.sigma_p, b.sigma_r, b.error_model, station="rig_1418")
+
+
 def fits(robots, left, right):
-    """The nominal (rig only), alone and tree fits of training positions ``left``, ``right`` ((q, p) each)."""
+    """The nominal (rig only), alone and tree fits of training positions ``left``, ``right`` ((q, p) each);
+    the tree twice: one rig frame for both runs, and the right run's own (``station_block``)."""
     blocks = [tracker_block(_meas(*left)), tracker_block(_meas(*right))]
     alone = [calibrate_observations(r, [b], method="poe") for r, b in zip(robots, blocks)]
     tree = calibrate_tree(robots, FRAMES, blocks, FRAMES)
+    own = calibrate_tree(robots, FRAMES, [blocks[0], station_block(*right)], FRAMES)
     nominal = [fit_rig(r.model, _meas(*d), None, "position")[1] for r, d in zip(robots, (left, right))]
-    return nominal, alone, tree
+    return nominal, alone, tree, own
+
+
+def in_own_rig(model, q, p):
+    """``model`` (a chain of the per-run tree) in the frame of its run's data: its base refitted to
+    them with the geometry held — at the fit's optimum, the run's own rig frame."""
+    m = _meas(q, p)
+    free = {n for n in model.error_names if n.startswith("base.")}
+    return levenberg_marquardt(model, m, free, Weights.from_measurements(m), "position", max_iter=100).model
 
 
 def folds(n: int, k: int, seed: int = 0) -> list[np.ndarray]:
     return [np.sort(f) for f in np.array_split(np.random.default_rng(seed).permutation(n), k)]
 
 
-def kfold(robots, runs, k: int) -> dict:
+def kfold(robots, runs, k: int, seed: int = 0) -> dict:
     """Held-out squared errors per arm: each arm's folds out of its own training in both fits."""
     L, R = ((runs[s]["q"], runs[s]["p"]) for s in ("left", "right"))
-    out = {arm: {"nominal": [], "alone": [], "tree": []} for arm in ("left", "right")}
+    out = {arm: {"nominal": [], "alone": [], "tree": [], "tree, per-run rig": []} for arm in ("left", "right")}
     for arm, (data, other) in (("left", (L, R)), ("right", (R, L))):
         c = 0 if arm == "left" else 1
-        for test in folds(len(data[0]), k):
+        for test in folds(len(data[0]), k, seed):
             train = np.setdiff1d(np.arange(len(data[0])), test)
             mine = (data[0][train], data[1][train])
-            nominal, alone, tree = fits(robots, *((mine, other) if c == 0 else (other, mine)))
+            nominal, alone, tree, own = fits(robots, *((mine, other) if c == 0 else (other, mine)))
             qt, pt = data[0][test], data[1][test]
             out[arm]["nominal"].append(_sq(nominal[c], qt, pt))
             out[arm]["alone"].append(_sq(alone[c].model, qt, pt))
             out[arm]["tree"].append(_sq(tree.tree.chain(c), qt, pt))
+            own_c = own.tree.chain(c) if c == 0 else in_own_rig(own.tree.chain(c), *mine)
+            out[arm]["tree, per-run rig"].append(_sq(own_c, qt, pt))
     return {arm: {f: _rms(v) for f, v in d.items()} for arm, d in out.items()}
 
 
-def shared_rig(robots, runs, alone, tree) -> dict:
-    """F test of the tree's shared coordinates (one base frame, one torso) against the two separate fits."""
-    L, R = ((runs[s]["q"], runs[s]["p"]) for s in ("left", "right"))
-    rss_alone = float(_sq(alone[0].model, *L).sum() + _sq(alone[1].model, *R).sum())
-    rss_tree = float(_sq(tree.tree.chain(0), *L).sum() + _sq(tree.tree.chain(1), *R).sum())
-    n_eq = 3 * (len(L[0]) + len(R[0]))
-    p_alone = len(alone[0].fit.free) + len(alone[1].fit.free)
-    p_tree = len(tree.fit.free)
-    d1, d2 = p_alone - p_tree, n_eq - p_alone
-    F = ((rss_tree - rss_alone) / d1) / (rss_alone / d2)
+def f_test(rss_small: float, p_small: int, rss_big: float, p_big: int, n: int) -> dict:
+    """F test of a nested model with ``p_small`` coordinates against one with ``p_big`` (``n`` equations)."""
+    d1, d2 = p_big - p_small, n - p_big
+    F = ((rss_small - rss_big) / d1) / (rss_big / d2)
     try:
         from scipy.stats import f as fdist
 
         pval = float(fdist.sf(F, d1, d2))
     except ImportError:  # scipy is optional here
         pval = None
+    return {"F": float(F), "dof": [d1, d2], "p_value": pval}
+
+
+def shared_rig(runs, alone, tree, own) -> dict:
+    """What the runs share, tested: the tree (one base frame, one torso) and the per-run-rig tree (one
+    torso) against the two separate fits, and the tree against the per-run-rig tree (one rig frame)."""
+    L, R = ((runs[s]["q"], runs[s]["p"]) for s in ("left", "right"))
+    n = 3 * (len(L[0]) + len(R[0]))
+    rss = {"alone": float(_sq(alone[0].model, *L).sum() + _sq(alone[1].model, *R).sum()),
+           "tree": float(_sq(tree.tree.chain(0), *L).sum() + _sq(tree.tree.chain(1), *R).sum()),
+           "tree, per-run rig": float(_sq(own.tree.chain(0), *L).sum()
+                                      + _sq(in_own_rig(own.tree.chain(1), *R), *R).sum())}
+    par = {"alone": len(alone[0].fit.free) + len(alone[1].fit.free), "tree": len(tree.fit.free),
+           "tree, per-run rig": len(own.fit.free)}
     dbase = alone[1].model.base @ np.linalg.inv(alone[0].model.base)
-    return {"rss_alone": rss_alone, "rss_tree": rss_tree, "params_alone": p_alone, "params_tree": p_tree,
-            "equations": n_eq, "F": float(F), "dof": [d1, d2], "p_value": pval,
+    drig = in_own_rig(own.tree.chain(1), *R).base @ np.linalg.inv(own.tree.chain(0).base)
+    return {"rig_offset_mm": float(np.linalg.norm(drig[:3, 3])),
+            "rig_offset_mrad": float(1e3 * np.arccos(np.clip((np.trace(drig[:3, :3]) - 1) / 2, -1, 1))),
+            "equations": n, "rss": rss, "coordinates": par,
+            "one base and torso vs separate": f_test(rss["tree"], par["tree"], rss["alone"], par["alone"], n),
+            "one torso vs separate": f_test(rss["tree, per-run rig"], par["tree, per-run rig"], rss["alone"],
+                                            par["alone"], n),
+            "one rig frame vs per run": f_test(rss["tree"], par["tree"], rss["tree, per-run rig"],
+                                               par["tree, per-run rig"], n),
             "base_difference_mm": float(np.linalg.norm(dbase[:3, 3])),
             "base_difference_mrad": float(1e3 * np.arccos(np.clip((np.trace(dbase[:3, :3]) - 1) / 2, -1, 1)))}
 
@@ -197,6 +231,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path, help="folder with the three FIGAROH mocap files and talos_full_v2.urdf")
     ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument("--seeds", type=int, default=5, help="fold assignments (seeds 0 … N-1); the table is seed 0's")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "talos_tree.json")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -208,33 +243,46 @@ def main(argv=None) -> int:
         print(f"| {RUNS[name][9:24]} | {'left' if name == 'left' else 'right'} | {r['n_file']} | "
               f"{len(r['flipped'])} ({', '.join(map(str, r['flipped'])) or '–'}) | {len(r['q'])} |")
     L, R, C = ((runs[s]["q"], runs[s]["p"]) for s in ("left", "right", "confirmation"))
-    held = kfold(robots, runs, a.folds)
-    nominal, alone, tree = fits(robots, L, R)
+    by_seed = [kfold(robots, runs, a.folds, s) for s in range(a.seeds)]
+    held = by_seed[0]
+    nominal, alone, tree, own = fits(robots, L, R)
     conf = {"nominal": _rms(_sq(fit_rig(robots[1].model, _meas(*C), None, "position")[1], *C)),
             "alone": _rms(_sq(reregistered(alone[1].model, *C), *C)),
-            "tree": _rms(_sq(reregistered(tree.tree.chain(1), *C), *C))}
+            "tree": _rms(_sq(reregistered(tree.tree.chain(1), *C), *C)),
+            "tree, per-run rig": _rms(_sq(reregistered(own.tree.chain(1), *C), *C))}
     self_fit = calibrate_observations(robots[1], [tracker_block(_meas(*C))], method="poe")
     conf["own 39-parameter fit (training RMS)"] = _rms(_sq(self_fit.model, *C))
     print(f"\n### held-out RMS position error (mm), {a.folds}-fold by pose, seed 0\n")
-    print("| arm | held out | nominal (rig only) | alone | tree | tree / alone |\n|---|---|---|---|---|---|")
+    print("| arm | held out | nominal (rig only) | alone | tree | tree / alone | tree, per-run rig |\n"
+          "|---|---|---|---|---|---|---|")
     for arm, d in held.items():
         what = "13:54 run, folds" if arm == "left" else "14:18 run (unflipped), folds"
         print(f"| {arm} | {what} | {d['nominal']:.3f} | {d['alone']:.3f} | {d['tree']:.3f} | "
-              f"{d['tree'] / d['alone']:.3f} |")
+              f"{d['tree'] / d['alone']:.3f} | {d['tree, per-run rig']:.3f} |")
     print(f"| right | 14:39 run, rig re-registered | {conf['nominal']:.2f} | {conf['alone']:.2f} | "
-          f"{conf['tree']:.2f} | {conf['tree'] / conf['alone']:.3f} |")
+          f"{conf['tree']:.2f} | {conf['tree'] / conf['alone']:.3f} | {conf['tree, per-run rig']:.2f} |")
+    ratio = {f"{fit} / alone": {arm: [h[arm][fit] / h[arm]["alone"] for h in by_seed] for arm in held}
+             for fit in ("tree", "tree, per-run rig")}
+    print(f"\nover {a.seeds} fold assignments (seeds 0–{a.seeds - 1}), held-out RMS against alone:\n")
+    print("| fit | arm | mean alone (mm) | mean fit (mm) | ratio: mean | best | worst |\n|---|---|---|---|---|---|---|")
+    for fit in ("tree", "tree, per-run rig"):
+        for arm, v in ratio[f"{fit} / alone"].items():
+            print(f"| {fit} | {arm} | {np.mean([h[arm]['alone'] for h in by_seed]):.3f} | "
+                  f"{np.mean([h[arm][fit] for h in by_seed]):.3f} | {np.mean(v):.3f} | {min(v):.3f} | {max(v):.3f} |")
     print(f"\n(14:39: a 39-parameter fit to its own {len(C[0])} rows leaves "
           f"{conf['own 39-parameter fit (training RMS)']:.1f} mm — not a test of the geometry)")
     train = {"left": {"alone": _rms(_sq(alone[0].model, *L)), "tree": _rms(_sq(tree.tree.chain(0), *L))},
              "right": {"alone": _rms(_sq(alone[1].model, *R)), "tree": _rms(_sq(tree.tree.chain(1), *R))}}
     rows = {r["name"]: r for r in tree.table()}
     sigma = {}
-    print(f"\n### the whole runs: QR rank {tree.model_rank} / complete count {tree.complete_count}; "
+    own_rows = {r["name"]: r for r in own.table()}
+    print(f"\n### the whole runs: QR rank {tree.model_rank} / complete count {tree.complete_count} (per-run rig: "
+          f"{own.model_rank} + {len(own.analysis.kept) - own.model_rank} rig coordinates); "
           f"σ0 tree {tree.fit.sigma0:.3f}, alone {alone[0].fit.sigma0:.3f} (left), {alone[1].fit.sigma0:.3f} "
           "(right); training RMS (mm) alone / tree: "
           + ", ".join(f"{arm} {v['alone']:.3f} / {v['tree']:.3f}" for arm, v in train.items()) + "\n")
-    print("| shared coordinate | unit | σ tree | σ left alone | σ right alone | tree / best alone |\n"
-          "|---|---|---|---|---|---|")
+    print("| shared coordinate | unit | σ tree | σ left alone | σ right alone | tree / best alone | "
+          "σ tree, per-run rig |\n|---|---|---|---|---|---|---|")
     for n in tree.tree.shared:
         if rows[n]["status"] != "identified":
             continue
@@ -242,19 +290,27 @@ def main(argv=None) -> int:
         unit = "mrad" if k > 1 else "mm"
         st = rows[n]["std"] * k
         sa = [dict(zip(al.fit.free, np.asarray(al.fit.std, float))).get(n, np.nan) * k for al in alone]
-        sigma[n] = {"unit": unit, "tree": st, "left": sa[0], "right": sa[1]}
-        print(f"| {n} | {unit} | {st:.3g} | {sa[0]:.3g} | {sa[1]:.3g} | {st / min(sa):.2f} |")
+        so = own_rows[n]["std"] * k if own_rows[n]["std"] is not None else float("nan")
+        sigma[n] = {"unit": unit, "tree": st, "left": sa[0], "right": sa[1], "tree, per-run rig": so}
+        print(f"| {n} | {unit} | {st:.3g} | {sa[0]:.3g} | {sa[1]:.3g} | {st / min(sa):.2f} | {so:.3g} |")
     held_out = [n for n in tree.tree.shared if rows[n]["status"] != "identified"]
     print(f"\n(held by the base frame, as in any chain: {', '.join(held_out)})")
-    rig = shared_rig(robots, runs, alone, tree)
-    pv = f", p = {rig['p_value']:.2f}" if rig["p_value"] is not None else ""
-    print(f"\n### one rig frame for both runs? the tree (one base frame, one torso: {rig['params_tree']} coordinates) "
-          f"against the two separate fits ({rig['params_alone']}): RSS {rig['rss_tree']:.1f} vs {rig['rss_alone']:.1f} "
-          f"mm² over {rig['equations']} equations, F({rig['dof'][0]}, {rig['dof'][1]}) = {rig['F']:.2f}{pv}; "
-          f"the separate fits' base frames differ by {rig['base_difference_mm']:.2f} mm, "
-          f"{rig['base_difference_mrad']:.2f} mrad")
+    rig = shared_rig(runs, alone, tree, own)
+    print(f"\n### what the two runs share, tested ({rig['equations']} equations; RSS in mm², σ 1 mm)\n")
+    print("| fit | coordinates | RSS |\n|---|---|---|")
+    for k in rig["rss"]:
+        print(f"| {k} | {rig['coordinates'][k]} | {rig['rss'][k]:.1f} |")
+    print("\n| hypothesis | F | dof | p |\n|---|---|---|---|")
+    for k in ("one base and torso vs separate", "one torso vs separate", "one rig frame vs per run"):
+        t = rig[k]
+        pv = "–" if t["p_value"] is None else f"{t['p_value']:.3f}"
+        print(f"| {k} | {t['F']:.2f} | {t['dof'][0]}, {t['dof'][1]} | {pv} |")
+    print(f"\n(the per-run-rig tree puts the right run's rig frame {rig['rig_offset_mm']:.2f} mm, "
+          f"{rig['rig_offset_mrad']:.2f} mrad from the left run's; the separate fits' base frames differ by "
+          f"{rig['base_difference_mm']:.2f} mm, {rig['base_difference_mrad']:.2f} mrad)")
     result = {"runs": {n: {"rows": r["n_file"], "flipped": r["flipped"], "kept": len(r["q"])} for n, r in runs.items()},
-              "held_out": held, "confirmation": conf, "training": train, "rank": tree.model_rank,
+              "held_out": held, "held_out_by_seed": by_seed, "ratio_by_seed": ratio, "confirmation": conf,
+              "training": train, "rank": tree.model_rank,
               "complete_count": tree.complete_count, "sigma0": {"tree": tree.fit.sigma0, "left": alone[0].fit.sigma0,
                                                                "right": alone[1].fit.sigma0},
               "shared_sigma": sigma, "shared_rig": rig, "seconds": time.perf_counter() - t0}
