@@ -67,7 +67,7 @@ except ImportError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from figaroh_mocap import convert_file  # noqa: E402
+from figaroh_mocap import convert_file, flipped_rows  # noqa: E402
 
 from kincal.calibration.identify import Weights, fit_rig, levenberg_marquardt  # noqa: E402
 from kincal.calibration.observe import calibrate_observations  # noqa: E402
@@ -83,23 +83,6 @@ FRAMES = ("arm_left_7_link", "arm_right_7_link")
 RUNS = {"left": "qualisys_2022-03-15-1354_left_static_postures.csv",
         "right": "qualisys_2022-03-15-1418_right_static_postures.csv",
         "confirmation": "qualisys_2022-03-15-1439_right_static_postures.csv"}
-FLIP_DEG = 45.0
-
-
-def _angles(R: np.ndarray, R0: np.ndarray) -> np.ndarray:
-    """Rotation angles (deg) between each of ``R`` (N, 3, 3) and ``R0`` (3, 3)."""
-    c = (np.einsum("nji,jk->nik", R, R0).trace(axis1=1, axis2=2) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
-
-
-def flipped_rows(model, q: np.ndarray, R_meas: np.ndarray, limit_deg: float = FLIP_DEG) -> np.ndarray:
-    """Rows whose measured body orientation is relabelled (bool (N,)), fit-free: the body's rotation
-    relative to the nominal last link, ``R_fk(q)ᵀ R_meas`` (the waist rotation taken as identity), more
-    than ``limit_deg`` from the run's medoid (the row within ``limit_deg`` of the most others)."""
-    rel = np.einsum("nji,njk->nik", model.fk(q)[:, :3, :3], R_meas)
-    A = np.stack([_angles(rel, r) for r in rel])
-    medoid = int(np.argmax((A <= limit_deg).sum(axis=1)))
-    return A[medoid] > limit_deg
 
 
 def load_runs(folder: Path, robots) -> dict:

@@ -20,12 +20,17 @@ with ``--pose`` also ``qw, qx, qy, qz`` (scalar first, ``qw >= 0``), with ``--fr
 ``frame`` column (the link the rows observe, for a kinematic tree's files). Rows keep the input's
 order (the ``plateau`` numbers are not written: kincal refuses columns it does not know).
 
-    python benchmarks/figaroh_mocap.py qualisys_..._left_static_postures.csv left.csv \\
-        [--reference waist] [--target endeffector] [--pose] [--frame arm_left_7_link]
+    python benchmarks/figaroh_mocap.py qualisys_..._right_static_postures.csv right.csv \\
+        [--reference waist] [--target endeffector] [--pose] [--frame arm_right_7_link] \\
+        [--drop-flipped talos_full_v2.urdf#base_link:arm_right_7_link]
 
-The TALOS files' end-effector body is sometimes reported with its axes permuted (FIGAROH's
-``protocol.yaml``: 14 of 39 rows of the 14:18 run): positions are unaffected, orientations are —
-prefer positions (the default) unless the flips are repaired.
+Flipped rows. The TALOS files' end-effector body is sometimes reported with its axes permuted (a
+marker relabelling; FIGAROH's ``protocol.yaml``: 14 of 39 rows of the 14:18 run, 1 of 23 of the
+14:39 run). The body's origin moves with its axes, so such a row's *position* is wrong as well
+(by tens of mm on TALOS: a rig-only fit of the 14:18 run leaves 51.6 mm with them, 3.85 mm
+without). ``--drop-flipped ROBOT`` finds them fit-free, as the authors do (:func:`flipped_rows`:
+the body's rotation relative to the nominal last link of ``ROBOT``'s chain more than
+:data:`FLIP_DEG` from the run's medoid) and leaves them out, naming them.
 """
 
 from __future__ import annotations
@@ -41,9 +46,12 @@ try:
 except ImportError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-__all__ = ["body_columns", "joint_columns", "quat_xyzw_to_matrix", "relative_measurements", "convert_file"]
+__all__ = ["FLIP_DEG", "body_columns", "joint_columns", "quat_xyzw_to_matrix", "relative_measurements", "convert_file",
+           "flipped_rows"]
 
 _POSE_SUFFIXES = ("x", "y", "z", "qx", "qy", "qz", "qw")
+#: A row whose body rotation is this far (deg) from the run's medoid is a relabelled (flipped) body.
+FLIP_DEG = 45.0
 
 
 def body_columns(columns, body: str) -> list[str]:
@@ -83,8 +91,9 @@ def relative_measurements(df, reference: str = "waist", target: str = "endeffect
 
 
 def convert_file(src, dst, reference: str = "waist", target: str = "endeffector", pose: bool = False,
-                 frame: str | None = None):
-    """Write the kincal measurement CSV ``dst`` of the FIGAROH mocap file ``src``; returns its DataFrame."""
+                 frame: str | None = None, drop_flipped: str | None = None):
+    """Write the kincal measurement CSV ``dst`` of the FIGAROH mocap file ``src``; returns its DataFrame
+    (with ``attrs["flipped"]``: the input rows left out by ``drop_flipped``, a robot ``FILE.urdf#BASE:TIP``)."""
     import pandas as pd
 
     df = pd.read_csv(src)
@@ -92,6 +101,17 @@ def convert_file(src, dst, reference: str = "waist", target: str = "endeffector"
     if not joints:
         raise ValueError(f"{src}: no joint columns (names ending in _joint)")
     p, R = relative_measurements(df, reference, target)
+    flipped = []
+    if drop_flipped:
+        from kincal.io.urdf import robot_from_urdf
+
+        robot = robot_from_urdf(*drop_flipped.split("#", 1))
+        missing = [j for j in robot.joint_names if j not in joints]
+        if missing:
+            raise ValueError(f"{src}: no column for the joints {', '.join(missing)} of {drop_flipped}")
+        bad = flipped_rows(robot.model, df[list(robot.joint_names)].to_numpy(float), R)  # the file: radians
+        flipped = np.flatnonzero(bad).tolist()
+        df, p, R = df[~bad].reset_index(drop=True), p[~bad], R[~bad]
     out = pd.DataFrame({f"q_{j}": np.degrees(df[j].to_numpy(float)) for j in joints})
     out["x"], out["y"], out["z"] = p[:, 0], p[:, 1], p[:, 2]
     if pose:
@@ -104,7 +124,24 @@ def convert_file(src, dst, reference: str = "waist", target: str = "endeffector"
     if frame:
         out.insert(0, "frame", frame)
     out.to_csv(dst, index=False, float_format="%.10g")
+    out.attrs["flipped"] = flipped
     return out
+
+
+def _angles(R: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """Rotation angles (deg) between each of ``R`` (N, 3, 3) and ``R0`` (3, 3)."""
+    c = (np.einsum("nji,jk->nik", R, R0).trace(axis1=1, axis2=2) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def flipped_rows(model, q: np.ndarray, R_meas: np.ndarray, limit_deg: float = FLIP_DEG) -> np.ndarray:
+    """Rows whose measured body orientation is relabelled (bool (N,)), fit-free: the body's rotation
+    relative to the nominal last link, ``R_fk(q)ᵀ R_meas`` (the waist rotation taken as identity), more
+    than ``limit_deg`` from the run's medoid (the row within ``limit_deg`` of the most others)."""
+    rel = np.einsum("nji,njk->nik", model.fk(q)[:, :3, :3], R_meas)
+    A = np.stack([_angles(rel, r) for r in rel])
+    medoid = int(np.argmax((A <= limit_deg).sum(axis=1)))
+    return A[medoid] > limit_deg
 
 
 def main(argv=None) -> int:
@@ -115,13 +152,18 @@ def main(argv=None) -> int:
     ap.add_argument("--target", default="endeffector", help="the measured body")
     ap.add_argument("--pose", action="store_true", help="also write the orientation (qw, qx, qy, qz)")
     ap.add_argument("--frame", default=None, help="write a frame column naming this link (tree files)")
+    ap.add_argument("--drop-flipped", default=None, metavar="ROBOT",
+                    help="leave out the rows whose target body is relabelled, by ROBOT's nominal chain "
+                         "(FILE.urdf#BASE:TIP)")
     a = ap.parse_args(argv)
     try:
-        out = convert_file(a.src, a.dst, a.reference, a.target, a.pose, a.frame)
-    except (ValueError, KeyError, OSError) as exc:
+        out = convert_file(a.src, a.dst, a.reference, a.target, a.pose, a.frame, a.drop_flipped)
+    except Exception as exc:  # one line, as kincal's own commands
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {a.dst}: {len(out)} rows, {sum(c.startswith('q_') for c in out.columns)} joints")
+    flipped = out.attrs["flipped"]
+    print(f"wrote {a.dst}: {len(out)} rows, {sum(c.startswith('q_') for c in out.columns)} joints"
+          + (f"; left out {len(flipped)} flipped rows (input rows {', '.join(map(str, flipped))})" if flipped else ""))
     return 0
 
 
