@@ -23,9 +23,12 @@ Fits (chains ``base_link`` → ``arm_<side>_7_link``: torso_1, torso_2, 7 arm jo
 ``alone``     one arm's run, :func:`kincal.calibration.observe.calibrate_observations` (its own torso);
 ``tree``      both runs in one fit, :func:`kincal.calibration.tree.calibrate_tree`: the base frame
               (the waist body on ``base_link``, one body in both runs) and the torso joints are one
-              set of coordinates.
+              set of coordinates;
+``tree, per-run rig``  the same with the right run's rig frame its own (the right run a
+              :class:`kincal.instruments.station.StationObservations` block): only the torso shared.
 
-Held out:
+Held out (pooled over the folds; the table for seed 0 of the fold assignment, then the mean,
+best and worst ratio over ``--seeds`` assignments):
 
 * left — 5 folds of the 13:54 run (seed 0, the authors' k-fold plan ``protocol_1354_kfold.yaml``;
   the fold assignment is our own seeded shuffle). The fold is out of both fits: the tree trains on
@@ -38,10 +41,10 @@ Held out:
 
 Also: the QR rank against the tree's complete-model count; σ of the shared coordinates the QR
 keeps (the base frame and ``S2.r1``, ``S2.t1``, torso_2's axis line less what the base frame
-holds) in the tree against each arm alone; and whether one rig frame serves both runs (an F test
-of the tree — shared base and torso — against the two separate fits).
+holds) in the tree against each arm alone; and what the runs share, by F tests of nested fits
+(one base frame and torso, one torso, one rig frame). Measured 2026-12-22: docs/trees.md.
 
-    python benchmarks/bench_talos_tree.py /path/to/folder      # ~1 min
+    python benchmarks/bench_talos_tree.py /path/to/folder      # 10 fold assignments: ~2.5 min
 
 Results are printed and written to ``benchmarks/results/talos_tree.json``.
 """
@@ -214,7 +217,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path, help="folder with the three FIGAROH mocap files and talos_full_v2.urdf")
     ap.add_argument("--folds", type=int, default=5)
-    ap.add_argument("--seeds", type=int, default=5, help="fold assignments (seeds 0 … N-1); the table is seed 0's")
+    ap.add_argument("--seeds", type=int, default=10, help="fold assignments (seeds 0 … N-1); the table is seed 0's")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "talos_tree.json")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -247,10 +250,12 @@ def main(argv=None) -> int:
     ratio = {f"{fit} / alone": {arm: [h[arm][fit] / h[arm]["alone"] for h in by_seed] for arm in held}
              for fit in ("tree", "tree, per-run rig")}
     print(f"\nover {a.seeds} fold assignments (seeds 0–{a.seeds - 1}), held-out RMS against alone:\n")
-    print("| fit | arm | mean alone (mm) | mean fit (mm) | ratio: mean | best | worst |\n|---|---|---|---|---|---|---|")
+    print("| fit | arm | mean nominal (mm) | mean alone (mm) | mean fit (mm) | ratio: mean | best | worst |\n"
+          "|---|---|---|---|---|---|---|---|")
     for fit in ("tree", "tree, per-run rig"):
         for arm, v in ratio[f"{fit} / alone"].items():
-            print(f"| {fit} | {arm} | {np.mean([h[arm]['alone'] for h in by_seed]):.3f} | "
+            print(f"| {fit} | {arm} | {np.mean([h[arm]['nominal'] for h in by_seed]):.3f} | "
+                  f"{np.mean([h[arm]['alone'] for h in by_seed]):.3f} | "
                   f"{np.mean([h[arm][fit] for h in by_seed]):.3f} | {np.mean(v):.3f} | {min(v):.3f} | {max(v):.3f} |")
     print(f"\n(14:39: a 39-parameter fit to its own {len(C[0])} rows leaves "
           f"{conf['own 39-parameter fit (training RMS)']:.1f} mm — not a test of the geometry)")

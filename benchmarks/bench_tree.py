@@ -19,9 +19,9 @@ Two parts, each a printed Markdown table:
 ``real``
     With ``--left-data`` (FIGAROH's public ``talos_left_arm_02_10_contact.csv``: positions x1, y1,
     z1 in m, joints by URDF name): that run fitted with the tree API (one frame) and, as control,
-    as one chain, by K-fold cross-validation (``--folds``): held-out RMS position error, mm. No
-    public right-arm run of TALOS is known to us (FIGAROH's examples and figaroh-plus hold the
-    left one only), so the two-arm claim rests on the twin.
+    as one chain, by K-fold cross-validation (``--folds``): held-out RMS position error, mm. The
+    public left- and right-arm mocap runs of TALOS (FIGAROH's examples,
+    ``examples/talos/data/calibration/mocap``) are fitted as one tree by ``bench_talos_tree.py``.
 
 One BLAS thread (``KINCAL_BENCH_BLAS_THREADS`` overrides). Run from the repository root::
 
