@@ -4,6 +4,8 @@ it recovers the station's pose and the arm's geometry as if both runs shared one
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,28 @@ def test_a_second_run_in_its_own_frame_gives_the_shared_frame_fit(arm):
     assert np.abs(d).max() < 0.02  # mm: the two fits differ by the station's noise-sized misfit only
     err = np.linalg.norm(sf.model.fk(qv)[:, :3, 3] - true.fk(qv)[:, :3, 3], axis=1)
     assert err.max() < 0.05
+
+
+def test_a_tree_with_one_run_in_its_own_frame_shares_only_the_torso():
+    # the two-arm torso fixture: the left hand's run in the world, the right hand's in a moved frame
+    from kincal.calibration.tree import calibrate_tree, tree_of
+    from kincal.io.urdf import tree_robots
+    from kincal.sim.tree import measure_frame, perturb_tree, sample_joints, tracker_block
+
+    frames = ["hand_left_link", "hand_right_link"]
+    robots = tree_robots(Path(__file__).resolve().parents[1] / "reference" / "two_arm_torso.urdf", frames)
+    rng = np.random.default_rng(11)
+    truth = perturb_tree(tree_of(robots, frames), rng)
+    left = measure_frame(truth, frames[0], sample_joints(robots[0], 40, rng), rng, 0.01)
+    right = measure_frame(truth, frames[1], sample_joints(robots[1], 40, rng), rng, 0.01)
+    moved = Measurements(q=right.q, position=right.position @ STATION[:3, :3].T + STATION[:3, 3],
+                         sigma_p=right.sigma_p)
+    b = tracker_block(moved)
+    station = StationObservations(b.meas, b.sigma_p, b.sigma_r, b.error_model, station="rig2")
+    res = calibrate_tree(robots, frames, [tracker_block(left), station], frames)
+    assert res.model_rank == res.complete_count == 70
+    assert {f"#2.rig2.{a}" for a in ("tx", "ty", "tz", "rx", "ry", "rz")} <= set(res.analysis.kept)
+    for c, frame in enumerate(frames):  # both hands in the world (the left run's frame), as the truth
+        qv = sample_joints(robots[c], 50, rng)
+        err = np.linalg.norm(res.tree.chain(c).fk(qv)[:, :3, 3] - truth.chain(frame).fk(qv)[:, :3, 3], axis=1)
+        assert err.max() < 0.05, frame
