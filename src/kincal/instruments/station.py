@@ -10,8 +10,8 @@ with ``station_T_world`` its own unknown pose (a nuisance: translation ``{statio
 first prediction and refined with the geometry. One block that sees the world (a plain tracker
 block) then fixes the model's base for all; a stack of station blocks alone leaves it a gauge.
 
-Whether one frame serves both runs is a question for the data: fit both ways and compare (the
-F test of :func:`kincal.calibration.stack.fit_stack`'s costs; ``benchmarks/bench_talos_tree.py``).
+Whether one frame serves both runs is a question for the data: fit both ways and compare the
+costs (an F test of the nested fits, as ``benchmarks/bench_talos_tree.py`` does on TALOS's runs).
 """
 
 from __future__ import annotations
