@@ -186,6 +186,29 @@ warnings, cross_validation, elimination
                                         "docs/world-frame.md)")
         return self.world_T_base
 
+    def frame_T_base(self, frame: str, what: str) -> np.ndarray:
+        """The robot base frame in ``frame`` (4, 4), mm: the one conversion every ``--frame`` uses.
+
+        ``frame`` is ``"base"`` (the identity), ``"tracker"`` (``tracker_T_base``) or ``"world"``
+        (``world_T_base = world_T_tracker · tracker_T_base``). A pose ``base_T_x`` is
+        ``frame_T_base · base_T_x`` in that frame; a pose given in it is ``inv(frame_T_base) ·
+        frame_T_x`` in the base frame. ``what`` names what the command cannot do without the frame
+        ("compensate", "give poses"): a tracker frame the instruments do not determine, or a world
+        frame without reference nests, is the input error saying so.
+        """
+        if frame == "base":
+            return np.eye(4)
+        if frame == "tracker":
+            if not self.base_determined:
+                raise KincalInputError("--frame tracker: this calibration's instruments do not determine the robot's "
+                                       f"base frame, so there is no tracker frame to {what} in", file=self.source,
+                                       hint="use --frame base (the arm's own frame is determined), or calibrate "
+                                            "with a tracker file in the mix")
+            return np.asarray(self.tracker_T_base, float)
+        if frame == "world":
+            return self.require_world(f"{what} in the world frame")
+        raise ValueError(f"unknown frame {frame!r}: base, tracker or world")
+
     @property
     def flange_T_target(self) -> np.ndarray:
         """The measured target in the flange frame (4, 4), mm (orientation undetermined if position-only)."""

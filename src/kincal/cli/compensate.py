@@ -90,12 +90,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
         calib = load_calibration(cal)
         calib.deflecting_model(payload_kg)  # a --payload this calibration cannot take fails here
         calib.require_robot("be compensated")
-        if frame == "tracker" and not calib.base_determined:
-            raise KincalInputError("--frame tracker: this calibration's instruments do not determine the robot's "
-                                   "base frame, so there is no tracker frame to compensate in", file=cal,
-                                   hint="give the targets in the robot's base frame (--frame base), or calibrate "
-                                        "with a tracker file in the mix")
-        world_T_base = calib.require_world("compensate in the world frame") if frame == "world" else None
+        frame_T_base = calib.frame_T_base(frame, "compensate")
         flange_T_tool = None if tool_spec.strip() == "target" else parse_tool(calib, tool_spec)
         robot = calib.robot
         jt = robot.model.joint_types
@@ -117,10 +112,7 @@ def compensate_cmd(cal, targets, output_path, frame, what, seed_joints, tool_spe
             check_length_unit(position, arm_reach(robot.model, robot.limits), f"the targets ({frame} frame)",
                               targets)
             T = make_T(None if tg.quaternion is None else quat_to_matrix(tg.quaternion), position)
-            if frame == "tracker":
-                T = inv_T(calib.tracker_T_base) @ T
-            elif frame == "world":
-                T = inv_T(world_T_base) @ T
+            T = inv_T(frame_T_base) @ T
             if frames is not None:
                 T = frames @ T
             seed = None

@@ -25,9 +25,14 @@ from .common import replaced as _replaced
               help="--format tooldata: also write this TCP (mm, deg, Rz·Ry·Rx; on the controller's flange, or "
                    "'target+...': offset from the measured target) as kincal compensates with it")
 @click.option("--number", default=1, show_default=True, type=click.IntRange(1, 99),
-              help="--format tooldata: KRL TOOL_DATA / FANUC UTOOL number of the target (the --tool TCP: the next)")
+              help="--format tooldata: KRL TOOL_DATA / FANUC UTOOL number of the target (the --tool TCP: the next); "
+                   "with --frame world also the BASE_DATA / UFRAME number of the cell's world")
+@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+              help="--format tooldata: 'world' also writes the cell's world frame (a calibration with "
+                   "--world-points): the robot's base in it as the controller's base frame data (ABB base frame, "
+                   "KUKA $ROBROOT) and the world as a frame programs name (wobjdata, BASE_DATA, UFRAME, ...)")
 @XACRO_ARG
-def export_cmd(source, fmt, output, original, dialect, tool_spec, number):
+def export_cmd(source, fmt, output, original, dialect, tool_spec, number, frame):
     """Export SOURCE (a CAL.json, a robot file or a built-in robot) as FORMAT (see docs/exports.md).
 
     A CAL.json exports its calibrated arm in the robot's base frame, tool = the measured target.
@@ -36,8 +41,8 @@ def export_cmd(source, fmt, output, original, dialect, tool_spec, number):
     --format tooldata writes the measured target (and a --tool TCP) as the controller's own tool data.
     """
     if fmt == "tooldata":
-        return _export_tooldata(source, output, original, dialect, tool_spec, number)
-    for name, value in (("--dialect", dialect), ("--tool", tool_spec)):
+        return _export_tooldata(source, output, original, dialect, tool_spec, number, frame)
+    for name, value in (("--dialect", dialect), ("--tool", tool_spec), ("--frame", None if frame == "base" else frame)):
         if value is not None:
             raise KincalInputError(f"{name} is for --format tooldata", key=name, hint=f"drop {name}")
     from ..io.exports import (
@@ -77,7 +82,7 @@ def export_cmd(source, fmt, output, original, dialect, tool_spec, number):
     console.print(f"wrote {fmt} of {what}{robot.name} to {output}{_replaced(out)}", highlight=False, markup=False)
 
 
-def _export_tooldata(source, output, original, dialect, tool_spec, number):
+def _export_tooldata(source, output, original, dialect, tool_spec, number, frame="base"):
     """``--format tooldata``: see :mod:`kincal.io.tooldata`."""
     from pathlib import Path
 
@@ -86,7 +91,14 @@ def _export_tooldata(source, output, original, dialect, tool_spec, number):
     from ..compensation.targets import controller_tcp
     from ..io.calfile import calibration_if_file
     from ..io.outputs import Outputs
-    from ..io.tooldata import TOOLDATA_DIALECTS, ToolEntry, check_tooldata_destination, vendor_mismatch, write_tooldata
+    from ..io.tooldata import (
+        TOOLDATA_DIALECTS,
+        ToolEntry,
+        check_tooldata_destination,
+        vendor_mismatch,
+        world_entry,
+        write_tooldata,
+    )
 
     if original is not None:
         raise KincalInputError("--urdf is for --format urdf", key="--urdf", hint="drop --urdf")
@@ -112,7 +124,10 @@ def _export_tooldata(source, output, original, dialect, tool_spec, number):
         if tool_spec is not None:
             entries.append(ToolEntry("tcp_cal_tool" if ur else "CalTool" if dialect == "krl" else "tCalTool",
                                      number + 1, controller_tcp(cal, tool_spec), f"--tool {tool_spec.strip()}"))
-        write_tooldata(dialect, dest, entries, Path(source).name)
+        world = None
+        if frame == "world":
+            world = world_entry(dialect, cal.frame_T_base("world", "export the cell's world frame"), nominal, number)
+        write_tooldata(dialect, dest, entries, Path(source).name, world)
     if cal.position_only:
         err_console.print(f"[yellow]note:[/yellow] {Path(source).name} was calibrated from positions only: the "
                           "target's orientation is not determined (written as the nominal flange's)", highlight=False)
@@ -120,5 +135,10 @@ def _export_tooldata(source, output, original, dialect, tool_spec, number):
         p = e.T[:3, 3]
         console.print(f"{e.name}: TCP at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) mm on the "
                       f"{TOOLDATA_DIALECTS[dialect][0]} frame, {np.linalg.norm(p):.3f} mm from its origin",
+                      highlight=False, markup=False)
+    if world is not None:
+        p = world.world_T_base[:3, 3]
+        console.print(f"the robot's base in the cell's world at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) mm "
+                      f"(world_T_base), written with the cell's world as a frame programs name",
                       highlight=False, markup=False)
     console.print(f"wrote {dialect} tool data to {output}{_replaced(out)}", highlight=False, markup=False)

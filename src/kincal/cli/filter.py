@@ -101,7 +101,11 @@ def _pulses(spec: str | None) -> tuple[float, ...] | None:
 @click.option("--pulses-per-degree", "pulses_per_degree", default=None, metavar="S,L,U,R,B,T",
               help="Yaskawa INFORM (.jbi): the controller's pulses per degree of each axis (its parameters), "
                    "which pulse positions C0000=... need")
-def filter_cmd(cal, program, output, dialect, tool_spec, tools_file, frames_file, pulses_per_degree):
+@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+              help="the controller's world frame, in which the program's targets and work objects / bases are "
+                   "stated: the robot's base, or the cell's world (a calibration with --world-points; the "
+                   "controller's base frame set to world_T_base: RAPID, KRL)")
+def filter_cmd(cal, program, output, dialect, tool_spec, tools_file, frames_file, pulses_per_degree, frame):
     """Compensate every Cartesian and joint target of PROGRAM with the calibration CAL.json.
 
     Only the numbers of the targets change; every other byte of the file stays. Targets are taken
@@ -111,6 +115,10 @@ def filter_cmd(cal, program, output, dialect, tool_spec, tools_file, frames_file
 
     Exit status: 0 every target compensated; 3 some could not be (left unchanged and listed);
     2 bad input, or a target in a frame kincal cannot evaluate (nothing written).
+
+    --frame world: the program is stated in the cell's world frame (docs/world-frame.md), the
+    controller's base frame set to the calibration's world_T_base ('kincal export --format tooldata
+    --frame world' writes it as the controller takes it).
     """
     import numpy as np
 
@@ -123,6 +131,7 @@ def filter_cmd(cal, program, output, dialect, tool_spec, tools_file, frames_file
         filter_program,
         load_cell,
         parse_program,
+        program_root_T_base,
         read_program,
     )
 
@@ -132,13 +141,14 @@ def filter_cmd(cal, program, output, dialect, tool_spec, tools_file, frames_file
         dest = out.file(output, option="-o")
         calibration = load_calibration(cal)
         compensation_robots(calibration)
+        root_T_base = program_root_T_base(calibration, d, frame, program)
         text, encoding = read_program(program)
         companion = (read_program(comp_path)[0], str(comp_path)) if comp_path is not None else None
         cell = load_cell(tools_file, frames_file)
         parsed = parse_program(text, d, calibration.nominal_robot, program, companion=companion,
                                default_tool=_default_tool(tool_spec, calibration), cell=cell,
                                options={"pulses_per_degree": _pulses(pulses_per_degree)})
-        res = filter_program(text, parsed, CalibrationCompensator(calibration))
+        res = filter_program(text, parsed, CalibrationCompensator(calibration, root_T_base=root_T_base))
         with open(dest, "w", encoding=encoding, newline="") as fh:
             fh.write(res.text)
     for kind in ("cartesian", "joint"):

@@ -54,11 +54,7 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit, chain):
         if frame in ("tracker", "world") and cal is None:
             raise KincalInputError(f"--frame {frame} needs a CAL.json (a robot file has no {frame} frame)",
                                    file=robot, hint="pass the calibration, or use --frame base")
-        world_T_base = cal.require_world("give poses in the world frame") if frame == "world" else None
-        if frame == "tracker" and not cal.base_determined:
-            raise KincalInputError("--frame tracker: this calibration's instruments do not determine the robot's "
-                                   "base frame, so there is no tracker frame", file=robot,
-                                   hint="use --frame base (the arm's own frame is determined)")
+        frame_T_base = cal.frame_T_base(frame, "give poses") if cal is not None else None
         payload_kg = parse_payload(payload, cal, robot)
         if cal is not None:
             if frame == "tracker":
@@ -69,7 +65,7 @@ def fk_cmd(robot, joints, output, frame, payload, angle_unit, chain):
                 # with the identified joint errors
                 model = cal.deflecting_model(payload_kg, "tracker" if frame == "tracker" else "base")
             if frame == "world":
-                model = model.with_frames(base=world_T_base @ model.base)
+                model = model.with_frames(base=frame_T_base @ model.base)
             r = cal.robot or cal.nominal_robot
         else:
             model = r.model

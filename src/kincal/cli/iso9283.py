@@ -68,16 +68,19 @@ def parse_orientation(spec: str | None):
     return rpy_to_matrix(np.radians(abc))
 
 
-def cube_for(robot, cube_spec: str | None, seed: int = 0, floor_mm=0.0, keep_out=(), orientation=None):
+def cube_for(robot, cube_spec: str | None, seed: int = 0, floor_mm=0.0, keep_out=(), orientation=None,
+             frame_T_base=None):
     """The --cube given, or the largest cube in the workspace, the arm above ``floor_mm`` and out of
     ``keep_out``, at ``orientation`` (base_R_target; None: chosen with |b| ≤ 60°); input errors as
-    one line."""
+    one line. With ``frame_T_base`` (``--frame world``) the --cube centre is given in that frame."""
     from ..iso9283.plan import cube_from_spec, largest_cube
 
     try:
         if cube_spec is None:
             return largest_cube(robot, seed=seed, floor_mm=floor_mm, keep_out=keep_out, rotation=orientation)
         centre, side = _parse_cube(cube_spec)
+        if frame_T_base is not None:
+            centre = frame_T_base[:3, :3].T @ (centre - frame_T_base[:3, 3])
         return cube_from_spec(robot, centre, side, rotation=orientation, seed=seed, floor_mm=floor_mm,
                               keep_out=keep_out)
     except ValueError as exc:
@@ -106,14 +109,16 @@ def plan_columns(plan) -> list:
     return [("pose_id", plan.pose_id), ("cycle", [str(c) for c in plan.cycle]), ("approach_from", plan.approach_from)]
 
 
-def _cube_line(cube) -> str:
+def _cube_line(cube, frame_T_base=None) -> str:
     import numpy as np
 
     from ..kinematics.transforms import matrix_to_rpy
 
-    c = np.round(cube.centre, 3).tolist()
-    abc = np.round(np.degrees(matrix_to_rpy(cube.rotation)), 2).tolist()
-    return f"test cube centre {c} mm, side {cube.side:.3f} mm (base frame), test orientation a, b, c = {abc} deg"
+    F = np.eye(4) if frame_T_base is None else frame_T_base
+    c = np.round(F[:3, :3] @ cube.centre + F[:3, 3], 3).tolist()
+    abc = np.round(np.degrees(matrix_to_rpy(F[:3, :3] @ cube.rotation)), 2).tolist()
+    where = "base frame" if frame_T_base is None else "cell world frame; its edges along the base axes"
+    return f"test cube centre {c} mm, side {cube.side:.3f} mm ({where}), test orientation a, b, c = {abc} deg"
 
 
 _ORIENTATION = click.option("--orientation", default=None, metavar="A,B,C",
@@ -175,17 +180,22 @@ _CYCLES = click.option("--cycles", default=30, show_default=True, type=click.Int
 @PATH
 @FLOOR
 @KEEP_OUT
+@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+              help="the frame of --cube, --orientation and the written target poses: the robot's base or the "
+                   "cell's world (--cal of a calibration with --world-points)")
 @ANGLE_UNIT
 @XACRO_ARG
 def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation, multidirectional, path, floor,
-             keep_out, angle_unit):
+             keep_out, frame, angle_unit):
     """The ISO 9283 pose test of ROBOT: P1 … P5 of the test cube, CYCLES × P1 → P5 → P4 → P3 → P2.
 
     PLAN.csv: step, pose_id, cycle, approach_from, controller joints q1..qN, and the target pose
     x,y,z (mm), qw..qz in the robot's base frame (tool = the robot file's tool). At every position
     (and every corner of the searched cube) the arm stays above --floor and out of --keep-out. With --cal the
     joints are compensated (kincal.compensation.targets.compensate_joints) so that the real arm
-    reaches where the nominal plan puts it: run that plan for the 'after' test.
+    reaches where the nominal plan puts it: run that plan for the 'after' test. --frame world (with
+    --cal): --cube's centre, --orientation and the written target poses are in the cell's world frame
+    (the cube's edges stay along the robot's base axes).
     """
     import numpy as np
 
@@ -196,20 +206,32 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
         raise KincalInputError("--auto and --cube exclude each other", hint="give one of them")
     if path and multidirectional:
         raise KincalInputError("--path and --multidirectional exclude each other", hint="plan one test at a time")
+    if frame == "world" and not cal_path:
+        raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
+                               key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
     with Outputs(inputs=[robot, cal_path]) as out:
         dest = out.file(output, "-o")
         r = load_robot(robot)
         floor_mm, avoid = parse_arm_space(floor, keep_out)
-        cube = cube_for(r, cube_spec, seed, floor_mm, avoid, parse_orientation(orientation))
+        F = None
+        if frame == "world":
+            from ..io.calfile import load_calibration
+
+            F = load_calibration(cal_path).frame_T_base("world", "plan")
+        rot = parse_orientation(orientation)
+        if rot is not None and F is not None:
+            rot = F[:3, :3].T @ rot  # the test orientation given in the world, the cube planned in the base
+        cube = cube_for(r, cube_spec, seed, floor_mm, avoid, rot, F)
         plan = build_plan(r, cube, cycles, seed, floor_mm, avoid, multidirectional, path)
         q = plan.q
         if cal_path:
             q = _compensated(cal_path, r, plan.q)
         steps = [("step", [str(k) for k in range(1, len(plan.pose_id) + 1)])] + plan_columns(plan)
-        columns = write_poses(dest, q, plan.T, joint_types=r.model.joint_types, angle_unit=angle_unit,
-                              leading_columns=steps)
-    console.print(_cube_line(cube) + arm_space_text(floor_mm, avoid), highlight=False)
+        columns = write_poses(dest, q, plan.T if F is None else F @ plan.T, joint_types=r.model.joint_types,
+                              angle_unit=angle_unit, leading_columns=steps)
+    console.print(_cube_line(cube, F) + arm_space_text(floor_mm, avoid), highlight=False)
     for name, p in cube.positions().items():
+        p = p if F is None else F[:3, :3] @ p + F[:3, 3]
         console.print(f"  {name}: {np.round(p, 3).tolist()} mm", highlight=False)
     what = f", joints compensated by {cal_path}" if cal_path else ""
     if path:
@@ -222,7 +244,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
                 "measure)") if multidirectional else "P1 → P5 → P4 → P3 → P2"
     console.print(f"wrote {len(plan.pose_id)} steps ({cycles} cycles of {sequence}{what}) to {output}"
                   f"{replaced(out)} — {columns}; controller joints, target "
-                  "poses in the base frame", highlight=False, markup=False)
+                  f"poses in the {'base' if F is None else 'cell world'} frame", highlight=False, markup=False)
 
 
 def _compensated(cal_path, robot, q):
@@ -255,15 +277,18 @@ def _compensated(cal_path, robot, q):
 @click.option("--min-cycles", default=30, show_default=True, type=click.IntRange(2, None),
               help="fewest cycles per pose accepted (below 30 the test does not conform to the standard)")
 @CERTIFICATE
+@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+              help="state the results in the robot's base frame or the cell's world frame (--cal of a calibration "
+                   "with --world-points)")
 @ANGLE_UNIT
 @XACRO_ARG
-def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, angle_unit):
+def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, frame, angle_unit):
     """AP, RP (position and orientation) per pose and AD/RD per pose pair of the run in MEAS.csv.
 
     MEAS.csv is a measurement file plus pose_id and cycle columns ('kincal simulate --iso9283'
     writes one). 'before': the nominal arm's command poses; 'after' (with --cal): the calibrated
-    arm's. Everything in the robot's base frame, mm and degrees. --certificate CERT.pdf: one A4
-    page per evaluation (before, after).
+    arm's. Everything in the robot's base frame (--frame world: the cell's world frame), mm and
+    degrees. --certificate CERT.pdf: one A4 page per evaluation (before, after).
     """
     import numpy as np
 
@@ -274,6 +299,9 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
     if cal_path is None and robot is None:
         raise KincalInputError("give --cal CAL.json (the calibration's frames) or --robot (positions in its base "
                                "frame)")
+    if frame == "world" and cal_path is None:
+        raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
+                               key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
     with Outputs(inputs=[meas, cal_path, robot]) as out:
         dest = out.file(output, "-o")
         stage = out.folder(report_dir, "--report") if report_dir else None
@@ -293,7 +321,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
                                    hint="give --robot")
         run = read_run(meas, r, angle_unit)
         if cal is not None:
-            result = evaluate_with_calibration(run, cal, r, min_cycles)
+            result = evaluate_with_calibration(run, cal, r, min_cycles, frame)
             result["calibration"] = str(cal_path)
         else:
             result = evaluate_run(run, r, r.model, np.eye(4), None, min_cycles)
@@ -335,7 +363,8 @@ def _warn_implausible(result, with_cal: bool) -> None:
 
 def _print_summary(result) -> None:
     keys = ["before"] + (["after"] if result.get("after") else [])
-    t = Table(title=f"ISO 9283, {result['cycles']} cycles, robot base frame (mm"
+    where = "cell world frame" if "world_T_base" in result else "robot base frame"
+    t = Table(title=f"ISO 9283, {result['cycles']} cycles, {where} (mm"
                     + (", deg)" if result["orientation"] else ")"))
     for c in ["pose", *[f"AP_p {k}" for k in keys], "RP_l"] + (["RP_a", "RP_b", "RP_c"] if result["orientation"]
                                                                else []):

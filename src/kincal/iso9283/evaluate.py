@@ -222,7 +222,7 @@ def _angles_deg(v):
     return None if v is None else np.rad2deg(v).tolist()
 
 
-def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base) -> dict:
+def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base, frame_T_base=None) -> dict:
     """AP/RP per pose and AD/RD per pose pair, attained against ``command_model``'s command poses.
 
     Parameters
@@ -236,6 +236,10 @@ def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base) -> dict:
         commands (nominal, or calibrated).
     tracker_T_base : (4, 4) array
         The robot base frame in the tracker frame, mm.
+    frame_T_base : (4, 4) array, optional
+        The robot base in the frame the results are stated in (the cell's world:
+        ``Calibration.frame_T_base("world")``); default the base frame itself. AP_p, RP_l, AD_p and
+        RD_p do not depend on it; positions, components and angles are in that frame.
 
     Returns
     -------
@@ -247,6 +251,8 @@ def evaluate_model(run: IsoRun, robot, command_model, tracker_T_base) -> dict:
     """
     m = run.meas
     base_T_tracker = inv_T(np.asarray(tracker_T_base, float))
+    if frame_T_base is not None:
+        base_T_tracker = np.asarray(frame_T_base, float) @ base_T_tracker  # "base": the frame reported in
     p_att = m.position @ base_T_tracker[:3, :3].T + base_T_tracker[:3, 3]
     R_att = None if m.rotation is None else base_T_tracker[:3, :3] @ m.rotation
     qm = robot.to_model_joints(m.q)
@@ -324,11 +330,12 @@ def _multidirectional(poses, mean_abc) -> list:
 
 
 def evaluate_run(run: IsoRun, robot, nominal_model, tracker_T_base, calibrated_model=None, min_cycles=MIN_CYCLES,
-                 source: str | None = None) -> dict:
+                 source: str | None = None, frame_T_base=None) -> dict:
     """The RESULT.json mapping: the run checked, then evaluated "before" (``nominal_model``'s command
     poses) and, when given, "after" (``calibrated_model``'s), both predicting tracker_T_target (mm).
 
-    Angles are reported in degrees, lengths in mm, in the robot's base frame.
+    Angles are reported in degrees, lengths in mm, in the robot's base frame, or with
+    ``frame_T_base`` (the cell's world: ``world_T_base``) in that frame (``frame`` says which).
     """
     run = run.test_poses_only()
     n = check_run(run, robot, min_cycles)
@@ -340,11 +347,14 @@ def evaluate_run(run: IsoRun, robot, nominal_model, tracker_T_base, calibrated_m
         "cycles": n,
         "conforming_cycle_count": n >= MIN_CYCLES,
         "orientation": run.meas.full_pose,
-        "frame": "robot base (tracker_T_base applied to the measurements)",
+        "frame": ("robot base (tracker_T_base applied to the measurements)" if frame_T_base is None else
+                  "cell world (world_T_base · inv(tracker_T_base) applied to the measurements)"),
         "tracker_T_base": np.asarray(tracker_T_base, float).tolist(),
+        **({} if frame_T_base is None else {"world_T_base": np.asarray(frame_T_base, float).tolist()}),
         "units": {"length": "mm", "angle": "deg"},
-        "before": evaluate_model(run, robot, nominal_model, tracker_T_base),
-        "after": None if calibrated_model is None else evaluate_model(run, robot, calibrated_model, tracker_T_base),
+        "before": evaluate_model(run, robot, nominal_model, tracker_T_base, frame_T_base),
+        "after": None if calibrated_model is None else evaluate_model(run, robot, calibrated_model, tracker_T_base,
+                                                                      frame_T_base),
     }
 
 
@@ -355,7 +365,7 @@ def nominal_in_tracker(robot, tracker_T_base, flange_T_target):
     return m.with_frames(base=np.asarray(tracker_T_base, float) @ m.base, tool=np.asarray(flange_T_target, float))
 
 
-def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=MIN_CYCLES) -> dict:
+def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=MIN_CYCLES, frame: str = "base") -> dict:
     """:func:`evaluate_run` in a calibration's frames: "before" the nominal arm, "after" the calibrated.
 
     Both arms carry the measured target: the calibrated one as identified (``flange_T_target`` on its
@@ -364,7 +374,8 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
     compensated with this calibration is judged against the pose it was compensated for.
 
     ``calibration`` is a :class:`kincal.calibration.result.Calibration` (made by ``calibrate`` or read
-    from a CAL.json).
+    from a CAL.json). ``frame="world"`` states the results in the cell's world frame
+    (:meth:`~kincal.calibration.result.Calibration.frame_T_base`).
     """
 
     cal = calibration
@@ -373,6 +384,7 @@ def evaluate_with_calibration(run: IsoRun, calibration, robot=None, min_cycles=M
     before = nominal.with_frames(base=cal.tracker_T_base @ nominal.base)
     # "After" predicts with every identified joint error (gravity deflection, transmission harmonics):
     # the pose a compensation with this calibration aimed for.
-    out = evaluate_run(run, robot, before, cal.tracker_T_base, cal.deflecting_model(), min_cycles)
+    F = None if frame == "base" else cal.frame_T_base(frame, "evaluate")
+    out = evaluate_run(run, robot, before, cal.tracker_T_base, cal.deflecting_model(), min_cycles, frame_T_base=F)
     out["flange_T_target"] = np.asarray(cal.flange_T_target, float).tolist()
     return out

@@ -47,7 +47,7 @@ __all__ = [
     "CARTESIAN", "JOINT", "DIALECTS", "Dialect", "register_dialect", "unregister_dialect", "get_dialect",
     "Span", "ProgramTarget", "ParsedProgram", "CompensatorAnswer", "FilterResult", "IdentityCompensator",
     "CalibrationCompensator", "filter_program", "dialect_of", "read_program", "parse_program", "parse_program_file",
-    "companion_of", "CellData", "CellEntry", "load_cell", "read_cell_file",
+    "companion_of", "CellData", "CellEntry", "load_cell", "read_cell_file", "program_root_T_base",
 ]
 
 # The built-in dialects, in the order --dialect lists them. A new dialect: its module, and a line here.
@@ -158,3 +158,24 @@ def parse_program_file(path: str | Path, robot: Robot, dialect: str | None = Non
     companion = (read_program(comp)[0], str(comp)) if comp is not None else None
     return parse_program(read_program(path)[0], d, robot, str(path), companion=companion, default_tool=default_tool,
                          cell=cell)
+
+
+def program_root_T_base(calibration, dialect: str, frame: str, file: str = "<program>") -> np.ndarray:
+    """The robot base in the frame a ``dialect`` program's targets are stated in (4, 4, mm), for
+    :class:`CalibrationCompensator`'s ``root_T_base``.
+
+    ``frame="base"``: the identity (kincal takes the controller's world to be the base frame).
+    ``frame="world"``: the program's world is the cell's, where the controller keeps the base
+    (:attr:`Dialect.world_base`) at the calibration's ``world_T_base``
+    (:meth:`~kincal.calibration.result.Calibration.frame_T_base`). A dialect whose world frame is
+    fixed on the robot is refused with the way to state the cell's world in it instead.
+    """
+    d = get_dialect(dialect)
+    if frame == "world" and not d.world_base:
+        raise KincalInputError(f"--frame world: a {d.title} controller's world frame is fixed on the robot, so a "
+                               "program cannot be stated in the cell's world frame by placing the base",
+                               file=str(file),
+                               hint="state the cell's world as a frame the program names (kincal export CAL.json "
+                                    "--format tooldata --frame world writes it) and filter with --frame base")
+    return calibration.frame_T_base(frame, "filter a program")
+

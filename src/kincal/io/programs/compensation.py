@@ -16,6 +16,7 @@ import numpy as np
 
 from ...compensation.targets import compensate, compensate_joints, tcp_models
 from ...kinematics.ik import branch_seeds, solve_ik
+from ...kinematics.transforms import inv_T
 from .base import CompensatorAnswer
 
 __all__ = ["CalibrationCompensator", "NO_BRANCH"]
@@ -40,11 +41,19 @@ class CalibrationCompensator:
     position_only : bool, optional
         Compensate positions only (default: the calibration's own ``position_only``): the TCP
         orientation stays what the real arm had without compensation.
+    root_T_base : (4, 4) array, optional
+        The robot base frame in the frame the program's targets are stated in (the controller's
+        world), mm; default the identity (world = base). ``kincal filter --frame world`` gives
+        :meth:`Calibration.frame_T_base("world") <kincal.calibration.result.Calibration.frame_T_base>`:
+        targets arrive in the cell's world, are compensated in the base frame, and the commanded
+        pose goes back to the world, as a controller whose base frame is set to ``world_T_base``
+        converts it.
     """
 
-    def __init__(self, calibration, position_only: bool | None = None):
+    def __init__(self, calibration, position_only: bool | None = None, root_T_base: np.ndarray | None = None):
         self.calibration = calibration
         self.position_only = calibration.position_only if position_only is None else bool(position_only)
+        self.root_T_base = np.eye(4) if root_T_base is None else np.asarray(root_T_base, float)
 
     def _branch_joints(self, nom_model, T: np.ndarray, resolve, seed) -> np.ndarray:
         """Nominal controller joints (N, n) of T on each row's configured branch; NaN rows where there is none.
@@ -79,7 +88,8 @@ class CalibrationCompensator:
         return out
 
     def cartesian(self, base_T_tool, flange_T_tool, resolve, seed) -> CompensatorAnswer:
-        T = np.asarray(base_T_tool, float)
+        F = self.root_T_base
+        T = inv_T(F) @ np.asarray(base_T_tool, float)  # the program's world → the robot base
         N = len(T)
         robot = self.calibration.nominal_robot
         n = robot.n_joints
@@ -115,7 +125,7 @@ class CalibrationCompensator:
                     c = compensate(self.calibration, T[r[~near]], seed_joints=seeds[~near],
                                    position_only=self.position_only, flange_T_tool=tool)
                     pose[r[~near]], q[r[~near]], status[r[~near]] = c.nominal_T_commanded, c.q, c.status
-        return CompensatorAnswer(pose, q, status)
+        return CompensatorAnswer(F @ pose, q, status)
 
     def joints(self, q_program, flange_T_tool) -> CompensatorAnswer:
         qp = np.asarray(q_program, float)

@@ -552,4 +552,5 @@ def _eval_frame(text, masked, rhs: str, start: int, data: dict, values: dict):
 
 #: The registry entry: a module is a .src and a .dat, each read with the other (either case on disk).
 DIALECT = Dialect(name="krl", title="KRL", vendor="KUKA", extensions=(".src", ".dat"), parse=parse_krl, cell=True,
-                  companions={".src": (".dat", ".DAT"), ".dat": (".src", ".SRC")})
+                  companions={".src": (".dat", ".DAT"), ".dat": (".src", ".SRC")},
+                  world_base="$ROBROOT, the robot's root frame in $WORLD ($machine.dat)")

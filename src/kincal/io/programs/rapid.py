@@ -497,4 +497,5 @@ def parse_rapid(text: str, robot: Robot, file: str = "<program>", default_tool: 
 
 #: The registry entry (.sys: system modules, the same language).
 DIALECT = Dialect(name="rapid", title="RAPID", vendor="ABB", extensions=(".mod", ".modx", ".prg"),
-                  extra_extensions=(".sys",), parse=parse_rapid, cell=True)
+                  extra_extensions=(".sys",), parse=parse_rapid, cell=True,
+                  world_base="the robot's base frame in the world (system parameters Motion > Robot > Base Frame)")

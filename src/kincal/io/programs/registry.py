@@ -59,6 +59,13 @@ class Dialect:
         Keyword arguments of :attr:`parse` that only this dialect takes, each a ``kincal filter``
         option of the same name (INFORM's ``pulses_per_degree``: ``--pulses-per-degree``); passed
         only when given.
+    world_base : str
+        Where the controller keeps its robot base frame in its world frame, the frame the
+        program's work objects / bases are stated in (RAPID: the system parameters *Motion >
+        Robot > Base Frame*; KRL: ``$ROBROOT``): ``kincal filter --frame world`` takes that world to
+        be the cell's, with the base at the calibration's ``world_T_base``. Empty: the controller's
+        world frame is fixed on the robot (FANUC, URScript, VAL3, INFORM), and ``--frame world`` is
+        refused (the cell's world is then a user frame / frame datum the program names).
     """
 
     name: str
@@ -70,6 +77,7 @@ class Dialect:
     companions: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     cell: bool = False
     options: tuple[str, ...] = ()
+    world_base: str = ""
 
     def companion_of(self, path: str | Path) -> Path | None:
         """The existing file read alongside ``path`` (see :attr:`companions`), or None."""
