@@ -136,3 +136,78 @@ def test_dialect_is_refused_for_other_formats(cals, tmp_path, capsys):
     assert main(["export", str(cals["rapid"]), "--format", "table", "--dialect", "rapid", "-o",
                  str(tmp_path / "t.csv")]) == 2
     assert "--dialect is for --format tooldata" in capsys.readouterr().err
+
+
+def _with_world(cal_path, tmp_path):
+    """The calibration with a world registration: four nests, the world turned 30° about z and moved."""
+    import json
+
+    from kincal.calibration.world import register_world
+    from kincal.io.calfile import load_calibration
+
+    W = _T(Rotation.from_euler("z", 30, degrees=True).as_matrix(), [2500.0, -800.0, 120.0])
+    tracker = np.array([[1200.0, 900.0, 0.0], [1300.0, -1000.0, 200.0], [-900.0, -1100.0, 800.0],
+                        [-1000.0, 1000.0, 50.0]])
+    reg = register_world(["N1", "N2", "N3", "N4"], tracker, tracker @ W[:3, :3].T + W[:3, 3], np.full(4, 0.01))
+    d = json.loads(Path(cal_path).read_text())
+    d["world_T_tracker"] = json.loads(json.dumps(reg.to_dict(), default=float))
+    out = tmp_path / "world.json"
+    out.write_text(json.dumps(d))
+    return out, load_calibration(out).world_T_base
+
+
+@pytest.mark.parametrize("dialect", ROBOTS)
+def test_world_frame_is_written_where_each_controller_takes_it(cals, tmp_path, capsys, dialect):
+    """--frame world: the base in the world as ABB's base frame parameters / KUKA's $ROBROOT, and the
+    cell's world as the frame programs name, each read back by the vendor's convention."""
+    from kincal.io.programs.fanuc_tp import world_frame
+    from kincal.robots import load_robot
+
+    cal_path, wb = _with_world(cals[dialect], tmp_path)
+    out = tmp_path / f"tools{ROBOTS[dialect][1]}"
+    assert main(["export", str(cal_path), "--format", "tooldata", "--dialect", dialect, "--frame", "world",
+                 "--number", "2", "-o", str(out)]) == 0
+    assert "the robot's base in the cell's world" in capsys.readouterr().out
+    text = out.read_bytes().decode("utf-8")
+    base_T_world = np.linalg.inv(wb)
+
+    def zyx(v):
+        return _T(Rotation.from_euler("ZYX", v[3:], degrees=True).as_matrix(), v[:3])
+
+    if dialect == "rapid":
+        pos = [float(re.search(rf"base_frame_pos_{k} (\S+)", text).group(1)) * 1e3 for k in "xyz"]
+        u = [float(re.search(rf"base_frame_orient_u{k} (\S+)", text).group(1)) for k in range(4)]
+        _close(_T(Rotation.from_quat([u[1], u[2], u[3], u[0]]).as_matrix(), pos), wb, "base frame")
+        m = re.search(r"wobjdata wCellWorld := \[FALSE,TRUE,\"\",\[\[([^\]]*)\],\[([^\]]*)\]\]", text)
+        p, q = (np.array(g.split(","), float) for g in m.groups())
+        _close(_T(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), p), base_T_world, "wCellWorld")
+    elif dialect == "krl":
+        agg = r"\{X (\S+),Y (\S+),Z (\S+),A (\S+),B (\S+),C (\S+)\}"
+        _close(zyx(np.array(re.search(r"^;\s+\$ROBROOT=" + agg, text, re.M).groups(), float)), wb, "$ROBROOT")
+        _close(zyx(np.array(re.search(r"^BASE_DATA\[2\]=" + agg + r"\r$", text, re.M).groups(), float)),
+               base_T_world, "BASE_DATA[2]")
+    elif dialect == "fanuc":
+        m = re.search(r"^UFRAME\[2\]" + "".join(rf"\s+{k} = (\S+)" for k in "XYZWPR"), text, re.M)
+        v = np.array(m.groups(), float)
+        fw_T_base = np.linalg.inv(world_frame(load_robot(ROBOTS[dialect][0])))
+        _close(zyx(v[[0, 1, 2, 5, 4, 3]]), fw_T_base @ base_T_world, "UFRAME[2]")
+    elif dialect == "val3":
+        ns = {"v": "http://www.staubli.com/robotics/VAL3/Data/2"}
+        d = [x for x in ET.parse(out).getroot().iterfind(".//v:Data", ns) if x.get("type") == "frame"]
+        assert len(d) == 1 and d[0].get("name") == "fCellWorld"
+        e = d[0].find("v:Value", ns)
+        assert e.get("fatherId") == "world[0]"
+        v = np.array([e.get(k) for k in ("x", "y", "z", "rx", "ry", "rz")], float)
+        _close(_T(Rotation.from_euler("XYZ", v[3:], degrees=True).as_matrix(), v[:3]), base_T_world, "fCellWorld")
+    else:
+        v = np.array(re.search(r"^cell_world = p\[([^\]]*)\]$", text, re.M).group(1).split(","), float)
+        _close(_T(Rotation.from_rotvec(v[3:]).as_matrix(), v[:3] * 1000.0), base_T_world, "cell_world")
+    if dialect in ("rapid", "krl", "fanuc"):  # (the VAL3 and URScript readers above take every datum / pose)
+        assert len(_read_back(dialect, out)) == 1  # the tool data as before
+
+
+def test_world_frame_export_needs_a_world(cals, tmp_path, capsys):
+    code = main(["export", str(cals["rapid"]), "--format", "tooldata", "--dialect", "rapid", "--frame", "world",
+                 "-o", str(tmp_path / "t.sys")])
+    err = capsys.readouterr().err
+    assert code == 2 and "has no world frame" in err and not list(tmp_path.iterdir()), err
