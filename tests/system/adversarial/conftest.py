@@ -42,6 +42,7 @@ def workspace(tmp_path_factory) -> Path:
     for name in ("joints.csv", "tracker_export.csv", "joints_for_tracker.csv", "three_smr.csv"):
         shutil.copy(EXAMPLES / name, ws / name)
     shutil.copy(PROGRAMS / "weld_cell.mod", ws / "weld.mod")
+    shutil.copy(EXAMPLES / "weld_cell.ls", ws / "weld.ls")  # a FANUC TP program (--frame world refused)
     abb = load_robot("abb-irb1600")  # the arm weld.mod is written for: a filter that gets to its output
     (abb_meas,), _ = simulate_sets(abb, [40], seed=4)
     save_calibration(calibrate(abb, abb_meas, "zrm-mdh"), ws / "abb-cal.json")
