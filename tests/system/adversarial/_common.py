@@ -207,6 +207,9 @@ BAD_FILES = {
                        "N3,-900,-1100,800,0.01\nN4,-1000,1000,50,0.01\nL1,0,0,0,0.01\nL2,500,0,0,0.01\n"
                        "L3,1000,0,0.3,0.01\n"),
     "ref-collinear.csv": "id,x,y,z\nL1,100,0,0\nL2,600,0,0\nL3,1100,0.2,0\n",
+    # issue 22: a FANUC SYSFRAME.VA whose tool frame is in joints (kincal reads Cartesian frames)
+    "bad-sysframe.va": ("[*SYSTEM*]$MNUTOOL  Storage: SHADOW  Access: RW  : ARRAY[1,1] OF POSITION\n    [1,1] = \n"
+                        "  Group: 1   Config: N U T, 0, 0, 0\n  J1 =    10.000 deg   J2 =   0.000 deg\n"),
     "ref-two.csv": "id,x,y,z\nN1,1200,900,0\nN2,1300,-1000,200\n",
     "ref-unknown-id.csv": "id,x,y,z\nN1,1200,900,0\nN2,1300,-1000,200\nN9,0,0,0\nN4,-1000,1000,50\n",
     "ref-no-z.csv": "id,x,y\nN1,1200,900\nN2,1300,-1000\nN3,-900,-1100\n",

@@ -439,6 +439,8 @@ INPUT_CASES = [
          2, "world_T_tracker"),
     Case("export:frame-world-not-tooldata", ("export", "abb-cal.json", "--format", "table", "--frame", "world",
                                              "-o", "t.csv"), 2, "--frame is for --format tooldata"),
+    Case("filter:sysframe-va-joint-frame", ("filter", "abb-cal.json", "weld.ls", "-o", "o.ls", "--tools",
+                                            "bad-sysframe.va"), 2, "bad-sysframe.va, line 4: $MNUTOOL"),
     Case("cli:unknown-command", ("calibrat",), 2, "calibrat"),
     Case("cli:missing-argument", ("fk", "ur5e"), 2, "JOINTS"),
 ]

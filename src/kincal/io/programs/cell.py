@@ -9,6 +9,10 @@ files, not in the program that moves with them. :func:`read_cell_file` reads the
 * a KUKA ``$config.dat`` (or any ``.dat``): every ``TOOL_DATA[n]`` ($FLANGE → TCP) and
   ``BASE_DATA[n]`` ($WORLD → base, $WORLD taken as the robot base), by number, ``{X, Y, Z, A, B, C}``
   in mm and deg (KSS system variables *$TOOL*, *$BASE*);
+* a FANUC system variable file ``SYSFRAME.VA`` (the controller's ASCII dump of its frames):
+  ``$MNUTOOL[1,n]`` (tool frame n in the faceplate frame) and ``$MNUFRAME[1,n]`` (user frame n in
+  FANUC's world), by number, ``X, Y, Z`` mm and ``W, P, R`` deg (``Rz(R)·Ry(P)·Rx(W)``); see
+  :func:`_read_va` for the layout;
 * a CSV with a header: ``name`` (a RAPID name, or a KRL / FANUC number), ``x, y, z`` (mm) and the
   orientation in one of three conventions, told by the column names: ``qw, qx, qy, qz`` (unit
   quaternion, scalar first, as RAPID writes it); ``a, b, c`` (deg, KUKA: ``Rz(a)·Ry(b)·Rx(c)``);
@@ -146,18 +150,16 @@ def read_cell_file(path: str | Path, kind: str) -> dict[str, CellEntry]:
     except UnicodeDecodeError:
         text = raw.decode("latin-1")
     ext = p.suffix.lower()
-    if ext == ".csv":
-        out = _read_csv(text, file, kind)
-    elif ext == ".dat" or (ext not in (".sys", ".mod", ".modx", ".prg") and not _RAPID_DECL.search(text)
-                           and _KRL_DATA.search(text)):
-        out = _read_krl(text, file, kind)
-    elif ext in (".sys", ".mod", ".modx", ".prg") or _RAPID_DECL.search(text):
-        out = _read_rapid(text, file, kind)
-    else:
+    reader = CELL_FORMATS.get(ext)
+    if reader is None:  # another extension: the first format whose declarations the text holds
+        reader = next((r for r, sniff in _SNIFFERS if sniff.search(text)), None)
+    if reader is None:
         raise KincalInputError(f"cannot tell the format of this {kind} file", file=file,
-                               hint="give a RAPID module (.sys/.mod), a KRL .dat or a .csv")
+                               hint="give a RAPID module (.sys/.mod), a KRL .dat, a FANUC SYSFRAME.VA or a .csv")
+    out = reader(text, file, kind)
     if not out:
-        what = {"tools": "tooldata / TOOL_DATA[n] / rows", "frames": "wobjdata / BASE_DATA[n] / rows"}[kind]
+        what = {"tools": "tooldata / TOOL_DATA[n] / $MNUTOOL / rows",
+                "frames": "wobjdata / BASE_DATA[n] / $MNUFRAME / rows"}[kind]
         raise KincalInputError(f"no {kind} in this file (looked for {what})", file=file,
                                hint=f"check that the file is the controller's {kind}")
     return out
@@ -266,6 +268,91 @@ def _read_krl(text: str, file: str, kind: str) -> dict[str, CellEntry]:
     return out
 
 
+# -- FANUC SYSFRAME.VA ---------------------------------------------------------------------------
+
+#: A record of a .VA dump: ``[PROGRAM]$NAME  Storage: S  Access: A  : TYPE`` (``[*SYSTEM*]`` for system variables).
+_VA_RECORD = re.compile(r"^\[([^\]]*)\](\$?\w+)\s+Storage:\s*\S+\s+Access:\s*\S+\s*:\s*(.*?)\s*$")
+_VA_ENTRY = re.compile(r"^\s*\[\s*(\d+)\s*,\s*(\d+)\s*\]\s*=\s*(?:'[^']*')?\s*(Uninitialized)?\s*$")
+_VA_GROUP = re.compile(r"^\s*Group:\s*(\d+)\s+Config:.*$")
+_VA_NUM = r"([-+]?(?:\d+\.?\d*|\.\d+))"
+_VA_XYZ = re.compile(rf"^\s*X:\s*{_VA_NUM}\s+Y:\s*{_VA_NUM}\s+Z:\s*{_VA_NUM}\s*$")
+_VA_WPR = re.compile(rf"^\s*W:\s*{_VA_NUM}\s+P:\s*{_VA_NUM}\s+R:\s*{_VA_NUM}\s*$")
+_VA_VARS = {"tools": ("$MNUTOOL", "UTOOL"), "frames": ("$MNUFRAME", "UFRAME")}
+
+
+def _read_va(text: str, file: str, kind: str) -> dict[str, CellEntry]:
+    """``$MNUTOOL`` / ``$MNUFRAME`` of a FANUC ``SYSFRAME.VA``, by frame number (motion group 1).
+
+    The file is a sequence of records, each a header line ``[*SYSTEM*]$MNUTOOL  Storage: SHADOW
+    Access: RW  : ARRAY[g,n] OF POSITION`` and its body up to the next header. In the frame arrays
+    every entry is ``[g,n] =`` (optionally a comment in quotes, or ``Uninitialized`` for a frame
+    never set) then ``Group: g   Config: …``, ``X: … Y: … Z: …`` (mm) and ``W: … P: … R: …``
+    (deg). Records of other variables are skipped whole; in the frame arrays a line of another
+    shape (a joint representation, a truncated entry) is refused with its line. Only motion group 1
+    is read (kincal's arm); an all-zero frame is the identity, as the controller uses it.
+    """
+    var, label = _VA_VARS[kind]
+    out: dict[str, CellEntry] = {}
+    lines = text.splitlines()
+    current, entry = None, None  # the record being read; the entry: [g, n, line, xyz, wpr, group seen]
+
+    def close():
+        if entry is None:
+            return
+        g, n, line, xyz, wpr, group = entry
+        if group is None or xyz is None or wpr is None:
+            raise KincalInputError(f"{var}[{g},{n}] is not complete (Group:, X: Y: Z: and W: P: R: lines)",
+                                   file=file, row=line, hint="copy SYSFRAME.VA from the controller as it is")
+        if g == 1:
+            R = rpy_to_matrix(np.deg2rad(wpr))
+            _add(out, CellEntry(make_T(R, np.array(xyz)), f"{label}[{n}]", file, line), kind)
+
+    for row, raw in enumerate(lines, start=1):
+        line = raw.strip()
+        m = _VA_RECORD.match(raw)
+        if m:
+            if current == var:
+                close()
+            entry = None
+            current = m.group(2).upper()
+            if current == var and not re.fullmatch(r"ARRAY\[\s*\d+\s*,\s*\d+\s*\]\s+OF\s+POSITION", m.group(3),
+                                                   re.IGNORECASE):
+                raise KincalInputError(f"{var} is declared {m.group(3)!r}, not ARRAY[groups,frames] OF POSITION",
+                                       file=file, row=row, hint="give the controller's SYSFRAME.VA")
+            continue
+        if current is None:
+            # Before the first record: blank lines, and the HTML wrapper of the controller's web server.
+            if line and not (line.startswith("<") and line.endswith(">")):
+                raise KincalInputError(f"{line[:40]!r} is not a .VA record header ([*SYSTEM*]$NAME  Storage: …)",
+                                       file=file, row=row, hint="give the controller's SYSFRAME.VA")
+            continue
+        if current != var or not line or (line.startswith("<") and line.endswith(">")):
+            continue  # another variable's record, a blank line, the web server's HTML wrapper
+        e = _VA_ENTRY.match(raw)
+        if e:
+            close()
+            entry = [int(e.group(1)), int(e.group(2)), row, None, None, None]
+            if e.group(3):
+                entry = None  # never set: not a frame kincal can use
+            continue
+        g, x, w = _VA_GROUP.match(raw), _VA_XYZ.match(raw), _VA_WPR.match(raw)
+        slot = 5 if g else 3 if x else 4 if w else None
+        if slot is None or entry is None or entry[slot] is not None:
+            raise KincalInputError(f"{var}: {line[:50]!r} is not a line kincal reads in a frame array (expected "
+                                   "[g,n] =, Group: g Config: …, X: Y: Z: or W: P: R:)", file=file, row=row,
+                                   hint="kincal reads Cartesian frames; give the frame in X, Y, Z, W, P, R")
+        if g:
+            if int(g.group(1)) != entry[0]:
+                raise KincalInputError(f"{var}[{entry[0]},{entry[1]}] names motion group {g.group(1)}", file=file,
+                                       row=row, hint="copy SYSFRAME.VA from the controller as it is")
+            entry[5] = int(g.group(1))
+        else:
+            entry[slot] = [float(v) for v in (x or w).groups()]
+    if current == var:
+        close()
+    return out
+
+
 # -- CSV -----------------------------------------------------------------------------------------
 
 def _read_csv(text: str, file: str, kind: str) -> dict[str, CellEntry]:
@@ -314,3 +401,13 @@ def _read_csv(text: str, file: str, kind: str) -> dict[str, CellEntry]:
             R = rpy_to_matrix(np.deg2rad([v["w"], v["p"], v["r"]]))
         _add(out, CellEntry(make_T(R, np.array([v["x"], v["y"], v["z"]])), name, file, ln), kind)
     return out
+
+
+#: The tools / frames file formats by extension: ``reader(text, file, kind) -> {key: CellEntry}``.
+#: A new format: its reader above and one entry here (and, if its extension varies, a sniffer).
+CELL_FORMATS = {".csv": _read_csv, ".dat": _read_krl, ".sys": _read_rapid, ".mod": _read_rapid,
+                ".modx": _read_rapid, ".prg": _read_rapid, ".va": _read_va}
+#: For other extensions, in order: the first format whose declarations the text holds.
+_SNIFFERS = ((_read_va, re.compile(r"^\[[^\]]*\]\$MNU(?:TOOL|FRAME)\s+Storage:", re.MULTILINE)),
+             (_read_rapid, _RAPID_DECL), (_read_krl, _KRL_DATA))
+
