@@ -240,10 +240,12 @@ def test_iso9283_evaluate_in_the_world_frame(example, tmp_path, capsys):
     (tmp_path / "run.csv").write_text("\n".join(rows) + "\n")
     res = {}
     for frame in ("base", "world"):
+        report = ["--report", str(tmp_path / "rep")] if frame == "world" else []
         assert main(["iso9283", "evaluate", str(tmp_path / "run.csv"), "--cal", str(cal_path), "--min-cycles", "2",
-                     "--frame", frame, "-o", str(tmp_path / f"{frame}.json")]) == 0
+                     "--frame", frame, "-o", str(tmp_path / f"{frame}.json"), *report]) == 0
         res[frame] = json.loads((tmp_path / f"{frame}.json").read_text())
     assert "cell world frame" in capsys.readouterr().out
+    assert "cell world frame" in (tmp_path / "rep" / "index.html").read_text()
     wb = np.array(res["world"]["world_T_base"])
     np.testing.assert_allclose(wb, cal.world_T_base, atol=1e-9)
     for k in ("before", "after"):

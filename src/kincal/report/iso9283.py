@@ -97,7 +97,8 @@ def iso9283_section(folder, result: dict, prefix: str = "") -> list[str]:
     body = ["<h2>ISO 9283 pose performance</h2>",
             f'<p class="small">{_e(result["cycles"])} cycles per pose'
             + ("" if result.get("conforming_cycle_count") else " (fewer than the standard's 30)")
-            + "; robot base frame; 'before': the nominal arm's command poses, 'after': the calibrated arm's. "
+            + ("; cell world frame" if "world_T_base" in result else "; robot base frame")
+            + "; 'before': the nominal arm's command poses, 'after': the calibrated arm's. "
               "RP is the spread about the barycentre and does not depend on the model. Definitions and clauses: "
               "docs/iso9283.md.</p>"]
     for k in keys:
