@@ -226,3 +226,63 @@ def test_bad_sysframe_va_is_refused_with_its_line(tmp_path, edit, row, fragment)
     with pytest.raises(KincalInputError, match=re.escape(fragment)) as exc:
         read_cell_file(path, "tools")
     assert exc.value.row == row, str(exc.value)
+
+
+@pytest.mark.slow
+def test_krl_cell_stated_in_the_cells_world(krl_twin, tmp_path, capsys):
+    """filter --frame world: the KRL cell with its bases and its $NULLFRAME target carried into a cell
+    world (the controller's $ROBROOT at world_T_base) writes the same numbers in each base, and the
+    world-frame image of the $WORLD target, as the base-frame run."""
+    import json
+
+    from scipy.spatial.transform import Rotation
+
+    from kincal.calibration.world import register_world
+    from kincal.io.calfile import load_calibration
+
+    d = json.loads(krl_twin[0].read_text())
+    W = np.eye(4)
+    W[:3, :3], W[:3, 3] = Rotation.from_euler("z", -60, degrees=True).as_matrix(), [1800.0, 400.0, 50.0]
+    tracker = np.array([[1200.0, 900.0, 0.0], [1300.0, -1000.0, 200.0], [-900.0, -1100.0, 800.0],
+                        [-1000.0, 1000.0, 50.0]])
+    reg = register_world(["N1", "N2", "N3", "N4"], tracker, tracker @ W[:3, :3].T + W[:3, 3], np.full(4, 0.01))
+    d["world_T_tracker"] = json.loads(json.dumps(reg.to_dict(), default=float))
+    cal_path = tmp_path / "world.json"
+    cal_path.write_text(json.dumps(d))
+    wb = load_calibration(cal_path).world_T_base
+
+    def agg(T):
+        a, b, c = Rotation.from_matrix(T[:3, :3]).as_euler("ZYX", degrees=True)
+        return "X {:.4f},Y {:.4f},Z {:.4f},A {:.6f},B {:.6f},C {:.6f}".format(*T[:3, 3], a, b, c)
+
+    def frame(text):
+        v = dict(kv.split() for kv in text.split(","))
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_euler("ZYX", [float(v[k]) for k in "ABC"], degrees=True).as_matrix()
+        T[:3, 3] = [float(v[k]) for k in "XYZ"]
+        return T
+
+    cfg = (KRL / "$config.dat").read_text()
+    cfg_w = re.sub(r"(BASE_DATA\[\d\]=\{)([^}]*)\}", lambda m: m.group(1) + agg(wb @ frame(m.group(2))) + "}", cfg)
+    dat = (KRL / "cell.dat").read_text()
+    m = re.search(r"XP6=\{(X [^,]*,Y [^,]*,Z [^,]*,A [^,]*,B [^,]*,C [^,]*)", dat)
+    dat_w = dat.replace(m.group(1), agg(wb @ frame(m.group(1))), 1)
+    for name, text in (("$config.dat", cfg_w), ("cell.dat", dat_w)):
+        (tmp_path / name).write_text(text, newline="")
+    shutil.copy(KRL / "cell.src", tmp_path / "cell.src")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "w").mkdir()
+    assert main(["filter", str(krl_twin[0]), str(KRL / "cell.dat"), "-o", str(tmp_path / "b" / "cell.dat"),
+                 "--tools", str(KRL / "$config.dat"), "--frames", str(KRL / "$config.dat")]) == 0
+    assert main(["filter", str(cal_path), str(tmp_path / "cell.dat"), "-o", str(tmp_path / "w" / "cell.dat"),
+                 "--frame", "world", "--tools", str(tmp_path / "$config.dat"),
+                 "--frames", str(tmp_path / "$config.dat")]) == 0
+    capsys.readouterr()
+    pos = re.compile(r"XP(\d)=\{(X [^,]*,Y [^,]*,Z [^,]*,A [^,]*,B [^,]*,C [^,]*)")
+    base = {k: frame(v) for k, v in pos.findall((tmp_path / "b" / "cell.dat").read_text())}
+    world = {k: frame(v) for k, v in pos.findall((tmp_path / "w" / "cell.dat").read_text())}
+    assert sorted(base) == sorted(world) == ["1", "2", "3", "4", "5", "6"]
+    for k in base:
+        want = wb @ base[k] if k == "6" else base[k]
+        np.testing.assert_allclose(world[k][:3, 3], want[:3, 3], atol=3e-3, err_msg=f"XP{k}")
+        np.testing.assert_allclose(world[k][:3, :3], want[:3, :3], atol=1e-5, err_msg=f"XP{k}")
