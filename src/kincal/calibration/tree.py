@@ -31,6 +31,7 @@ from .. import __version__
 from ..errors import KincalInputError
 from ..fileio import file_sha256
 from ..instruments.base import Observations
+from ..instruments.relative_pose import RelativePoses
 from ..kinematics.transforms import inv_T
 from ..kinematics.tree import TreeModel
 from ..robots import Robot
@@ -40,7 +41,7 @@ from .joint_errors import JOINT_ERROR_REGISTRY
 from .methods import METHOD_REGISTRY
 from .observe import BASE_NOT_DETERMINED, block_contribution, matching_block, validate_block
 from .result import UNDETERMINED_BY_BASE, Calibration
-from .stack import StackFit, analyze_stack, fit_stack
+from .stack import StackFit, analyze_stack, fit_stack, predicted_frames
 
 __all__ = ["TreeCalibration", "tree_of", "calibrate_tree", "TREE_METHOD"]
 
@@ -139,7 +140,7 @@ class TreeCalibration:
 
 def _start(tree: TreeModel, blocks: Sequence[Observations], frames: Sequence[int], max_iter: int) -> TreeModel:
     """The rig registered on the first block that measures frames (its chain's base and tool, the
-    base then every chain's); the tree itself when none does."""
+    base then every chain's), then each relative-pose block's target mount on its measurements."""
     for block, c in zip(blocks, frames):
         meas = block.measured_frames()
         if meas is None:
@@ -147,9 +148,31 @@ def _start(tree: TreeModel, blocks: Sequence[Observations], frames: Sequence[int
         chain = tree.chains[c]
         em = "pose" if meas.full_pose else "position"
         _, fitted = fit_rig(chain, meas, Weights.from_measurements(meas), em, max_iter=max_iter)
-        return tree.with_chains([fitted if d == c else m.with_frames(base=fitted.base)
+        tree = tree.with_chains([fitted if d == c else m.with_frames(base=fitted.base)
                                  for d, m in enumerate(tree.chains)])
+        break
+    return _register_targets(tree, blocks)
+
+
+def _register_targets(tree: TreeModel, blocks: Sequence[Observations]) -> TreeModel:
+    """Each :class:`~kincal.instruments.relative_pose.RelativePoses` block's target mount (its chain's
+    tool) registered in closed form at the current tree: a board held by a hand starts anywhere."""
+    for block in blocks:
+        if isinstance(block, RelativePoses):
+            c = int(round(block.q[0, 1, -1]))
+            C = block.target_registration(predicted_frames(tree, block))
+            tree = tree.with_chains([m.with_frames(tool=m.tool @ C) if d == c else m for d, m in enumerate(tree.chains)])
     return tree
+
+
+def _complete_count(tree: TreeModel, blocks: Sequence[Observations], held_on, position_only) -> int:
+    """The tree's complete count; for relative poses of one sensor–target pair alone (no block sees
+    a world), the count of the chain between them (:meth:`TreeModel.relative_count`)."""
+    pairs = set(held_on)
+    if len(pairs) == 1 and all(isinstance(b, RelativePoses) for b in blocks):
+        (sensor, target), = pairs
+        return tree.relative_count(sensor, target, all(b.position_only for b in blocks))
+    return tree.complete_count(position_only)
 
 
 def _chain_part(tree: TreeModel, c: int, analysis: Identifiability, sf: StackFit, w_rows) -> tuple:
@@ -289,7 +312,8 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         val.append(v)
     base_determined = not any(n in analysis.redundant for n in UNDETERMINED_BY_BASE)
     result = TreeCalibration(tree, model0, before.model, analysis, after.fit,
-                             tree0.complete_count(position_only), {}, list(block_frames), contributions, val)
+                             _complete_count(tree0, tblocks, held_on, position_only), {}, list(block_frames),
+                             contributions, val)
     summary = result.summary()
     k_obs = np.concatenate([np.full(b.n, c) for b, c in zip(tblocks, cidx)])  # (a weight per observation)
     w = np.asarray(after.fit.pose_weights) if after.fit.pose_weights is not None else np.ones(len(k_obs))

@@ -11,7 +11,9 @@
 * :mod:`kincal.instruments.plane` — contacts with planes (touch probe, dial, laser distance),
   known or identified;
 * :mod:`kincal.instruments.fixed_point` — the tool tip seated at fixed points whose centres are
-  identified (TCP calibration).
+  identified (TCP calibration);
+* :mod:`kincal.instruments.relative_pose` — a sensor on one link of the robot measuring the pose
+  (or position) of a target on another (a head camera seeing the hand).
 """
 
 from .ballbar import PivotDistances, sphere_centre
@@ -20,9 +22,10 @@ from .camera import Camera, CameraObservations, project, project_jacobian
 from .fixed_point import FixedPoints
 from .pair_distance import PairDistances
 from .plane import PlaneContacts, PlaneNuisance
+from .relative_pose import RelativePoses
 from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
 
 __all__ = ["Observations", "Nuisance", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
            "TrackerObservations", "ErrorModel", "ERROR_MODEL_REGISTRY", "ERROR_MODELS",
            "PivotDistances", "sphere_centre", "PairDistances", "PlaneContacts", "PlaneNuisance",
-           "FixedPoints", "Camera", "CameraObservations", "project", "project_jacobian"]
+           "FixedPoints", "RelativePoses", "Camera", "CameraObservations", "project", "project_jacobian"]

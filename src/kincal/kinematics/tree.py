@@ -294,3 +294,17 @@ class TreeModel:
         (each joint once) + 6 per measured frame, 3 fewer for a frame seen by position only."""
         pos = [False] * len(self.frames) if position_only is None else list(position_only)
         return 4 * self._types.count("R") + 2 * self._types.count("P") + 6 * len(self.frames) - 3 * sum(pos)
+
+    def relative_count(self, sensor: str | int, target: str | int, position_only: bool = False) -> int:
+        """Parameters a relative pose of ``target`` in ``sensor`` can identify (a camera on one link
+        seeing a board on another): what moves both frames alike — the base and the joints the two
+        chains share — drops out, leaving one serial chain from the sensor to the target: 4 per
+        revolute and 2 per prismatic joint of the two chains not shared by both, + 6 (3 fewer with
+        ``position_only``)."""
+        a, b = (f if isinstance(f, (int, np.integer)) else self.frame_index(f) for f in (sensor, target))
+        ja, jb = self.joints[a], self.joints[b]
+        k = 0
+        while k < min(len(ja), len(jb)) and ja[k] == jb[k]:
+            k += 1
+        types = [*self.chains[a].joint_types[k:], *self.chains[b].joint_types[k:]]
+        return 4 * types.count("R") + 2 * types.count("P") + 6 - 3 * bool(position_only)

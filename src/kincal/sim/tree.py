@@ -17,12 +17,14 @@ import numpy as np
 from ..calibration.identify import get_error_model
 from ..calibration.observe import calibrate_observations
 from ..calibration.tree import calibrate_tree, tree_of
-from ..instruments import TrackerObservations
+from ..instruments import RelativePoses, TrackerObservations
+from ..kinematics.transforms import exp_so3, make_T
 from ..kinematics.tree import TreeModel
 from ..measurements import Measurements
 from ..robots import Robot
 
-__all__ = ["perturb_tree", "measure_frame", "sample_joints", "tracker_block", "line_errors", "tree_trial"]
+__all__ = ["perturb_tree", "measure_frame", "sample_joints", "tracker_block", "line_errors", "tree_trial",
+           "perturb_mounts", "measure_relative"]
 
 
 def perturb_tree(tree: TreeModel, rng=None, axis_rad: float = 5e-4, position_mm: float = 0.15,
@@ -65,6 +67,33 @@ def measure_frame(truth: TreeModel, frame: str, q: np.ndarray, rng=None, sigma_m
 def tracker_block(meas: Measurements) -> TrackerObservations:
     """The tracker's position rows of ``meas`` (its σ), an observation block."""
     return TrackerObservations(meas, np.asarray(meas.sigma_p), np.ones(meas.n_poses), get_error_model("position"))
+
+
+def perturb_mounts(tree: TreeModel, frames: Sequence[str], rng=None, mm: float = 50.0, rad: float = 0.3) -> TreeModel:
+    """``tree`` with the tool (a camera's, a board's mount) of each of ``frames`` moved by a random step
+    (σ ``mm`` per coordinate, a rotation vector σ ``rad`` per coordinate)."""
+    rng = np.random.default_rng(rng)
+    chains = list(tree.chains)
+    for f in frames:
+        c = tree.frame_index(f)
+        step = make_T(exp_so3(rad * rng.standard_normal(3)), mm * rng.standard_normal(3))
+        chains[c] = chains[c].with_frames(tool=chains[c].tool @ step)
+    return tree.with_chains(chains)
+
+
+def measure_relative(truth: TreeModel, sensor: str, target: str, Q: np.ndarray, rng=None, sigma_mm: float = 0.05,
+                     sigma_rad: float = 1e-4, position_only: bool = False) -> RelativePoses:
+    """The pose (or position) of ``target`` in ``sensor`` at whole-robot joint values ``Q`` (N, n_tree) of
+    the true tree, with isotropic noise σ ``sigma_mm`` / ``sigma_rad`` (a small rotation in the sensor
+    frame; 0: noise-free, the σ recorded then 1 µm / 1 µrad)."""
+    rng = np.random.default_rng(rng)
+    rows = np.stack([truth.frame_rows(sensor, Q), truth.frame_rows(target, Q)], axis=1)
+    T = truth.fk(rows.reshape(-1, truth.n_joints + 1)).reshape(len(Q), 2, 4, 4)
+    P = np.linalg.inv(T[:, 0]) @ T[:, 1]
+    p = P[:, :3, 3] + sigma_mm * rng.standard_normal((len(Q), 3))
+    R = None if position_only else exp_so3(sigma_rad * rng.standard_normal((len(Q), 3))) @ P[:, :3, :3]
+    return RelativePoses(rows, p, R, np.full(len(Q), max(sigma_mm, 1e-3)),
+                         None if position_only else np.full(len(Q), max(sigma_rad, 1e-6)))
 
 
 def _rms_error(model, meas: Measurements) -> float:
