@@ -161,7 +161,8 @@ def _register_targets(tree: TreeModel, blocks: Sequence[Observations]) -> TreeMo
         if isinstance(block, RelativePoses):
             c = int(round(block.q[0, 1, -1]))
             C = block.target_registration(predicted_frames(tree, block))
-            tree = tree.with_chains([m.with_frames(tool=m.tool @ C) if d == c else m for d, m in enumerate(tree.chains)])
+            tree = tree.with_chains([m.with_frames(tool=m.tool @ C) if d == c else m
+                                     for d, m in enumerate(tree.chains)])
     return tree
 
 
