@@ -200,6 +200,9 @@ def _print_cv(cvr: dict) -> None:
 @click.option("--frame-of", "frame_of", multiple=True, metavar="FILE=LINK",
               help="a kinematic tree (--robot ROBOT.urdf): the URDF link FILE observes (repeatable; or a 'frame' "
                    "column per row). One fit over every file, shared links identified once (docs/trees.md)")
+@click.option("--sensor-frame", "sensor_frame", multiple=True, metavar="FILE=LINK",
+              help="a kinematic tree: FILE's poses (x, y, z[, qw..qz]) are of its --frame-of link measured in LINK's "
+                   "frame, a sensor on the robot (a head camera seeing the hand; repeatable; docs/trees.md)")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False), help="CAL.json to write (required)")
 @click.option("--validate", "val", type=click.Path(dir_okay=False), multiple=True,
               help="held-out VAL.csv (repeatable: each set is reported on its own)")
@@ -261,7 +264,8 @@ def _print_cv(cvr: dict) -> None:
 @_ERROR_MODEL
 @ANGLE_UNIT
 @XACRO_ARG
-def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method, frame_of, output, val, loss, level,
+def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method, frame_of, sensor_frame, output, val,
+                  loss, level,
                   prior, drift_mm, drift_mrad, drift_thermal, drift_sources, fix, free, report, residuals, max_iter,
                   strict, accept_bad_fit, cv, compliance, compliance_form, payload, compliance_alpha, transmission,
                   world_points, nests, error_model, angle_unit):
@@ -314,11 +318,11 @@ def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method,
     robot, prior_spec = _prior_robot(robot, prior, drift_mm, drift_mrad, drift_thermal, drift_sources)
     from .tree import frame_files
 
-    if frame_files(robot, meas, frame_of):
+    if frame_files(robot, meas, frame_of) or sensor_frame:
         _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method,
               {"--instrument": instruments, "--camera": camera, "--markers": markers, "--bar-length": bar_length,
                "--report": report, "--residuals": residuals, "--strict": strict, "--accept-bad-fit": accept_bad_fit,
-               "--prior": prior, **tracker_only_options(cv, compliance, transmission, level, free)})
+               "--prior": prior, **tracker_only_options(cv, compliance, transmission, level, free)}, sensor_frame)
         return
     files = dict(instruments=instruments, camera=camera, markers=markers, bar_length=bar_length)
     tracker_only = {"--cv": cv, "--prior": prior, "--level auto": level == "auto", "--world-points": world_points}
@@ -350,7 +354,8 @@ def tracker_only_options(cv, compliance, transmission, level, free) -> dict:
             "--level": level != "geometric", "--free": free}
 
 
-def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method, others) -> None:
+def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method, others,
+          sensor_frame=()) -> None:
     """``kincal calibrate`` of a kinematic tree (:mod:`kincal.cli.tree`)."""
     from .tree import calibrate_tree_cmd
 
@@ -362,7 +367,7 @@ def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, 
                                hint=f"drop {given[0]} (a tree is fitted as POE chains)")
     with Outputs(inputs=[*meas, *val, robot]) as out:
         wrote = calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit,
-                                   out)
+                                   out, sensor_frame=sensor_frame)
     for _, text in wrote:
         say(text, markup=False)
 

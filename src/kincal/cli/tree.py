@@ -43,20 +43,22 @@ def tree_outputs(output: str, frames) -> dict[str, str]:
     return {f: str(p.with_name(f"{stem}.{re.sub(r'[^A-Za-z0-9._-]', '_', f)}.json")) for f in frames}
 
 
-def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, out) -> list:
+def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, out,
+                       sensor_frame=()) -> list:
     """Read, fit, print and stage the outputs of a tree calibration; returns the ``(path, "wrote …")`` lines."""
     from ..calibration.tree import calibrate_tree
     from ..fileio import atomic_write_text
     from ..io.calfile import save_calibration
-    from ..io.tree_files import parse_frame_of, read_tree_data
+    from ..io.tree_files import parse_frame_of, parse_sensor_frames, read_tree_data
     from ..io.urdf import is_urdf_spec
 
     if robot is None or not is_urdf_spec(robot):
         raise KincalInputError("--frame-of needs --robot ROBOT.urdf (a tree is read from a URDF)", key="--robot",
                                hint="give the URDF (or .urdf.xacro) whose links the files observe")
     fo = parse_frame_of(frame_of, [*meas, *val])
-    data = read_tree_data(robot, meas, fo, error_model, angle_unit)
-    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames) if val else None
+    so = parse_sensor_frames(sensor_frame, [*meas, *val], fo)
+    data = read_tree_data(robot, meas, fo, error_model, angle_unit, sensor_of=so)
+    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames, sensor_of=so) if val else None
     if held is not None and held.frames != data.frames:
         extra = [f for f in held.frames if f not in data.frames]
         raise KincalInputError(f"held-out data observe frame {extra[0]!r}, which no calibration file does",
@@ -85,9 +87,11 @@ def _print(res, robot) -> None:
     t = res.tree
     say(f"[bold]tree[/bold] of {robot}: {len(t.frames)} frames ({', '.join(t.frames)}), {t.n_joints} joints, "
         f"{len(t.error_names)} coordinates ({len(t.shared)} shared)")
-    say(f"rank {res.model_rank} of the tree's complete-model count {res.complete_count} "
-        f"(4 per revolute, 2 per prismatic joint, each once; 6 per frame, 3 fewer seen by position only)",
-        markup=False)
+    how = ("4 per revolute, 2 per prismatic joint, each once; 6 per frame, 3 fewer seen by position only"
+           if not all(c["instrument"] == "relative-pose" for c in res.instruments) else
+           "relative poses: the chain from the sensor to the target, 4 per revolute and 2 per prismatic joint the "
+           "two do not share, + 6, 3 fewer by position only; the base and the shared joints unseen")
+    say(f"rank {res.model_rank} of the tree's complete-model count {res.complete_count} ({how})", markup=False)
     say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, σ0 = {res.fit.sigma0:.3f}")
     tb = Table("frame", "file", "instrument", "observations", "unit", "RMS before", "RMS after",
                title="what each file contributed (measured − predicted)")

@@ -6,6 +6,12 @@ or any instrument's data file (:mod:`kincal.io.observations`), its joint columns
 from the URDF's base to its frame (``q_<joint>`` by name, or ``q1 … qN`` in chain order). A file
 without ``--frame-of`` names its frame per row in a ``frame`` column: its rows are split into one
 block per frame.
+
+A file given ``--sensor-frame FILE=SENSOR_LINK`` (with ``--frame-of FILE=TARGET_LINK``) holds relative
+poses (:class:`~kincal.instruments.relative_pose.RelativePoses`): per row the whole robot's joints
+(``q_<joint>`` of both chains, by URDF name; shared joints once) and the target frame's pose measured
+in the sensor frame, in the tracker-measurement columns ``x, y, z`` (mm) and optionally
+``qw, qx, qy, qz`` (without them: positions only), ``sigma_p`` (mm), ``sigma_r`` (rad).
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ from pathlib import Path
 
 from ..calibration.identify import Weights, get_error_model
 from ..errors import KincalInputError
-from ..instruments import TrackerObservations
+import numpy as np
+
+from ..instruments import RelativePoses, TrackerObservations
 from ..instruments.base import Observations
 from ..robots import Robot
 from .columns import robot_joint_names, simple_columns
@@ -26,7 +34,7 @@ from .observations import holds_observations, instrument_of, observations_from_t
 from .table import Table, read_table
 from .urdf import tree_robots
 
-__all__ = ["FRAME_COLUMN", "TreeData", "parse_frame_of", "frame_tables", "read_tree_data"]
+__all__ = ["FRAME_COLUMN", "TreeData", "parse_frame_of", "parse_sensor_frames", "frame_tables", "read_tree_data"]
 
 #: The column that names, per row, the frame a row observes.
 FRAME_COLUMN = "frame"
@@ -66,6 +74,33 @@ def parse_frame_of(values: Sequence[str], paths: Sequence[str]) -> dict[str, str
         if key in out:
             raise KincalInputError(f"--frame-of names {file} twice", key="--frame-of", hint="one frame per file")
         out[key] = link.strip()
+    return out
+
+
+def parse_sensor_frames(values: Sequence[str], paths: Sequence[str], frame_of: dict[str, str]) -> dict[str, str]:
+    """``--sensor-frame FILE=LINK`` values → {path as given: sensor link}: FILE's poses are of its
+    ``--frame-of`` link measured in LINK's frame (a camera on the robot).
+
+    Raises
+    ------
+    KincalInputError
+        As :func:`parse_frame_of`; a file without ``--frame-of`` (its target), a sensor link that is
+        also the target.
+    """
+    out = {}
+    for v in values:
+        one = parse_frame_of([v], paths)
+        (path, link), = one.items()
+        if path in out:
+            raise KincalInputError(f"--sensor-frame names {path} twice", key="--sensor-frame",
+                                   hint="one sensor frame per file")
+        if path not in frame_of:
+            raise KincalInputError(f"--sensor-frame {v}: which link does the sensor see? {path} has no --frame-of",
+                                   key="--sensor-frame", hint=f"add --frame-of {path}=TARGET_LINK")
+        if frame_of[path] == link:
+            raise KincalInputError(f"--sensor-frame {v}: the sensor and the target are the same link {link!r}",
+                                   key="--sensor-frame", hint="the sensor is on one link, what it sees on another")
+        out[path] = link
     return out
 
 
@@ -139,21 +174,57 @@ def _block(table: Table, robot: Robot, error_model: str | None, angle_unit: str)
         raise KincalInputError(str(exc), file=table.file, hint="use --error-model position") from None
 
 
+def _chain_measurements(table: Table, robot: Robot, every: set[str], angle_unit: str):
+    t = _drop_joints(table, every - set(robot.joint_names))
+    return robot.model_measurements(measurements_from_table(t, robot.n_joints, robot.model.joint_types, angle_unit,
+                                                            robot_joint_names(robot)))
+
+
+def _relative_block(table: Table, robots: dict, order: list[str], sensor: str, target: str,
+                    angle_unit: str) -> RelativePoses:
+    """A relative-pose file's block: both chains' joints of each row as tree rows (one per frame)."""
+    tree_joints = list(dict.fromkeys(j for f in order for j in robots[f].joint_names))
+    every = set(tree_joints)
+    Q = None
+    for f in (sensor, target):
+        m = _chain_measurements(table, robots[f], every, angle_unit)
+        Q = np.zeros((m.n_poses, len(tree_joints))) if Q is None else Q
+        Q[:, [tree_joints.index(j) for j in robots[f].joint_names]] = m.q
+    rows = np.stack([np.column_stack([Q, np.full(len(Q), float(order.index(f)))]) for f in (sensor, target)], axis=1)
+    w = Weights.from_measurements(m)
+    try:
+        return RelativePoses.from_quaternions(rows, m.position, m.quaternion, w.sigma_p, w.sigma_r)
+    except ValueError as exc:
+        raise KincalInputError(str(exc), file=table.file, hint="check the pose columns") from None
+
+
 def read_tree_data(urdf: str, paths: Sequence[str], frame_of: dict[str, str], error_model: str | None = None,
-                   angle_unit: str = "rad", frames: Sequence[str] = ()) -> TreeData:
+                   angle_unit: str = "rad", frames: Sequence[str] = (), sensor_of: dict[str, str] | None = None
+                   ) -> TreeData:
     """The tree of ``urdf`` whose frames the files observe, and their blocks.
 
     ``frames``: frames the tree must have besides the files' (a --validate file's frames are the
-    calibration's: pass those). Raises :class:`~kincal.errors.KincalInputError` as
-    :func:`frame_tables`, :func:`kincal.io.urdf.tree_robots` and the file readers.
+    calibration's: pass those). ``sensor_of``: file → sensor link for files of relative poses
+    (:func:`parse_sensor_frames`); such a block observes its sensor's frame and its ``--frame-of`` link,
+    its frame in :attr:`TreeData.block_frames` None. Raises :class:`~kincal.errors.KincalInputError`
+    as :func:`frame_tables`, :func:`kincal.io.urdf.tree_robots` and the file readers.
     """
+    sensor_of = sensor_of or {}
     tables = frame_tables(paths, frame_of)
-    order = list(dict.fromkeys([*frames, *(f for _, f, _ in tables)]))
+    for link in dict.fromkeys(sensor_of.values()):
+        try:
+            tree_robots(urdf, [link])
+        except KincalInputError as exc:
+            raise KincalInputError(exc.message.replace("--frame-of", "--sensor-frame"), file=exc.file,
+                                   hint=exc.hint) from None
+    order = list(dict.fromkeys([*frames, *(x for s, f, _ in tables for x in ((sensor_of[s], f) if s in sensor_of
+                                                                            else (f,)))]))
     robots = dict(zip(order, tree_robots(urdf, order)))
     every = {j for r in robots.values() for j in r.joint_names}
     # a file split by its frame column has the columns of every frame's joints: each block keeps its chain's
     tables = [(s, f, _drop_joints(t, every - set(robots[f].joint_names)) if s.endswith("]") else t)
               for s, f, t in tables]
-    blocks = tuple(_block(t, robots[f], error_model, angle_unit) for _, f, t in tables)
-    return TreeData(tuple(order), tuple(robots[f] for f in order), blocks, tuple(f for _, f, _ in tables),
-                    tuple(s for s, _, _ in tables))
+    blocks = tuple(_relative_block(t, robots, order, sensor_of[s], f, angle_unit) if s in sensor_of
+                   else _block(t, robots[f], error_model, angle_unit) for s, f, t in tables)
+    return TreeData(tuple(order), tuple(robots[f] for f in order), blocks,
+                    tuple(None if s in sensor_of else f for s, f, _ in tables), tuple(s for s, _, _ in tables))
