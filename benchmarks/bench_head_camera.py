@@ -63,7 +63,8 @@ DIAGNOSTIC = ("2023-11-27-topleft", "2023-11-07-camera", "2023-10-24-test1")
 JOINTS = ("torso_lift_joint", "arm_1_joint", "arm_2_joint", "arm_3_joint", "arm_4_joint", "arm_5_joint",
           "arm_6_joint", "arm_7_joint", "head_1_joint", "head_2_joint")
 #: FIGAROH's note, section 12 (LOO re-registered, validation 2023-11-23-distortion_original): mm, mrad.
-FIGAROH = {"B0 (nominal)": (29.19, 97.6), "B1 (PAL offsets)": (24.69, 85.6), "trained (arm_1..6 offsets)": (20.13, 63.7)}
+FIGAROH = {"B0 (nominal)": (29.19, 97.6), "B1 (PAL offsets)": (24.69, 85.6),
+           "trained (arm_1..6 offsets)": (20.13, 63.7)}
 
 
 def _csv(path: Path) -> tuple[list[str], np.ndarray]:

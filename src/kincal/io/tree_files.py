@@ -21,10 +21,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..calibration.identify import Weights, get_error_model
-from ..errors import KincalInputError
 import numpy as np
 
+from ..calibration.identify import Weights, get_error_model
+from ..errors import KincalInputError
 from ..instruments import RelativePoses, TrackerObservations
 from ..instruments.base import Observations
 from ..robots import Robot
