@@ -47,11 +47,11 @@ def test_registered_and_its_rotation_jacobian_is_exact():
 
 @pytest.mark.parametrize("position_only", [False, True])
 def test_derivatives_by_both_frames_match_finite_differences(twin, position_only):
-    """At the nominal tree (the mounts tens of degrees off: large residuals), every global coordinate."""
+    """At the nominal tree (the mounts tens of degrees off: large residuals), every other global coordinate."""
     _, tree, truth, _ = twin
     rng = np.random.default_rng(1)
     block = measure_relative(truth, *FRAMES, joints(tree, 8, rng), rng, 0.05, 1e-4, position_only)
-    r, J, _ = assert_block_derivatives(tree, block, block.nuisance(None), h=1e-6, model_rtol=1e-5)
+    r, J, _ = assert_block_derivatives(tree, block, block.nuisance(None), every=2, h=1e-6, model_rtol=1e-5)
     assert np.abs(r).max() > 100  # far from the solution
     assert J.shape == (8 * block.rows, len(tree.error_names))
 

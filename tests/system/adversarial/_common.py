@@ -199,6 +199,10 @@ BAD_FILES = {
                   "<joint name='jr' type='revolute'><parent link='torso'/><child link='r1'/>"
                   "<origin xyz='0 -0.2 0.5'/><axis xyz='0 1 0'/><limit lower='-1' upper='1'/></joint></robot>"),
     "tree-left.csv": "q_jt,q_jl,x,y,z\n" + "".join(f"{k},{2 * k},0,{200 + k},500\n" for k in range(10)),
+    # a camera on l1 seeing r1 (relative poses, --sensor-frame), and one without its z column
+    "tree-cam.csv": "q_jt,q_jl,q_jr,x,y,z,qw,qx,qy,qz\n" + "".join(f"{k},{2 * k},{-k},0,-400,{k},1,0,0,0\n"
+                                                                  for k in range(10)),
+    "tree-cam-no-z.csv": "q_jt,q_jl,q_jr,x,y\n" + "".join(f"{k},{2 * k},{-k},0,-400\n" for k in range(10)),
     # a track measurement file whose track column is labelled in degrees
     "track-meas-deg.csv": ("q1 [deg],q2,q3,q4,q5,q6,q7,x,y,z\n"
                            + "".join(f"{15 + k},0,10,20,0,30,0,{2000 + k},100,900\n" for k in range(40))),
