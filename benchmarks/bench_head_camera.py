@@ -127,15 +127,35 @@ def direct(tree, b: RelativePoses) -> tuple[float, float]:
     return float(np.sqrt(np.mean(dp**2))), 1e3 * float(np.sqrt(np.mean(dr**2)))
 
 
+def joint_sigma(res) -> dict[str, tuple[float, float]]:
+    """URDF joint → the largest σ of its axis-line coordinates (mrad, mm) in the fit; held ones left out."""
+    tree = res.tree
+    out: dict[str, list[float]] = {}
+    for r in res.table():
+        head, _, frame = r["name"].partition("@")
+        k = head.partition(".")[0]
+        if r["std"] is None or not (k.startswith("S") and k[1:].isdigit()):
+            continue
+        joint = tree.joints[tree.frame_index(frame or tree.frames[0])][int(k[1:]) - 1]
+        v = out.setdefault(joint, [0.0, 0.0])
+        i = 0 if r["unit"] == "rad" else 1
+        v[i] = max(v[i], r["std"] * (1e3 if i == 0 else 1.0))
+    return {j: (v[0], v[1]) for j, v in out.items()}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("folder", type=Path)
     ap.add_argument("--write", type=Path, default=None, help="also keep the converted kincal files here")
     ap.add_argument("--sigma-mm", type=float, default=2.0, help="σ of a position coordinate (FIGAROH's level)")
     ap.add_argument("--sigma-mrad", type=float, default=4.8, help="σ of a rotation coordinate (FIGAROH's tilt)")
+    ap.add_argument("--train", default=TRAIN, help=f"the training session (default {TRAIN}; protocol v1: "
+                                                   "2023-10-24-test1)")
     args = ap.parse_args(argv)
     urdf = str(args.folder / URDF)
-    sessions = [TRAIN, VALIDATION, *(s for s in DIAGNOSTIC if (args.folder / f"camera_{s}_joints.csv").exists())]
+    train = args.train
+    sessions = [train, *(s for s in (VALIDATION, *DIAGNOSTIC, TRAIN) if s != train
+                         and (args.folder / f"camera_{s}_joints.csv").exists())]
     with tempfile.TemporaryDirectory() as tmp:
         where = args.write or Path(tmp)
         where.mkdir(parents=True, exist_ok=True)
@@ -145,12 +165,12 @@ def main(argv=None) -> dict:
             Path(files[s]).write_text(convert(args.folder, s, args.sigma_mm, 1e-3 * args.sigma_mrad))
         frame_of = {f: BOARD for f in files.values()}
         sensor_of = {f: CAMERA for f in files.values()}
-        data = read_tree_data(urdf, [files[TRAIN]], frame_of, angle_unit="deg", sensor_of=sensor_of)
+        data = read_tree_data(urdf, [files[train]], frame_of, angle_unit="deg", sensor_of=sensor_of)
         held = read_tree_data(urdf, [files[s] for s in sessions[1:]], frame_of, angle_unit="deg",
                               frames=data.frames, sensor_of=sensor_of)
-    res = calibrate_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=[files[TRAIN]])
+    res = calibrate_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=[files[train]])
     an = res.analysis
-    out = {"frames": list(data.frames), "train": TRAIN, "postures": int(data.blocks[0].n),
+    out = {"frames": list(data.frames), "train": train, "postures": int(data.blocks[0].n),
            "unknowns": len(res.tree.error_names), "rank": res.model_rank, "complete_count": res.complete_count,
            "tree_complete_count": res.tree.complete_count(), "gauges": list(an.gauges),
            "redundant": list(an.redundant), "sigma0": float(res.fit.sigma0),
@@ -162,9 +182,12 @@ def main(argv=None) -> dict:
     print(f"tree {' + '.join(data.frames)}: {out['unknowns']} coordinates, rank {res.model_rank} of "
           f"{res.complete_count} (the chain camera → hand); σ0 {res.fit.sigma0:.2f} at σ = {args.sigma_mm} mm / "
           f"{args.sigma_mrad} mrad; gauges {', '.join(an.gauges)}")
-    print(f"training {TRAIN} ({data.blocks[0].n} postures): RMS nominal {out['train_rms']['nominal'][0]:.2f} mm / "
+    print(f"training {train} ({data.blocks[0].n} postures): RMS nominal {out['train_rms']['nominal'][0]:.2f} mm / "
           f"{out['train_rms']['nominal'][1]:.1f} mrad → calibrated {out['train_rms']['calibrated'][0]:.2f} mm / "
           f"{out['train_rms']['calibrated'][1]:.1f} mrad")
+    out["joint_sigma"] = joint_sigma(res)
+    print("largest σ of each joint's axis line: " + ", ".join(f"{j} {v[0]:.2g} mrad / {v[1]:.2g} mm"
+                                                             for j, v in out["joint_sigma"].items()))
     print("largest σ: " + ", ".join(f"{n} {s * (1e3 if u == 'rad' else 1):.3g} {'mrad' if u == 'rad' else u}"
                                     for n, s, u in out["largest_sigma"]))
     print(f"\n{'session':34s} {'n':>3s}  {'direct: nominal → calibrated':>32s}  {'re-registered (LOO)':>32s}")
@@ -175,14 +198,15 @@ def main(argv=None) -> dict:
                                                                    ("calibrated", res.tree))}}
         out["sessions"][s] = row
         d, r = row["direct"], row["reregistered"]
-        print(f"{s + (' (validation)' if s == VALIDATION else ''):34s} {b.n:3d}  "
+        tag = " (validation)" if s == VALIDATION and train == TRAIN else ""
+        print(f"{s + tag:34s} {b.n:3d}  "
               f"{d['nominal'][0]:6.2f} mm {d['nominal'][1]:5.1f} mrad → {d['calibrated'][0]:6.2f} mm "
               f"{d['calibrated'][1]:5.1f} mrad  {r['nominal'][0]:6.2f} mm {r['nominal'][1]:5.1f} mrad → "
               f"{r['calibrated'][0]:6.2f} mm {r['calibrated'][1]:5.1f} mrad")
     print("\nFIGAROH's note (validation, LOO re-registered): "
           + "; ".join(f"{k} {v[0]} mm / {v[1]} mrad" for k, v in FIGAROH.items()))
     out["figaroh"] = FIGAROH
-    dest = ROOT / "benchmarks" / "results" / "head_camera.json"
+    dest = ROOT / "benchmarks" / "results" / ("head_camera.json" if train == TRAIN else f"head_camera.{train}.json")
     dest.parent.mkdir(exist_ok=True)
     dest.write_text(json.dumps(out, indent=1) + "\n")
     return out
