@@ -123,3 +123,21 @@ def test_bad_observations_are_refused():
         RelativePoses(q, np.zeros((3, 3)), np.tile(np.eye(3), (3, 1, 1)), 1.0)
     with pytest.raises(ValueError, match="positive"):
         RelativePoses(q, np.zeros((3, 3)), None, 0.0)
+
+
+def test_with_a_tracker_on_the_hand_the_camera_is_placed_in_the_world(twin):
+    """Relative poses and a tracker's positions of the hand: the world is seen, rank = the tree's complete
+    count (4 · 11 + 6 · 2: the torso too), and the camera — which no tracker sees — is located in the world."""
+    from kincal.sim.tree import measure_frame, sample_joints, tracker_block
+
+    robots, tree, truth, _ = twin
+    rng = np.random.default_rng(6)
+    cam = measure_relative(truth, *FRAMES, joints(tree, 60, rng), rng, 0.05, 1e-4)
+    hand = tracker_block(measure_frame(truth, FRAMES[1], sample_joints(robots[1], 40, rng), rng, 0.05))
+    res = calibrate_tree(robots, FRAMES, [hand, cam], [FRAMES[1], None])
+    assert res.model_rank == res.complete_count == tree.complete_count() == 4 * 11 + 6 * 2
+    assert res.analysis.gauges == ()
+    held = measure_frame(truth, FRAMES[0], sample_joints(robots[0], 100, rng), rng, 0.0)
+    err = {k: np.sqrt(np.mean(np.sum((m.chain(FRAMES[0]).fk(held.q)[:, :3, 3] - held.position) ** 2, axis=1)))
+           for k, m in (("before", res.before), ("after", res.tree))}
+    assert err["before"] > 0.3 and err["after"] < 0.05, err
