@@ -185,6 +185,12 @@ def _relative_block(table: Table, robots: dict, order: list[str], sensor: str, t
     """A relative-pose file's block: both chains' joints of each row as tree rows (one per frame)."""
     tree_joints = list(dict.fromkeys(j for f in order for j in robots[f].joint_names))
     every = set(tree_joints)
+    have = {re.split(r"\s*[\[(]", h.strip(), maxsplit=1)[0].lower() for h in table.header}
+    missing = [j for f in (sensor, target) for j in robots[f].joint_names if f"q_{j}".lower() not in have]
+    if missing:
+        raise KincalInputError(f"missing column q_{missing[0]}: a relative-pose file names each joint of both chains "
+                               f"({sensor} and {target}) by its URDF name", file=table.file, row=table.header_line,
+                               hint="name the joint columns q_<joint>, one per joint, shared joints once")
     Q = None
     for f in (sensor, target):
         m = _chain_measurements(table, robots[f], every, angle_unit)

@@ -203,6 +203,7 @@ BAD_FILES = {
     "tree-cam.csv": "q_jt,q_jl,q_jr,x,y,z,qw,qx,qy,qz\n" + "".join(f"{k},{2 * k},{-k},0,-400,{k},1,0,0,0\n"
                                                                   for k in range(10)),
     "tree-cam-no-z.csv": "q_jt,q_jl,q_jr,x,y\n" + "".join(f"{k},{2 * k},{-k},0,-400\n" for k in range(10)),
+    "tree-cam-q1.csv": "q1,q2,x,y,z\n" + "".join(f"{k},{2 * k},0,-400,{k}\n" for k in range(10)),
     # a track measurement file whose track column is labelled in degrees
     "track-meas-deg.csv": ("q1 [deg],q2,q3,q4,q5,q6,q7,x,y,z\n"
                            + "".join(f"{15 + k},0,10,20,0,30,0,{2000 + k},100,900\n" for k in range(40))),

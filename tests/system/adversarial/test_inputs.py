@@ -89,6 +89,9 @@ INPUT_CASES = [
                                                         "--frame-of", "tree-cam-no-z.csv=r1", "--sensor-frame",
                                                         "tree-cam-no-z.csv=l1", "-o", "t.json"), 2,
          "tree-cam-no-z.csv"),
+    Case("calibrate:sensor-frame-positional-joints", ("calibrate", "tree-cam-q1.csv", "--robot", "tree.urdf",
+                                                      "--frame-of", "tree-cam-q1.csv=r1", "--sensor-frame",
+                                                      "tree-cam-q1.csv=l1", "-o", "t.json"), 2, "missing column q_jt"),
     # session 7: kincal view (issue 22)
     Case("view:unknown-file-type", ("view", "weld.mod", "-o", "v.html"), 2, "weld.mod: unknown file type '.mod'"),
     Case("view:measurements-without-robot", ("view", "meas.csv", "-o", "v.html"), 2, "meas.csv: a measurement file"),
