@@ -252,3 +252,48 @@ def test_wrong_level_or_names_are_one_error_line(argv, fragment, simulated, tmp_
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert code == 2 and len(lines) == 1 and fragment in " ".join(err.split()), err
     assert "fold" not in err and not (tmp_path / "c.json").exists()
+
+
+@pytest.mark.parametrize("fix", ["u4.w2", "u5.w1"])
+def test_a_fixed_coordinate_the_qr_substitutes_keeps_a_determined_covariance(fix):
+    """--fix of a member of a redundant group: the QR at the nominal keeps a substitute (u1.w2 for
+    u4.w2 on the TX60) that the fitted geometry cannot determine — the fit's σ were 1e5 mm. The free
+    set is then held to what the fitted model determines, and the covariance is the inverse normal
+    matrix of that free set, matching the spread of fits over noise draws."""
+    from kincal.calibration.identify import Weights, _normal_equations, analyze, get_error_model, levenberg_marquardt
+    from kincal.sim.simulate import simulate_sets
+
+    robot = load_robot("staubli-tx60")
+    (meas, _), _ = simulate_sets(robot, [50, 10], seed=1)
+    plain = calibrate(robot, meas, "zrm-mdh")
+    res = calibrate(robot, meas, "zrm-mdh", fixed={fix})
+    m = robot.model_measurements(meas)
+    w = Weights.from_measurements(m)
+    fit = res.fit
+    assert fix not in fit.free
+    assert set(res.analysis.kept) == set(fit.free)
+    assert set(res.analysis.redundant) >= set(plain.analysis.redundant) - set(fit.free)  # the lost substitute too
+    # every free coordinate is determined at the fitted model
+    assert set(analyze(fit.model, m, w, "pose", free=set(fit.free)).kept) == set(fit.free)
+    ref = dict(zip(plain.fit.free, plain.fit.std))
+    assert max(s / ref[n] for n, s in zip(fit.free, fit.std) if n in ref) < 20  # was 2.5e7 (u4.w2), 4e7 (u5.w1)
+    # the covariance is σ0² (JᵀJ)⁻¹ of the free set at the fit
+    names = fit.model.error_names
+    cols = np.array([names.index(n) for n in fit.free])
+    JtJ, _ = _normal_equations(fit.model, m, w, get_error_model("pose", m), cols, np.ones(m.n_poses), None)
+    C = fit.sigma0 ** 2 * np.linalg.inv(JtJ)
+    np.testing.assert_allclose(np.sqrt(np.diag(C)), fit.std, rtol=1e-6)
+    # and the spread of refits of the same free set over noise draws about the fitted model
+    rng = np.random.default_rng(0)
+    T = fit.model.fk(m.q)
+    deltas = []
+    for _ in range(12):
+        pos = T[:, :3, 3] + rng.normal(0.0, w.sigma_p[:, None], (m.n_poses, 3))
+        rot = np.stack([R @ exp_so3(rng.normal(0.0, s, 3)) for R, s in zip(T[:, :3, :3], w.sigma_r)])
+        noisy = Measurements(q=m.q, position=pos, quaternion=matrix_to_quat(rot), sigma_p=m.sigma_p,
+                             sigma_r=m.sigma_r)
+        deltas.append(levenberg_marquardt(res.before, noisy, fit.free, w, "pose").delta)
+    spread = np.std(deltas, axis=0, ddof=1)
+    std = fit.std / fit.sigma0  # the draws have the stated noise (σ0 = 1)
+    assert np.median(spread / std) == pytest.approx(1.0, abs=0.35)
+    assert np.max(spread / std) < 3.0

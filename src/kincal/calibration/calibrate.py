@@ -239,6 +239,8 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
     # (their free set has no base/tool coordinates), as the paper set its base up in the tracker software.
     fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss,
                               prior=prior)
+    fit, analysis = _hold_lost_substitutes(before, meas, fit, analysis, weights, error_model, rank_tol, priority, prior,
+                                           max_iter, loss)
     elimination = None
     for t in terms:
         refine = JOINT_ERROR_REGISTRY[t.kind].refine
@@ -285,6 +287,36 @@ def calibrate(robot: Robot, meas: Measurements, method: str = "zrm", error_model
             if kind.warnings is not None:
                 res.warnings.extend(kind.warnings(choice))
     return res
+
+
+def _hold_lost_substitutes(before, meas, fit, analysis, weights, error_model, rank_tol, priority, prior,
+                           max_iter, loss, rounds: int = 3):
+    """The fit again without the coordinates its QR kept at the start but the fitted model cannot determine.
+
+    The QR decides the free set at the starting model. A coordinate it takes in place of a fixed one
+    (``--fix`` of a member of a redundant group: the group's last member is then kept) is independent
+    there only by the nominal's special structure when the fitted geometry no longer has it; the
+    fit's normal matrix is then singular along that direction and its covariance meaningless
+    (σ of 1e5 mm on a TX60 with ``--fix u4.w2``). So the rank analysis is repeated at the fitted
+    model on the kept set; coordinates it finds redundant are held at their start values (they are
+    recorded as redundant) and the fit is repeated, until the fitted model determines every free
+    coordinate (at most ``rounds`` times). A fit whose free set stays determined is returned as is.
+    """
+    lost: set[str] = set()
+    for _ in range(rounds):
+        again = analyze(fit.model, meas, weights, error_model, free=set(analysis.kept), rank_tol=rank_tol,
+                        priority=priority, prior=prior)
+        gone = [n for n in analysis.kept if n not in set(again.kept)]
+        if not gone:
+            break
+        lost |= set(gone)
+        new = analyze(before, meas, weights, error_model, free=set(analysis.kept) - lost, rank_tol=rank_tol,
+                      priority=priority, prior=prior)
+        held = tuple(n for n in analysis.names if n not in set(new.names))  # the earlier redundant and the lost
+        analysis = replace(new, names=new.names + held, redundant=new.redundant + held)
+        fit = levenberg_marquardt(before, meas, analysis.kept, weights, error_model, max_iter=max_iter, loss=loss,
+                                  prior=prior)
+    return fit, analysis
 
 
 def check_coordinates(robot: Robot, method: str = "zrm", level: str = DEFAULT_LEVEL, fixed=None, free=None,
