@@ -82,6 +82,21 @@ def test_i_optimal_exchange_is_a_local_optimum(blocks):
             assert trace([c if i == r else i for i in idx]) >= best - 1e-9
 
 
+@pytest.mark.parametrize("seed, n", [(113, 4), (233, 3)])
+def test_i_optimal_exchange_keeps_its_best_design(seed, n):
+    """The determinant exchange before the I exchange can leave a design worse in I than the greedy
+    start (these two random pools did: −0.1668 → −0.1709, −9.89 → −10.57); the best design seen is kept."""
+    rng = np.random.default_rng(seed)
+    assert int(rng.integers(3, 8)) == n  # the draw that made the pool
+    A = rng.standard_normal((40, 3, 6)) * rng.uniform(0.1, 3, (1, 1, 6))
+    W = np.cov(rng.standard_normal((50, 6)), rowvar=False) + np.eye(6) * 0.1
+    idx, info = select_poses(A, n, "I", weight=W)
+    assert info["final"] >= info["greedy"] - 1e-12 * abs(info["greedy"])
+    sel = A[idx].reshape(-1, 6)
+    assert -info["final"] == pytest.approx(np.trace(W @ np.linalg.inv(sel.T @ sel)), rel=1e-9)
+    assert len(set(idx.tolist())) == n
+
+
 def test_i_optimal_bound_brackets_the_relaxed_optimum(blocks):
     from scipy.optimize import minimize
 

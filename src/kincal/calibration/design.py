@@ -119,7 +119,8 @@ def select_poses(blocks: np.ndarray, n: int, criterion: str = "O1", max_exchange
     criterion : {"O1", "D", "O3", "O4", "I", "MSE"}
         ``I``: minimise ``trace(W M⁻¹)`` (I-optimality: the mean prediction variance over the
         configurations ``W`` averages), by the same DETMAX exchange from the D-optimal design, the
-        trace change of adding / removing a pose by the Woodbury identity. ``MSE``: minimise that
+        trace change of adding / removing a pose by the Woodbury identity; the design returned is the
+        best seen (the greedy start, the determinant-exchanged one or an I exchange step). ``MSE``: minimise that
         variance plus ``bias``'s mean squared bias, exchanging from the I-optimal design.
     weight : (m, m) array
         ``W`` for ``I`` and ``MSE``, e.g. the mean of ``A_iᵀA_i`` over the position rows of the candidates.
@@ -175,7 +176,7 @@ def select_poses(blocks: np.ndarray, n: int, criterion: str = "O1", max_exchange
     if np.linalg.matrix_rank(held) == m:
         design.ridge = 0.0
         design.refresh()
-    greedy = _value(design, criterion, weight)
+    greedy, greedy_idx = _value(design, criterion, weight), list(design.idx)
     max_exchanges = 10 * n if max_exchanges is None else max_exchanges
     steps = 0
     # DETMAX on the determinant: add the best candidate, drop the cheapest design pose.
@@ -210,6 +211,10 @@ def select_poses(blocks: np.ndarray, n: int, criterion: str = "O1", max_exchange
         design.refresh()
         eye = np.eye(k)
         A2 = A.reshape(-1, m)
+        # The determinant exchange before (and a step's rounding) can leave a design worse in I than the
+        # greedy start: the best design seen is kept.
+        best_idx, best_val = (list(design.idx), _value(design, criterion, weight))
+        best_idx, best_val = (greedy_idx, greedy) if greedy > best_val else (best_idx, best_val)
         for _ in range(max_exchanges):
             # trace(W M⁻¹) falls by trace((I + G_c)⁻¹ A_c B A_cᵀ) on adding c, B = M⁻¹ W M⁻¹.
             B = design.Minv @ weight @ design.Minv
@@ -225,10 +230,14 @@ def select_poses(blocks: np.ndarray, n: int, criterion: str = "O1", max_exchange
             r = int(rows[int(np.argmin(rise))])
             design.remove(r)
             steps += 1
-            if r == c:
-                break
             if steps % 25 == 0:
                 design.refresh()
+            if (v := _value(design, criterion, weight)) > best_val:
+                best_idx, best_val = list(design.idx), v
+            if r == c:
+                break
+        if best_idx != design.idx:
+            design.idx = best_idx
     design.refresh()
     final = _value(design, criterion, weight)
     return np.array(design.idx, dtype=int), {"greedy": greedy, "final": final, "exchanges": steps}
