@@ -69,7 +69,8 @@ SETS = {
         "train": "qualisys_2021-11-30_static_postures.csv", "val": "qualisys_2021-11-26_static_postures.csv",
         "joints": ["torso_lift_joint"] + [f"arm_{i}_joint" for i in range(1, 8)],
         "prismatic": {"torso_lift_joint"}, "pose": False,
-        "authors": "registration 4.87, joint_offset 4.23, full_params 3.68 (their protocol v1 table)",
+        "authors": "registration 4.87, joint_offset 4.23, full_params 3.07 (31 parameters; their protocol v1 "
+                   "table, 3.68 before figaroh-plus#110)",
     },
     "talos": {
         "urdf": "talos_full_v2.urdf", "chain": "base_link:gripper_left_base_link",
