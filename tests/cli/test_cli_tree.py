@@ -72,6 +72,15 @@ def test_two_arm_files_fit_as_one_tree(files, capsys):
     assert raw[ARMS[0]]["options"]["tree"]["frame"] == ARMS[0]
     a, b = (cals[f].identified_model for f in ARMS)
     assert np.abs(a.axis[:2] - b.axis[:2]).max() < 1e-9 and np.abs(a.point[:2] - b.point[:2]).max() < 1e-6
+    # kincal show reads the tree; a command that takes one chain's CAL.json names the frames' files instead
+    code, out, err = _run(["show", d / "tree.json"], capsys)
+    assert code == 0, err
+    assert "rank 70 of the tree's complete-model count 70" in out and str(d / f"tree.{ARMS[1]}.json") in out
+    shown = [ln.split("\t") for ln in out.splitlines() if ln.startswith("S2.t1\t")]
+    assert shown and shown[0][1] == ", ".join(ARMS) and shown[0][2] == "identified"
+    code, out, err = _run(["fk", d / "tree.json", d / "left.csv", "-o", d / "p.csv"], capsys)
+    assert code == 2 and f"give one frame's file: {d / f'tree.{ARMS[0]}.json'} or" in err, err
+    assert not (d / "p.csv").exists()
     # the same rows given as one file with a frame column: the same fit
     code, out, err = _run(["calibrate", d / "both.csv", "--robot", URDF, "-o", d / "tree2.json"], capsys)
     assert code == 0, err

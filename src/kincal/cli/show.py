@@ -58,6 +58,14 @@ def show_cmd(robot, chain):
     """Show ROBOT's parameter table in its own convention (built-in name, robot file, URDF or CAL.json)."""
     import numpy as np
 
+    from ..io.calfile import tree_summary_if_file
+
+    tree = None if chain is not None else tree_summary_if_file(robot)
+    if tree is not None:  # a kinematic tree's OUT.json: the tree itself (its frames' files are CAL.json)
+        from .tree import show_tree
+
+        show_tree(tree, robot)
+        return
     r, cal = load_any_model(robot, chain)
     undetermined = ()
     if cal is not None:
@@ -66,6 +74,11 @@ def show_cmd(robot, chain):
                       f"(nominal {cal.nominal_robot.model.convention}); table in the robot's base frame, "
                       "tool = flange_T_target (the measured target)")
         opts = cal.data["options"]
+        if isinstance(opts.get("tree"), dict):  # one frame of a kinematic tree's fit (calibrate --frame-of)
+            tr = opts["tree"]
+            console.print(f"frame {tr.get('frame')} of a kinematic tree's calibration (frames "
+                          f"{', '.join(map(str, tr.get('frames', [])))}; rank {tr.get('rank')} of the tree's "
+                          f"complete-model count {tr.get('complete_count')})", highlight=False, markup=False)
         level = opts.get("level", "geometric")  # files before levels: the complete model
         console.print(f"calibration level: {level}" + (f"; --fix {', '.join(opts['fixed'])}" if opts["fixed"] else "")
                       + (f"; --free {', '.join(opts['free'])}" if opts.get("free") else ""), highlight=False,

@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import KincalInputError
 from .common import Table, console, say
 
-__all__ = ["frame_files", "calibrate_tree_cmd", "tree_outputs"]
+__all__ = ["frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
 
 
 def frame_files(robot: str | None, paths, frame_of) -> bool:
@@ -47,7 +47,7 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
     """Read, fit, print and stage the outputs of a tree calibration; returns the ``(path, "wrote …")`` lines."""
     from ..calibration.tree import calibrate_tree
     from ..fileio import atomic_write_text
-    from ..io.calfile import save_calibration
+    from ..io.calfile import TREE_KIND, save_calibration
     from ..io.tree_files import parse_frame_of, read_tree_data
     from ..io.urdf import is_urdf_spec
 
@@ -69,7 +69,7 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
                          validation_sources=held.sources if held else None)
     _print(res, robot)
     summary = res.summary()
-    summary["kind"] = "kincal-tree"
+    summary["kind"] = TREE_KIND
     summary["urdf"] = str(robot)
     summary["calibrations"] = tree_outputs(output, data.frames)
     atomic_write_text(main, json.dumps(summary, indent=1, default=float) + "\n")
@@ -114,3 +114,36 @@ def _print(res, robot) -> None:
                            str(v["observations"]) if j == 0 else "", u, f"{v['error_before'][u]:.4g}",
                            f"{v['error_after'][u]:.4g}")
         console.print(tv)
+
+
+def show_tree(d: dict, source: str) -> None:
+    """``kincal show OUT.json`` of a tree (:func:`kincal.io.calfile.load_tree_summary`): its frames and their
+    CAL.json files, the rank against the complete-model count, the fit, each file's part, every coordinate."""
+    import numpy as np
+
+    from ..io.calfile._tree import tree_frame_files
+
+    say(f"kinematic tree calibration of {d.get('urdf', '?')}: {len(d['frames'])} frames, {d['unknowns']} "
+        f"coordinates ({len(d['shared'])} shared by several frames)", markup=False)
+    say(f"rank {d['rank']} of the tree's complete-model count {d['complete_count']} (4 per revolute, 2 per "
+        "prismatic joint, each once; 6 per frame, 3 fewer seen by position only)", markup=False)
+    fit = d["fit"]
+    say(f"fit: cost {fit['cost_initial']:.4g} → {fit['cost']:.4g}, σ0 = {fit['sigma0']:.3f}"
+        + ("" if fit.get("converged", True) else " (not converged)"), markup=False)
+    tf = Table("frame", "CAL.json (export, fk, compensate take it)", title="frames")
+    for f, p in tree_frame_files(d, source).items():
+        tf.add_row(f, p)
+    console.print(tf)
+    if d.get("blocks"):
+        tb = Table("frame", "file", "instrument", "observations", title="data files")
+        for b in d["blocks"]:
+            tb.add_row(str(b.get("frame", "")), str(b.get("file") or ""), str(b.get("instrument", "")),
+                       str(b.get("observations", "")))
+        console.print(tb)
+    t = Table("coordinate", "frames", "status", "change", "σ", "unit",
+              title="the tree's coordinates (shared ones once; angles in deg)")
+    for r in d["parameters"]:
+        scale, unit = (np.rad2deg(1.0), "deg") if r["unit"] == "rad" else (1.0, r["unit"])
+        t.add_row(r["name"], ", ".join(r["frames"]), r["status"], f"{r['change'] * scale:+.6f}",
+                  "—" if r["std"] is None else f"{r['std'] * scale:.2g}", unit)
+    console.print(t)

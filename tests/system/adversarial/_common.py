@@ -199,6 +199,9 @@ BAD_FILES = {
                   "<joint name='jr' type='revolute'><parent link='torso'/><child link='r1'/>"
                   "<origin xyz='0 -0.2 0.5'/><axis xyz='0 1 0'/><limit lower='-1' upper='1'/></joint></robot>"),
     "tree-left.csv": "q_jt,q_jl,x,y,z\n" + "".join(f"{k},{2 * k},0,{200 + k},500\n" for k in range(10)),
+    # a tree's OUT.json (calibrate --frame-of) where one chain's CAL.json is expected
+    "tree-out.json": ('{"kind": "kincal-tree", "frames": ["l1", "r1"], "calibrations": {"l1": "tree-out.l1.json", '
+                      '"r1": "tree-out.r1.json"}, "shared": [], "rank": 0, "complete_count": 16, "unknowns": 0}\n'),
     # a track measurement file whose track column is labelled in degrees
     "track-meas-deg.csv": ("q1 [deg],q2,q3,q4,q5,q6,q7,x,y,z\n"
                            + "".join(f"{15 + k},0,10,20,0,30,0,{2000 + k},100,900\n" for k in range(40))),

@@ -75,6 +75,16 @@ INPUT_CASES = [
                                              "meas.csv=l1", "-o", "t.json"), 2, "--robot"),
     Case("calibrate:tree-file-without-frame", ("calibrate", "tree-left.csv", "meas.csv", "--robot", "tree.urdf",
                                                "--frame-of", "tree-left.csv=l1", "-o", "t.json"), 2, "meas.csv"),
+    # session 8: a tree's OUT.json given where one frame's CAL.json is expected (the one CAL.json reader says so)
+    *[Case(f"{argv[0]}:tree-out-not-a-cal", argv, 2, "tree-out.json: a kinematic tree's calibration (frames l1, r1), "
+           "not one chain's CAL.json — give one frame's file: tree-out.l1.json or tree-out.r1.json")
+      for argv in (("fk", "tree-out.json", "joints.csv", "-o", "p.csv"),
+                   ("compensate", "tree-out.json", "joints.csv", "-o", "j.csv"),
+                   ("predict", "tree-out.json", "joints.csv", "-o", "p.csv"),
+                   ("export", "tree-out.json", "--format", "urdf", "-o", "o.urdf"),
+                   ("check", "tree-out.json", "meas.csv"),
+                   ("calibrate", "meas.csv", "--robot", "tree-out.json", "-o", "c.json"))],
+    Case("show:tree-out-damaged", ("show", "tree-out.json"), 2, "tree-out.json, key fit: missing"),
     # session 7: kincal view (issue 22)
     Case("view:unknown-file-type", ("view", "weld.mod", "-o", "v.html"), 2, "weld.mod: unknown file type '.mod'"),
     Case("view:measurements-without-robot", ("view", "meas.csv", "-o", "v.html"), 2, "meas.csv: a measurement file"),

@@ -26,14 +26,17 @@ from ._read import (
     calibration_if_file,
     is_calibration_file,
     load_calibration,
+    load_tree_summary,
     looks_like_calibration,
+    tree_summary_if_file,
 )
+from ._tree import TREE_KIND
 from ._write import calibration_to_dict, save_calibration, summarize_statistics
 
 __all__ = [
     "FORMAT", "GEOMETRY_LIMIT", "MAX_BYTES", "MAX_OUTLIER_LINES",
     "as_calibration", "calibration_from_dict", "calibration_to_dict", "convert_calibration",
-    "calibration_if_file", "is_calibration_file", "load_calibration", "looks_like_calibration", "save_calibration",
-    "save_converted_calibration", "summarize_statistics",
+    "calibration_if_file", "is_calibration_file", "load_calibration", "load_tree_summary", "looks_like_calibration",
+    "save_calibration", "save_converted_calibration", "summarize_statistics", "tree_summary_if_file", "TREE_KIND",
 ]
 

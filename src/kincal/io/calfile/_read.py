@@ -30,10 +30,11 @@ from ._blocks import (
 from ._check import _Check, _kind
 from ._model import _TOL_MM, _TOL_RAD, FORMAT, Calibration
 from ._selection import check_model_selection
+from ._tree import is_tree_document, tree_refusal, tree_summary_from_dict
 from ._world import world_from_block
 
 __all__ = ["as_calibration", "calibration_from_dict", "calibration_if_file", "is_calibration_file", "load_calibration",
-           "looks_like_calibration"]
+           "load_tree_summary", "looks_like_calibration", "tree_summary_if_file"]
 
 
 def as_calibration(calibration) -> Calibration:
@@ -75,6 +76,8 @@ def calibration_from_dict(d, source: str = "<CAL.json>") -> Calibration:
     from ...calibration.calibrate import METHODS
 
     c = _Check(source)
+    if is_tree_document(d):  # a tree's OUT.json where one chain's CAL.json is expected: name the frames' files
+        raise tree_refusal(d, source)
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         c.fail("format" if isinstance(d, dict) else None, f"not a kincal calibration file (format {FORMAT})",
                hint="pass a CAL.json written by kincal calibrate")
@@ -322,6 +325,27 @@ def load_calibration(path: str | Path) -> Calibration:
     return calibration_from_dict(_parse(Path(path), str(path)), str(path))
 
 
+def load_tree_summary(path: str | Path) -> dict:
+    """Read and check a kinematic tree's ``OUT.json`` (``kincal calibrate --frame-of``; ``kincal show`` shows it).
+
+    Raises
+    ------
+    KincalInputError
+        The file is missing, not JSON, or not a tree's (the key is named).
+    """
+    return tree_summary_from_dict(_parse(Path(path), str(path)), str(path))
+
+
+def tree_summary_if_file(path: str | Path) -> dict | None:
+    """The checked tree of ``path`` when it is a kinematic tree's OUT.json (:func:`load_tree_summary`), else None."""
+    found = _sniff(path)
+    if found is None or not is_tree_document(found[0]):
+        return None
+    if found[1] is not None:
+        raise _duplicate_key(str(path), found[1])
+    return tree_summary_from_dict(found[0], str(path))
+
+
 def looks_like_calibration(data) -> bool:
     """Whether a parsed file is meant as a CAL.json (its format, or its signature keys if the format was lost)."""
     return isinstance(data, dict) and (str(data.get("format", "")).startswith("kincal-calibration/")
@@ -347,7 +371,8 @@ def calibration_if_file(path: str | Path) -> Calibration | None:
 
 
 def is_calibration_file(path: str | Path) -> bool:
-    """Whether ``path`` is an existing ``.json`` file in the CAL.json format (its ``format`` key).
+    """Whether ``path`` is an existing ``.json`` file in the CAL.json format (its ``format`` key), or a
+    kinematic tree's OUT.json (which loading refuses in one line naming the frames' CAL.json files).
 
     Never raises: anything unreadable is "not a calibration" (the robot-file reader then says why).
     """
@@ -364,6 +389,7 @@ def _sniff(path: str | Path):
         d, twice = json_loads(p.read_bytes().decode("utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
-    return (d, twice) if isinstance(d, dict) and d.get("format") == FORMAT else None
+    # A tree's OUT.json too: the CAL.json reader then refuses it in one line naming the frames' files.
+    return (d, twice) if isinstance(d, dict) and (d.get("format") == FORMAT or is_tree_document(d)) else None
 
 
