@@ -87,3 +87,42 @@ def test_chains_that_are_not_one_tree_are_refused(tree, robots):
         TreeModel(tree.chains[:2], (FRAMES[0], FRAMES[0]), tree.joints[:2])
     with pytest.raises(ValueError, match="last column"):
         tree.fk(np.c_[np.zeros((1, tree.n_joints)), [3.0]])
+
+
+def test_joint_zeros_are_shared_and_fold_into_the_lines_exactly(tree, robots):
+    """``zero.<joint>``: one per tree joint, held by the chains through it; the arm stands at q + zeros, and
+    :meth:`TreeModel.folded` moves the later lines and M so that every chain stands there without zeros."""
+    rng = np.random.default_rng(3)
+    zeros = rng.normal(0, 0.02, tree.n_joints)
+    z = tree.with_zeros(zeros)
+    assert z.error_names[:len(tree.error_names)] == tree.error_names
+    assert z.error_names[len(tree.error_names):] == tuple(f"zero.{j}" for j in tree.tree_joints)
+    assert z.holders("zero.torso_2_joint") == FRAMES and z.holders("zero.arm_left_3_joint") == ("hand_left_link",)
+    assert "zero.torso_1_joint" in z.shared and "zero.arm_left_3_joint" not in z.shared
+    folded = z.folded()
+    assert folded.zeros is None and folded.error_names == tree.error_names
+    for c, r in enumerate(robots):
+        q = rng.uniform(-1, 1, (10, r.n_joints))
+        rows = tree.tree_q(c, q)
+        shifted = r.model.fk(q + zeros[[tree.tree_joints.index(j) for j in r.joint_names]])
+        assert np.abs(z.fk(rows) - shifted).max() < 1e-9  # the arm at q + zeros
+        assert np.abs(folded.fk(rows) - shifted).max() < 1e-9  # folded: the same, exactly
+    for m in folded.chains[1:]:  # the torso stays one geometry
+        assert np.abs(m.axis[:2] - folded.chains[0].axis[:2]).max() < 1e-15
+
+
+def test_joint_zero_columns_are_the_global_steps(tree, robots):
+    rng = np.random.default_rng(4)
+    z = tree.with_zeros(rng.normal(0, 0.01, tree.n_joints))
+    q = np.concatenate([tree.tree_q(c, rng.uniform(-1, 1, (4, r.n_joints))) for c, r in enumerate(robots)])
+    names = ["zero.torso_1_joint", "zero.arm_right_4_joint", "zero.head_2_joint", "S2.r1"]
+    cols = [z.error_names.index(n) for n in names]
+    Jp, Jr = z.jacobian_rows(q, cols)
+    h = 1e-6
+    for j, g in enumerate(cols):
+        d = np.zeros(len(z.error_names))
+        d[g] = h
+        fd = (z.retract(d).fk(q)[:, :3, 3] - z.retract(-d).fk(q)[:, :3, 3]) / (2 * h)
+        assert np.abs(fd - Jp[:, :, j]).max() < 1e-6 * max(np.abs(Jp[:, :, j]).max(), 1.0), names[j]
+    right = names.index("zero.arm_right_4_joint")
+    assert np.all(Jp[q[:, -1] != 1, :, right] == 0) and np.abs(Jp[q[:, -1] == 1, :, right]).max() > 1.0

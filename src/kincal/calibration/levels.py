@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
+from ..kinematics.tree import ZERO_PREFIX
 from ..registry import Registry
 
 __all__ = ["AUTO", "DEFAULT_LEVEL", "LEVELS", "LEVEL_REGISTRY", "Level", "ROLES", "ZERO_CONVENTIONS", "check_names",
@@ -86,8 +87,8 @@ _INDEXED = re.compile(r"([a-z]+)(\d+)$")
 def coordinate_roles(model: KinematicModel) -> dict[str, str]:
     """The role (of :data:`ROLES`) of each of ``model``'s error coordinates, in their order.
 
-    ``base.*`` / ``tool.*``: ``rig``; in the DH family ``theta{i}`` of a revolute joint and
-    ``d{i}`` of a prismatic one: ``zero``; the coordinates of a
+    ``base.*`` / ``tool.*``: ``rig``; a kinematic tree's ``zero.<joint>``: ``zero``; in the DH family
+    ``theta{i}`` of a revolute joint and ``d{i}`` of a prismatic one: ``zero``; the coordinates of a
     :class:`~kincal.calibration.joint_errors.JointErrorModel`'s terms: ``joint-error``; the rest
     (link lengths, twists, axis directions, ZRM's ``b``, POE's twists and ``M``): ``geometry``.
     """
@@ -101,6 +102,8 @@ def coordinate_roles(model: KinematicModel) -> dict[str, str]:
             role = "joint-error"
         elif name.startswith(("base.", "tool.")):
             role = "rig"
+        elif name.startswith(ZERO_PREFIX):  # a kinematic tree's joint zero (kinematics.tree.TreeModel)
+            role = "zero"
         elif zeros and (m := _INDEXED.fullmatch(name)) and 1 <= int(m.group(2)) <= len(jt):
             kind = jt[int(m.group(2)) - 1]
             if (m.group(1), kind) in (("theta", "R"), ("d", "P")):

@@ -55,7 +55,7 @@ from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, analyze_stack, fit_stack, predicted_frames
 
 __all__ = ["calibrate_observations", "block_contribution", "validate_block", "matching_block",
-           "block_residuals", "residual_rows_table", "BASE_NOT_DETERMINED"]
+           "block_residuals", "residual_rows_table", "observation_warnings", "BASE_NOT_DETERMINED"]
 
 #: ``options["frame"]`` of a calibration whose instruments do not determine the robot's base frame.
 BASE_NOT_DETERMINED = "instrument world, base frame not determined"
@@ -195,12 +195,15 @@ def block_residuals(res: Calibration, blocks: Sequence[Observations], validation
 
 
 def residual_rows_table(res: Calibration, blocks: Sequence[Observations], validation: Sequence[Observations] = (),
-                        sources: Sequence[str] | None = None, validation_sources: Sequence[str] | None = None) -> dict:
+                        sources: Sequence[str] | None = None, validation_sources: Sequence[str] | None = None,
+                        block_columns: dict | None = None) -> dict:
     """:func:`block_residuals` as the columns of one long table (``calibrate --residuals``): one line per
-    residual row — ``set``, ``file``, ``instrument``, ``observation`` (its index in the block), ``row``
-    (within the observation), ``unit`` (mm, px; mrad for a tracker's rotation rows), ``sigma``,
-    ``before``, ``after`` (measured − predicted)."""
-    names = ("set", "file", "instrument", "observation", "row", "unit", "sigma", "before", "after")
+    residual row — ``set``, ``file``, then the ``block_columns`` (name → one value per block, the
+    calibration blocks then the held-out ones: a tree's ``frame``), ``instrument``, ``observation``
+    (its index in the block), ``row`` (within the observation), ``unit`` (mm, px; mrad for a tracker's
+    rotation rows), ``sigma``, ``before``, ``after`` (measured − predicted)."""
+    extra = dict(block_columns or {})
+    names = ("set", "file", *extra, "instrument", "observation", "row", "unit", "sigma", "before", "after")
     out = {k: [] for k in names}
     n_cal = len(blocks)
     for j, b in enumerate(block_residuals(res, blocks, validation)):
@@ -208,6 +211,8 @@ def residual_rows_table(res: Calibration, blocks: Sequence[Observations], valida
         N, k = b["before"].shape
         scale = np.array([1e3 if u == "rad" else 1.0 for u in b["units"]])
         units = ["mrad" if u == "rad" else u for u in b["units"]]
+        for key, values in extra.items():
+            out[key] += [values[j]] * (N * k)
         for i in range(N):
             for r in range(k):
                 for key, v in (("set", b["set"]), ("file", file or ""), ("instrument", b["instrument"]),
@@ -399,7 +404,7 @@ def calibrate_observations(robot: Robot, blocks: Sequence[Observations], method:
                       "input_file": files[0] if files else None, "input_files": files,
                       "input_sha256": [file_sha256(f) if Path(f).exists() else None for f in files],
                       "robot": robot.name}
-    res.warnings = _warnings(res)
+    res.warnings = observation_warnings(res)
     return res
 
 
@@ -413,7 +418,10 @@ def _failing_block(model, blocks) -> int:
     return 0
 
 
-def _warnings(res: Calibration) -> list[QualityWarning]:
+def observation_warnings(res) -> list[QualityWarning]:
+    """The fit-quality warnings of a stacked fit: it did not converge, a block misses the calibrated arm by
+    more than :data:`BLOCK_SIGMA0_LIMIT` times its stated σ. ``res``: anything with ``fit`` and
+    ``instruments`` (:func:`block_contribution`'s), a :class:`Calibration` or a tree's result."""
     out = []
     if not res.fit.converged:
         out.append(QualityWarning("not-converged", f"the fit did not converge ({res.fit.message})"))

@@ -32,17 +32,25 @@ from ..errors import KincalInputError
 from ..fileio import file_sha256
 from ..instruments.base import Observations
 from ..kinematics.transforms import inv_T
-from ..kinematics.tree import TreeModel
+from ..kinematics.tree import ZERO_PREFIX, TreeModel
 from ..robots import Robot
-from .calibrate import _free_set, starting_model
+from .calibrate import starting_model
 from .identify import FitResult, Identifiability, Weights, fit_rig
 from .joint_errors import JOINT_ERROR_REGISTRY
-from .methods import METHOD_REGISTRY
-from .observe import BASE_NOT_DETERMINED, block_contribution, matching_block, validate_block
+from .levels import AUTO, DEFAULT_LEVEL, LEVELS, identification_convention, level_fixed
+from .observe import (
+    BASE_NOT_DETERMINED,
+    block_contribution,
+    matching_block,
+    observation_warnings,
+    residual_rows_table,
+    validate_block,
+)
 from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, analyze_stack, fit_stack
 
-__all__ = ["TreeCalibration", "tree_of", "calibrate_tree", "TREE_METHOD"]
+__all__ = ["TreeCalibration", "tree_of", "calibrate_tree", "tree_free", "tree_needs_zeros", "zero_table",
+           "TREE_METHOD"]
 
 #: The convention of a tree's chains (a POE coordinate moves its own joint only, so joints are shared exactly).
 TREE_METHOD = "poe"
@@ -88,6 +96,14 @@ class TreeCalibration:
         Each block's contribution (:func:`~kincal.calibration.observe.block_contribution`) with its ``frame``.
     validation : list of dict
         Each held-out block's scores (:func:`~kincal.calibration.observe.validate_block`) with its ``frame``.
+    level : str
+        The calibration level (:func:`tree_free`).
+    stack_fits : (StackFit, StackFit) or None
+        The stacked fits before (the nominal, rig frames fitted) and after: what the residuals are made of.
+    blocks, held : tuple of Observations
+        The calibration and held-out blocks, in tree rows (:meth:`TreeModel.tree_q`).
+    warnings : list of QualityWarning
+        The fit-quality warnings (:func:`~kincal.calibration.observe.observation_warnings`).
     """
 
     tree: TreeModel
@@ -100,6 +116,24 @@ class TreeCalibration:
     frames_of_blocks: list
     instruments: list = field(default_factory=list)
     validation: list = field(default_factory=list)
+    level: str = DEFAULT_LEVEL
+    stack_fits: tuple | None = None
+    blocks: tuple = ()
+    held: tuple = ()
+    warnings: list = field(default_factory=list)
+
+    @property
+    def instrument_validation(self) -> list:
+        """:attr:`validation` under the name a calibration from instruments gives it (the residual table reads it)."""
+        return self.validation
+
+    def residual_table(self) -> dict:
+        """Per-row residuals of every block, before and after, as the columns of one long table
+        (:func:`~kincal.calibration.observe.residual_rows_table` with a ``frame`` column: the frame, or
+        frames joined by ``+``, each block observes)."""
+        frames = [c["frame"] for c in self.instruments] + [v["frame"] for v in self.validation]
+        return residual_rows_table(self, self.blocks, self.held, [c["file"] for c in self.instruments],
+                                   [v["file"] for v in self.validation], block_columns={"frame": frames})
 
     @property
     def model_rank(self) -> int:
@@ -123,7 +157,7 @@ class TreeCalibration:
 
     def summary(self) -> dict:
         """JSON-ready: frames, files, rank and counts, and :meth:`table`."""
-        return {"frames": list(self.tree.frames), "shared": list(self.tree.shared),
+        return {"frames": list(self.tree.frames), "shared": list(self.tree.shared), "level": self.level,
                 "rank": self.model_rank, "complete_count": self.complete_count,
                 "unknowns": len(self.tree.error_names), "stack_rank": int(self.analysis.rank),
                 "gauges": list(self.analysis.gauges),
@@ -134,7 +168,17 @@ class TreeCalibration:
                             "rms_after": c["rms_after"]} for c in self.instruments],
                 "validation": [{"frame": v["frame"], "file": v["file"], "error_before": v["error_before"],
                                 "error_after": v["error_after"]} for v in self.validation],
-                "parameters": self.table()}
+                "parameters": self.table()} | ({"zeros": zero_table(self)} if self.tree.zeros is not None else {})
+
+
+def zero_table(res: TreeCalibration) -> dict[str, dict]:
+    """Joint → ``{"value", "std", "unit"}`` of the identified joint zeros (``--level joint-offsets``); empty without."""
+    t = res.tree
+    if t.zeros is None:
+        return {}
+    rows = {r["name"]: r for r in res.table()}
+    return {j: {"value": float(z), "std": rows[ZERO_PREFIX + j]["std"], "unit": rows[ZERO_PREFIX + j]["unit"]}
+            for j, z in zip(t.tree_joints, t.zeros)}
 
 
 def _start(tree: TreeModel, blocks: Sequence[Observations], frames: Sequence[int], max_iter: int) -> TreeModel:
@@ -152,9 +196,34 @@ def _start(tree: TreeModel, blocks: Sequence[Observations], frames: Sequence[int
     return tree
 
 
+def tree_free(tree: TreeModel, level: str = DEFAULT_LEVEL, fixed=(), free=()) -> set[str]:
+    """The global coordinates a tree fit at ``level`` identifies (before the QR): the level's roles
+    (:mod:`.levels`: rig frames; joint zeros, which the tree must carry; the lines and ``M``), minus
+    ``fixed`` (``--fix``), plus ``free`` (``--free``).
+
+    Raises
+    ------
+    KincalInputError
+        ``auto`` (it chooses by cross-validation over one tracker file's poses), an unknown level, a
+        name that is none of the tree's coordinates.
+    """
+    if level == AUTO:
+        raise KincalInputError("--level auto chooses the model by cross-validation over one tracker file's poses; "
+                               "a tree fit takes a level by name", key="--level",
+                               hint=f"use one of {', '.join(LEVELS)}")
+    return set(tree.error_names) - level_fixed(tree, level, set(fixed or ()), set(free or ()), "the tree")
+
+
+def tree_needs_zeros(level: str) -> bool:
+    """Whether a tree fit at ``level`` carries joint-zero coordinates (zeros but no other geometry: POE has
+    none, so the tree adds one per joint, :meth:`~kincal.kinematics.tree.TreeModel.with_zeros`)."""
+    return level != AUTO and identification_convention(level, TREE_METHOD) != TREE_METHOD
+
+
 def _chain_part(tree: TreeModel, c: int, analysis: Identifiability, sf: StackFit, w_rows) -> tuple:
-    """Chain ``c``'s analysis and fit, in its own coordinate names, from the tree's."""
-    chain = sf.model.chains[c]
+    """Chain ``c``'s analysis and fit, in its own coordinate names, from the tree's (its joint zeros, if
+    any, folded into its lines: :meth:`~kincal.kinematics.tree.TreeModel.folded`)."""
+    chain = sf.model.folded().chains[c]
     local = dict(zip((tree.error_names[i] for i in tree.index(c)), chain.error_names))
     kept = tuple(local[n] for n in analysis.kept if n in local)
     an = replace(analysis, names=tuple(local[n] for n in analysis.names if n in local), kept=kept,
@@ -201,7 +270,8 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
                    block_frames: Sequence[str], fixed: set[str] | None = None, loss: str = "linear",
                    rank_tol: float = 1e-7, max_iter: int = 100, sources: Sequence[str] | None = None,
                    validation: Sequence[Observations] = (), validation_frames: Sequence[str] = (),
-                   validation_sources: Sequence[str] | None = None) -> TreeCalibration:
+                   validation_sources: Sequence[str] | None = None, level: str = DEFAULT_LEVEL,
+                   free: set[str] | None = None) -> TreeCalibration:
     """Calibrate a tree of chains from observation blocks of any instruments (see the module docstring).
 
     Parameters
@@ -226,6 +296,12 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         Each block's file.
     validation, validation_frames, validation_sources
         Held-out blocks, the frame each observes, their files: each scored in its own quantity.
+    level : {"registration", "joint-offsets", "geometric"}, default "geometric"
+        What to identify, by role (:mod:`.levels`): the rig frames (base, each frame's tool); and the
+        joint zeros, one ``zero.<joint>`` per tree joint shared by the chains through it (each frame's
+        CAL.json has them folded into its lines, exactly); or the complete tree (:func:`tree_free`).
+    free : set of str, optional
+        Global coordinates to identify although ``level`` keeps them (``--free``).
 
     Raises
     ------
@@ -239,21 +315,16 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
     if len(block_frames) != len(blocks):
         raise ValueError(f"{len(blocks)} blocks but {len(block_frames)} frames")
     tree0 = tree_of(robots, frames)
+    if tree_needs_zeros(level):
+        tree0 = tree0.with_zeros(np.zeros(tree0.n_joints))
+    free_given = set(free or ())
+    free = tree_free(tree0, level, fixed, free_given)  # names checked before any fit
     tblocks = _check_blocks(tree0, blocks, block_frames, sources)
     held = _check_blocks(tree0, validation, validation_frames, validation_sources, "held-out")
     held_on = [_frames_of(tree0, b, f) for b, f in zip(tblocks, block_frames)]  # chains each block observes
     cidx = [h[0] for h in held_on]
     model0 = _start(tree0, blocks, cidx, max_iter)
-    spec = METHOD_REGISTRY[TREE_METHOD]
     names = model0.error_names
-    free = set(names) - set(fixed or ())
-    for c, m in enumerate(model0.chains):  # a chain's level keeps (none at 'geometric') stay kept everywhere
-        keep = _free_set(spec, m, set())
-        free -= {names[g] for g, n in zip(model0.index(c), m.error_names) if n not in keep}
-    unknown = sorted(set(fixed or ()) - set(names))
-    if unknown:
-        raise KincalInputError(f"--fix {unknown[0]}: not a coordinate of the tree",
-                               hint=f"the tree's coordinates: {', '.join(names[:8])}, …")
     name_set = set(names)
     try:
         rig = analyze_stack(model0, tblocks, free={n for n in free if n.startswith(("base.", "tool."))},
@@ -289,31 +360,39 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         val.append(v)
     base_determined = not any(n in analysis.redundant for n in UNDETERMINED_BY_BASE)
     result = TreeCalibration(tree, model0, before.model, analysis, after.fit,
-                             tree0.complete_count(position_only), {}, list(block_frames), contributions, val)
+                             tree0.complete_count(position_only), {}, list(block_frames), contributions, val, level,
+                             (before, after), tuple(tblocks), tuple(held))
+    result.warnings = observation_warnings(result)
     summary = result.summary()
     k_obs = np.concatenate([np.full(b.n, c) for b, c in zip(tblocks, cidx)])  # (a weight per observation)
     w = np.asarray(after.fit.pose_weights) if after.fit.pose_weights is not None else np.ones(len(k_obs))
     files = [str(s) for s in sources] if sources is not None else []
+    folded = tree.folded()  # the joint zeros (joint-offsets) in each chain's lines: what a CAL.json holds
+    zeros = zero_table(result)
     for c, frame in enumerate(frames):
         an, fit = _chain_part(tree, c, analysis, after, w[k_obs == c])
         em = "position" if position_only[c] else "pose"
         an = replace(an, error_model=em)
         start = tree0.chains[c]
-        identified = tree.chains[c]
+        identified = folded.chains[c]
         res = Calibration.from_models(TREE_METHOD, robots[c], identified, identified.base @ inv_T(start.base),
-                                      identified, em, nominal=model0.chains[c], before=before.model.chains[c],
+                                      identified, em, nominal=model0.chains[c], before=before.model.folded().chains[c],
                                       analysis=an, fit=fit, conversion_discrepancy=None)
         res.base_determined = base_determined
         res.instruments = [{k: v for k, v in ct.items() if k != "frame"} for ct, h in zip(contributions, held_on)
                            if c in h]
-        res.options = {"method": TREE_METHOD, "error_model": em, "loss": loss, "rank_tol": rank_tol,
+        res.options = {"method": TREE_METHOD, "error_model": em, "loss": loss, "rank_tol": rank_tol, "level": level,
                        "fixed": sorted(n for n in (fixed or ()) if n in set(tree.error_names[i]
                                                                               for i in tree.index(c))),
                        "n_poses": int(sum(b.n for b, h in zip(tblocks, held_on) if c in h)),
                        "instruments": [b.instrument for b, h in zip(tblocks, held_on) if c in h],
                        "frame": "tracker" if base_determined else BASE_NOT_DETERMINED,
                        "tree": {key: summary[key] for key in ("frames", "shared", "rank", "complete_count",
-                                                              "unknowns", "stack_rank")} | {"frame": frame}}
+                                                              "unknowns", "stack_rank")} | {"frame": frame}
+                                | ({"zeros": {j: z for j, z in zeros.items() if j in robots[c].joint_names}}
+                                   if zeros else {})}
+        if free_given:
+            res.options["free"] = sorted(free_given)
         for kind in JOINT_ERROR_REGISTRY.values():
             res.options[kind.option] = kind.recorded(None)
         mine = [f for f, h in zip(files, held_on) if c in h]
@@ -321,6 +400,6 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
                           "input_file": mine[0] if mine else None, "input_files": mine,
                           "input_sha256": [file_sha256(f) if Path(f).exists() else None for f in mine],
                           "robot": robots[c].name}
-        res.warnings = []
+        res.warnings = observation_warnings(res)  # its own blocks' (and the fit's)
         result.calibrations[frame] = res
     return result

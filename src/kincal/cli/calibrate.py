@@ -315,10 +315,12 @@ def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method,
     from .tree import frame_files
 
     if frame_files(robot, meas, frame_of):
-        _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method,
+        _tree(meas, robot, frame_of, output, val, method,
+              dict(loss=loss, fix=fix, max_iter=max_iter, error_model=error_model, angle_unit=angle_unit, level=level,
+                   free=free, report=report, residuals=residuals, strict=strict, accept_bad_fit=accept_bad_fit),
               {"--instrument": instruments, "--camera": camera, "--markers": markers, "--bar-length": bar_length,
-               "--report": report, "--residuals": residuals, "--strict": strict, "--accept-bad-fit": accept_bad_fit,
-               "--prior": prior, **tracker_only_options(cv, compliance, transmission, level, free)})
+               "--prior": prior, "--cv": cv, "--compliance": compliance, "--transmission": transmission,
+               "--world-points": world_points})
         return
     files = dict(instruments=instruments, camera=camera, markers=markers, bar_length=bar_length)
     tracker_only = {"--cv": cv, "--prior": prior, "--level auto": level == "auto", "--world-points": world_points}
@@ -350,8 +352,10 @@ def tracker_only_options(cv, compliance, transmission, level, free) -> dict:
             "--level": level != "geometric", "--free": free}
 
 
-def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method, others) -> None:
-    """``kincal calibrate`` of a kinematic tree (:mod:`kincal.cli.tree`)."""
+def _tree(meas, robot, frame_of, output, val, method, options: dict, others: dict) -> None:
+    """``kincal calibrate`` of a kinematic tree (:mod:`kincal.cli.tree`): ``options`` are
+    :func:`~kincal.cli.tree.calibrate_tree_cmd`'s keywords, ``others`` the options a tree does not take
+    (name → value: refused when given)."""
     from .tree import calibrate_tree_cmd
 
     given = [k for k, v in others.items() if v]
@@ -361,10 +365,10 @@ def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, 
         raise KincalInputError(f"{given[0]} is not available for a tree calibration (--frame-of) yet", key=given[0],
                                hint=f"drop {given[0]} (a tree is fitted as POE chains)")
     with Outputs(inputs=[*meas, *val, robot]) as out:
-        wrote = calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit,
-                                   out)
-    for _, text in wrote:
-        say(text, markup=False)
+        wrote = calibrate_tree_cmd(meas, robot, frame_of, output, val, out=out, **options)
+    was = {str(f) for f, replaced_ in out.published if replaced_}
+    for path, text in wrote:
+        say(text + (" (replaced)" if str(Path(path).expanduser().absolute()) in was else ""), markup=False)
 
 
 class _PriorSpec:

@@ -14,8 +14,8 @@ import json
 import re
 from pathlib import Path
 
-from ..errors import KincalInputError
-from .common import Table, console, say
+from ..errors import KincalInputError, StrictQualityError
+from .common import Table, console, say, warn
 
 __all__ = ["frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
 
@@ -43,8 +43,14 @@ def tree_outputs(output: str, frames) -> dict[str, str]:
     return {f: str(p.with_name(f"{stem}.{re.sub(r'[^A-Za-z0-9._-]', '_', f)}.json")) for f in frames}
 
 
-def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, out) -> list:
-    """Read, fit, print and stage the outputs of a tree calibration; returns the ``(path, "wrote …")`` lines."""
+def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear", fix=(), max_iter=100,
+                       error_model=None, angle_unit="rad", level="geometric", free=(), report=None, residuals=None,
+                       strict=False, accept_bad_fit=False) -> list:
+    """Read, fit, print and stage the outputs of a tree calibration (``-o`` the tree and a CAL.json per frame,
+    ``--residuals`` one table with a ``frame`` column, ``--report`` the tree's page); returns the
+    ``(path, "wrote …")`` lines. ``--strict`` and a fit kincal does not trust stop before anything is written,
+    as for one chain."""
+    from ..calibration.quality import untrusted
     from ..calibration.tree import calibrate_tree
     from ..fileio import atomic_write_text
     from ..io.calfile import TREE_KIND, save_calibration
@@ -63,11 +69,22 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
                                key="--validate", hint="validate the frames the calibration files observe")
     dests = {f: out.file(p, "-o") for f, p in tree_outputs(output, data.frames).items()}
     main = out.file(output, "-o")
+    res_dest = out.file(residuals, "--residuals") if residuals else None
+    report_stage = out.folder(report, "--report") if report else None
     res = calibrate_tree(data.robots, data.frames, data.blocks, data.block_frames, fixed=set(fix), loss=loss,
                          max_iter=max_iter, sources=data.sources,
                          validation=held.blocks if held else (), validation_frames=held.block_frames if held else (),
-                         validation_sources=held.sources if held else None)
+                         validation_sources=held.sources if held else None, level=level, free=set(free))
     _print(res, robot)
+    for w in res.warnings:
+        warn(str(w))
+    if strict and res.warnings:  # raised inside the Outputs block: nothing is published
+        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
+    bad = untrusted(res.warnings)
+    if bad and not accept_bad_fit:
+        codes = ", ".join(dict.fromkeys(w.code for w in bad))
+        raise StrictQualityError(f"kincal does not trust this fit ({codes}); {output} not written — fix the input, "
+                                 "or add --accept-bad-fit to write it anyway")
     summary = res.summary()
     summary["kind"] = TREE_KIND
     summary["urdf"] = str(robot)
@@ -78,13 +95,25 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
     for f, p in tree_outputs(output, data.frames).items():
         save_calibration(res.calibrations[f], dests[f])
         wrote.append((p, f"wrote {p} (frame {f})"))
+    if res_dest is not None:
+        from ..io.residuals import write_residuals
+
+        write_residuals(res_dest, res.residual_table())
+        wrote.append((residuals, f"wrote per-row residuals (measured − predicted, each row's unit; a frame column) "
+                                 f"to {residuals}"))
+    if report_stage is not None:
+        from ..report import build_tree_report
+
+        build_tree_report(res, report_stage, str(robot), tree_outputs(output, data.frames))
+        wrote.append((report, f"wrote report {report}/index.html"))
     return wrote
 
 
 def _print(res, robot) -> None:
     t = res.tree
     say(f"[bold]tree[/bold] of {robot}: {len(t.frames)} frames ({', '.join(t.frames)}), {t.n_joints} joints, "
-        f"{len(t.error_names)} coordinates ({len(t.shared)} shared)")
+        f"{len(t.error_names)} coordinates ({len(t.shared)} shared)"
+        + ("" if res.level == "geometric" else f", level {res.level}"))
     say(f"rank {res.model_rank} of the tree's complete-model count {res.complete_count} "
         f"(4 per revolute, 2 per prismatic joint, each once; 6 per frame, 3 fewer seen by position only)",
         markup=False)

@@ -16,6 +16,12 @@ carries the frame of the first chain that has it (``S3.r1@arm_left_7_link``, ``t
 Because a POE coordinate moves its own axis line only, a step of the global vector is the same
 step in every chain that holds it, so the shared joints stay one geometry.
 
+Joint zeros (``zeros``, optional): one offset per tree joint, ``zero.<joint>`` (rad / mm), shared by
+every chain through that joint — the arm stands at ``q + zeros``. POE has no joint-zero coordinate
+(a zero offset turns every later axis line, which the complete model absorbs), so a tree carries
+them only when asked (``calibrate --level joint-offsets``: the rig frames and the zeros, the lines
+nominal); :meth:`TreeModel.folded` puts them into the chains' lines and ``M``, exactly.
+
 The tree's joint values are the union of the chains' joints (in order of first appearance) and
 one more column, the index of the chain (frame) a row observes: ``q`` (N, n_tree + 1).
 :meth:`TreeModel.fk` and :meth:`TreeModel.jacobian_rows` take such rows and answer with the frame
@@ -27,13 +33,17 @@ tree as on one chain. :meth:`TreeModel.tree_q` makes the rows of one chain's joi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .models import KinematicModel
+from .transforms import exp_so3, make_T
 
-__all__ = ["TreeModel", "SHARED_TOL_MM"]
+__all__ = ["TreeModel", "SHARED_TOL_MM", "ZERO_PREFIX"]
+
+#: The prefix of a joint-zero coordinate of a tree: ``zero.<joint name>``.
+ZERO_PREFIX = "zero."
 
 #: Shared joints must have the same axis line in every chain to this tolerance (mm; rad ×1000).
 SHARED_TOL_MM = 1e-6
@@ -58,6 +68,9 @@ class TreeModel:
     joints : sequence of sequence of str
         Each chain's moving joints, base to tip (URDF names): chains whose first ``k`` names agree share
         those joints.
+    zeros : (n_tree,) array, optional
+        Joint zero offsets of :attr:`tree_joints` (rad / mm): with them the coordinates end with one
+        ``zero.<joint>`` per tree joint. None (the default): no zero coordinates.
 
     Raises
     ------
@@ -69,6 +82,7 @@ class TreeModel:
     chains: tuple[KinematicModel, ...]
     frames: tuple[str, ...]
     joints: tuple[tuple[str, ...], ...]
+    zeros: np.ndarray | None = None
     _index: tuple[np.ndarray, ...] = field(init=False, repr=False)
     _names: tuple[str, ...] = field(init=False, repr=False)
     _joint_cols: tuple[np.ndarray, ...] = field(init=False, repr=False)
@@ -113,6 +127,13 @@ class TreeModel:
             holders = [c for c, ix in enumerate(index) if i in ix]
             if len(holders) > 1:
                 self._check_shared(g, holders)
+        if self.zeros is not None:
+            z = np.array(self.zeros, dtype=float)
+            if z.shape != (len(tree_joints),):
+                raise ValueError(f"{z.shape} joint zeros for the tree's {len(tree_joints)} joints")
+            z.setflags(write=False)
+            object.__setattr__(self, "zeros", z)
+            names += [ZERO_PREFIX + j for j in tree_joints]
         object.__setattr__(self, "_tree_joints", tuple(tree_joints))
         object.__setattr__(self, "_types", tuple(types))
         object.__setattr__(self, "_names", tuple(names))
@@ -164,7 +185,14 @@ class TreeModel:
         for m, idx in zip(self.chains, self._index):
             for i, u in zip(idx, m.error_units):
                 out[i] = u
+        if self.zeros is not None:
+            out[self._n_geometry:] = ["rad" if t == "R" else "mm" for t in self._types]
         return tuple(out)
+
+    @property
+    def _n_geometry(self) -> int:
+        """Coordinates of the chains (the zeros, if any, follow them)."""
+        return len(self._names) - (0 if self.zeros is None else len(self._tree_joints))
 
     def index(self, c: int) -> np.ndarray:
         """Positions in :attr:`error_names` of chain ``c``'s error coordinates (its own order)."""
@@ -173,6 +201,9 @@ class TreeModel:
     def holders(self, name: str) -> tuple[str, ...]:
         """The frames whose chains hold the global coordinate ``name``."""
         i = self._names.index(name)
+        if i >= self._n_geometry:
+            j = name[len(ZERO_PREFIX):]
+            return tuple(f for f, js in zip(self.frames, self.joints) if j in js)
         return tuple(f for f, idx in zip(self.frames, self._index) if i in idx)
 
     @property
@@ -240,6 +271,15 @@ class TreeModel:
             raise ValueError(f"{q_tree.shape[-1]} joint values for the tree's {self.n_joints} joints")
         return np.concatenate([q_tree, np.full((*q_tree.shape[:-1], 1), float(c))], axis=-1)
 
+    def _at(self, q: np.ndarray) -> np.ndarray:
+        """The rows with the joint zeros added (the rows themselves without zeros)."""
+        q = np.asarray(q, dtype=float)
+        if self.zeros is None:
+            return q
+        out = q.copy()
+        out[:, :-1] += self.zeros
+        return out
+
     def _groups(self, q: np.ndarray):
         q = np.asarray(q, dtype=float)
         c = q[:, -1]
@@ -253,7 +293,7 @@ class TreeModel:
     # -- kinematics --------------------------------------------------------------------------
     def fk(self, q: np.ndarray) -> np.ndarray:
         """The frame each row names, (N, 4, 4), world frame."""
-        q = np.asarray(q, dtype=float)
+        q = self._at(q)
         out = np.zeros((len(q), 4, 4))
         for c, rows, qc in self._groups(q):
             out[rows] = self.chains[c].fk(qc)
@@ -262,19 +302,26 @@ class TreeModel:
     def jacobian_rows(self, q: np.ndarray, columns=None) -> tuple[np.ndarray, np.ndarray]:
         """Position and rotation rows (N, 3, m) of each row's frame by the global coordinates
         ``columns`` (indices into :attr:`error_names`; default all); zero where a chain does not hold one."""
-        q = np.asarray(q, dtype=float)
+        q = self._at(q)
         columns = np.arange(len(self._names)) if columns is None else np.asarray(columns, dtype=int)
         Jp = np.zeros((len(q), 3, len(columns)))
         Jr = np.zeros_like(Jp)
+        ng = self._n_geometry
         for c, rows, qc in self._groups(q):
             local = {int(g): l for l, g in enumerate(self._index[c])}
             at = [(j, local[int(g)]) for j, g in enumerate(columns) if int(g) in local]
-            if not at:
-                continue
-            js, ls = (np.array(x, dtype=int) for x in zip(*at))
-            p, r = self.chains[c].jacobian_rows(qc, ls)
-            Jp[np.ix_(rows, np.arange(3), js)] = p
-            Jr[np.ix_(rows, np.arange(3), js)] = r
+            if at:
+                js, ls = (np.array(x, dtype=int) for x in zip(*at))
+                p, r = self.chains[c].jacobian_rows(qc, ls)
+                Jp[np.ix_(rows, np.arange(3), js)] = p
+                Jr[np.ix_(rows, np.arange(3), js)] = r
+            mine = {int(t): k for k, t in enumerate(self._joint_cols[c])}  # tree joint → chain joint
+            zs = [(j, mine[int(g) - ng]) for j, g in enumerate(columns) if int(g) >= ng and int(g) - ng in mine]
+            if zs:  # a zero's column: the joint's own column of the joint Jacobian
+                js, ks = (np.array(x, dtype=int) for x in zip(*zs))
+                Jq = self.chains[c].joint_jacobian(qc)[:, :, ks]
+                Jp[np.ix_(rows, np.arange(3), js)] = Jq[:, :3]
+                Jr[np.ix_(rows, np.arange(3), js)] = Jq[:, 3:]
         return Jp, Jr
 
     def retract(self, delta: np.ndarray) -> TreeModel:
@@ -282,11 +329,33 @@ class TreeModel:
         delta = np.asarray(delta, dtype=float)
         if delta.shape != (len(self._names),):
             raise ValueError(f"expected {len(self._names)} error coordinates, got {delta.shape}")
+        zeros = None if self.zeros is None else self.zeros + delta[self._n_geometry:]
         return TreeModel(tuple(m.retract(delta[idx]) for m, idx in zip(self.chains, self._index)),
-                         self.frames, self.joints)
+                         self.frames, self.joints, zeros)
 
     def with_chains(self, chains: Sequence[KinematicModel]) -> TreeModel:
-        """The same tree with other chain models (e.g. their rig frames registered)."""
+        """The same tree (and joint zeros) with other chain models (e.g. their rig frames registered)."""
+        return TreeModel(tuple(chains), self.frames, self.joints, self.zeros)
+
+    def with_zeros(self, zeros: np.ndarray | None) -> TreeModel:
+        """The same chains with joint zeros ``zeros`` (:attr:`tree_joints` order; None: no zero coordinates)."""
+        return TreeModel(self.chains, self.frames, self.joints, zeros)
+
+    def folded(self) -> TreeModel:
+        """The tree without zero coordinates whose chains stand where this one's do at every joint value:
+        each zero put into the later joints' lines and ``M`` (``exp(S₁δ₁)…exp(S_kδ_k)`` moves them), exactly."""
+        if self.zeros is None:
+            return self
+        chains = []
+        for m, cols in zip(self.chains, self._joint_cols):
+            P = np.eye(4)
+            axis, point = np.array(m.axis, dtype=float), np.array(m.point, dtype=float)
+            for k, (a, p, t) in enumerate(zip(m.axis, m.point, m.joint_types)):
+                axis[k], point[k] = P[:3, :3] @ a, P[:3, :3] @ p + P[:3, 3]  # S'_k = Ad(P_{k-1}) S_k
+                d = self.zeros[cols[k]]
+                R = exp_so3(a * d) if t == "R" else np.eye(3)
+                P = P @ make_T(R, p - R @ p if t == "R" else a * d)  # P_k = P_{k-1} exp(S_k d_k)
+            chains.append(replace(m, axis=axis, point=point, M=P @ m.M))
         return TreeModel(tuple(chains), self.frames, self.joints)
 
     def complete_count(self, position_only: Sequence[bool] | None = None) -> int:

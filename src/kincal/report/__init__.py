@@ -18,6 +18,8 @@ changes in mrad).
 :func:`write_experiment_report` takes a plain ``dict`` (documented on the function), so the
 code that runs the experiment and this package depend on nothing but that layout.
 
+A kinematic tree's calibration (``calibrate --frame-of``) has its own page, :func:`build_tree_report`.
+
 The printable ISO 9283 certificate (one A4 PDF page per test, matplotlib's PDF backend) is
 :mod:`kincal.report.certificate`.
 
@@ -34,9 +36,10 @@ from .experiment import build_experiment_report, write_experiment_report
 from .instruments import build_instrument_report, write_instrument_report
 from .iso9283 import build_iso9283_report, iso9283_section
 from .scene import Scene, calibration_scene, iso_plan_scene, measurement_scene, plan_scene
+from .tree import build_tree_report
 from .view3d import scene_html, write_scene
 
 __all__ = ["Scene", "build_calibration_report", "build_experiment_report", "build_instrument_report",
-           "build_iso9283_report", "calibration_scene", "iso9283_section", "iso_plan_scene", "measurement_scene",
-           "plan_scene", "scene_html", "write_calibration_report", "write_experiment_report", "write_instrument_report",
-           "write_scene"]
+           "build_iso9283_report", "build_tree_report", "calibration_scene", "iso9283_section", "iso_plan_scene",
+           "measurement_scene", "plan_scene", "scene_html", "write_calibration_report", "write_experiment_report",
+           "write_instrument_report", "write_scene"]

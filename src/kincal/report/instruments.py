@@ -28,7 +28,8 @@ def _unit(u: str) -> tuple[float, str]:
     return (1e3, "mrad") if u == "rad" else (1.0, u)
 
 
-def _contribution_rows(res) -> list:
+def _contribution_rows(res, frame: bool = False) -> list:
+    """One row per file and unit; ``frame``: first the frame(s) the file observes (a tree's)."""
     rows = []
     for c in res.instruments:
         nu = c["nuisance"]
@@ -37,7 +38,8 @@ def _contribution_rows(res) -> list:
         for j, u in enumerate(c["units"]):
             scale, shown = _unit(u)
             first = j == 0
-            rows.append((c["instrument"] if first else "", str(c["file"] or "") if first else "",
+            rows.append(((c["frame"] if first else "",) if frame else ()) + (
+                         c["instrument"] if first else "", str(c["file"] or "") if first else "",
                          (str(c["observations"]) if first else "", "n"), (str(c["rows"]) if first else "", "n"),
                          shown, (_fmt(c["rms_before"][u] * scale, ".4g"), "n"),
                          (_fmt(c["rms_after"][u] * scale, ".4g"), "n"),
@@ -45,13 +47,14 @@ def _contribution_rows(res) -> list:
     return rows
 
 
-def _validation_rows(res) -> list:
+def _validation_rows(res, frame: bool = False) -> list:
     rows = []
     for v in res.instrument_validation:
         for j, u in enumerate(v["units"]):
             scale, shown = _unit(u)
             first = j == 0
-            rows.append((v["instrument"] if first else "", str(v["file"] or "") if first else "",
+            rows.append(((v["frame"] if first else "",) if frame else ()) + (
+                         v["instrument"] if first else "", str(v["file"] or "") if first else "",
                          (str(v["observations"]) if first else "", "n"), shown,
                          (_fmt(v["error_before"][u] * scale, ".4g"), "n"),
                          (_fmt(v["error_after"][u] * scale, ".4g"), "n"),
@@ -74,6 +77,30 @@ def _unseen_html(res) -> list[str]:
              f"<li><b>Redundant coordinates</b> ({len(an.redundant)}): "
              f"{_e(', '.join(an.redundant) if an.redundant else 'none')}</li>"]
     return ["<h2>What these instruments cannot see</h2>", "<ul>" + "".join(items) + "</ul>"]
+
+
+def residual_figures(folder: Path, res, blocks, validation) -> list[str]:
+    """The "Residuals per file" section: per block and unit, the distribution of each observation's
+    |residual| before and after (figures drawn at the batch's end); none without ``res.stack_fits`` or
+    blocks. ``res``: a calibration from instruments, or a tree's result (each block's ``frame`` named)."""
+    if res.stack_fits is None or not blocks:
+        return []
+    body = ["<h2>Residuals per file</h2>"]
+    labels = [c for c in res.instruments] + [v for v in res.instrument_validation]
+    for j, b in enumerate(block_residuals(res, blocks, validation)):
+        for u in dict.fromkeys(b["units"]):
+            cols = [k for k, ku in enumerate(b["units"]) if ku == u]
+            scale, shown = _unit(u)
+            before = np.linalg.norm(b["before"][:, cols], axis=1) * scale
+            after = np.linalg.norm(b["after"][:, cols], axis=1) * scale
+            frame = f", frame {labels[j]['frame']}" if "frame" in labels[j] else ""
+            label = f"{b['set']} file: {b['instrument']} ({labels[j]['file'] or 'data'}{frame})"
+            name = _later(_distribution_figure, folder, f"residuals_{j + 1}_{shown}.png",
+                          f"{label}, |residual| per observation ({shown})", shown, before, after,
+                          quantity="|residual|", items="observations", cost=1.2)
+            body.append(_img(name, f"{label}: the norm of each observation's {shown} residual rows, before and "
+                                   "after (histogram and cumulative distribution, log scale)."))
+    return body
 
 
 def _build(folder: Path, res, blocks, validation) -> None:
@@ -103,21 +130,7 @@ def _build(folder: Path, res, blocks, validation) -> None:
                     "observations of each one's error (a distance, a tip to its point, a reprojection).</p>")
         body.append(_table(["instrument", "file", "observations", "unit", "error before", "error after", "σ0"],
                            _validation_rows(res)))
-    if res.stack_fits is not None and blocks:
-        body.append("<h2>Residuals per file</h2>")
-        sources = [c["file"] for c in res.instruments] + [v["file"] for v in res.instrument_validation]
-        for j, b in enumerate(block_residuals(res, blocks, validation)):
-            for u in dict.fromkeys(b["units"]):
-                cols = [k for k, ku in enumerate(b["units"]) if ku == u]
-                scale, shown = _unit(u)
-                before = np.linalg.norm(b["before"][:, cols], axis=1) * scale
-                after = np.linalg.norm(b["after"][:, cols], axis=1) * scale
-                label = f"{b['set']} file: {b['instrument']} ({sources[j] or 'data'})"
-                name = _later(_distribution_figure, folder, f"residuals_{j + 1}_{shown}.png",
-                              f"{label}, |residual| per observation ({shown})", shown, before, after,
-                              quantity="|residual|", items="observations", cost=1.2)
-                body.append(_img(name, f"{label}: the norm of each observation's {shown} residual rows, before and "
-                                       "after (histogram and cumulative distribution, log scale)."))
+    body.extend(residual_figures(folder, res, blocks, validation))
     body.extend(_unseen_html(res))
     stack = (res.options or {}).get("stack", {})
     body.append(_kv_table([("residual rows", an.n_rows), ("arm's coordinates", len(an.names)),
