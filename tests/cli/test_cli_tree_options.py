@@ -72,3 +72,27 @@ def test_options_a_tree_does_not_take_are_one_line(files, capsys, extra, fragmen
     code, out, err = _run(_argv(d, *extra, "-o", d / "no.json"), capsys)
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1, err
     assert not list(d.glob("no*"))
+
+
+def test_analyze_a_tree_counts_its_rank_against_the_complete_model(files, capsys):  # noqa: F811
+    d = files
+    argv = ["analyze", d / "left.csv", d / "right.csv", "--robot", URDF,
+            "--frame-of", f"{d / 'left.csv'}={ARMS[0]}", "--frame-of", f"{d / 'right.csv'}={ARMS[1]}"]
+    code, out, err = _run(argv, capsys)
+    assert code == 0, err
+    assert "rank 70 of the tree's complete-model count 70" in out and "do not excite" not in out
+    rows = {ln.split("\t")[0]: ln.split("\t") for ln in out.splitlines() if "\t" in ln}
+    assert rows["S2.r1"][1:] == [", ".join(ARMS), "identifiable"] and rows["S1.r1"][2] == "redundant"
+    # the torso held still in every file: its second joint's line is no longer seen
+    for side in ("left", "right"):
+        t = pd.read_csv(d / f"{side}.csv")
+        t[["q_torso_1_joint", "q_torso_2_joint"]] = 0.0
+        t.to_csv(d / f"still-{side}.csv", index=False)
+    code, out, err = _run(["analyze", d / "still-left.csv", d / "still-right.csv", "--robot", URDF,
+                           "--frame-of", f"{d / 'still-left.csv'}={ARMS[0]}",
+                           "--frame-of", f"{d / 'still-right.csv'}={ARMS[1]}"], capsys)
+    assert code == 0, err
+    rows = {ln.split("\t")[0]: ln.split("\t") for ln in out.splitlines() if "\t" in ln}
+    rank = int(out.split(" of the tree's complete-model count 70")[0].rsplit("rank ", 1)[1])
+    assert rank < 70 and "— the poses do not excite the complete tree" in out
+    assert rows["S2.r1"][2] == "redundant" and rows["S2.t1"][2] == "redundant"

@@ -49,7 +49,7 @@ from .observe import (
 from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, analyze_stack, fit_stack
 
-__all__ = ["TreeCalibration", "tree_of", "calibrate_tree", "tree_free", "tree_needs_zeros", "zero_table",
+__all__ = ["TreeCalibration", "tree_of", "analyze_tree", "calibrate_tree", "tree_free", "tree_needs_zeros", "zero_table",
            "TREE_METHOD"]
 
 #: The convention of a tree's chains (a POE coordinate moves its own joint only, so joints are shared exactly).
@@ -266,6 +266,67 @@ def _check_blocks(tree: TreeModel, blocks, block_frames, sources, what="calibrat
     return out
 
 
+def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol, max_iter, sources) -> tuple:
+    """What a tree fit and a tree's rank analysis share: the tree (with zeros at ``joint-offsets``), the
+    blocks in tree rows, the chains each observes, the start (rig registered), the "before" fit (the
+    nominal with the rig frames and the blocks' unknowns fitted) and the stacked QR there."""
+    blocks, block_frames = tuple(blocks), tuple(block_frames)
+    if not blocks:
+        raise KincalInputError("no observations", hint="give at least one data file")
+    if len(block_frames) != len(blocks):
+        raise ValueError(f"{len(blocks)} blocks but {len(block_frames)} frames")
+    tree0 = tree_of(robots, frames)
+    if tree_needs_zeros(level):
+        tree0 = tree0.with_zeros(np.zeros(tree0.n_joints))
+    free = tree_free(tree0, level, fixed, free)  # names checked before any fit
+    tblocks = _check_blocks(tree0, blocks, block_frames, sources)
+    held_on = [_frames_of(tree0, b, f) for b, f in zip(tblocks, block_frames)]  # chains each block observes
+    model0 = _start(tree0, blocks, [h[0] for h in held_on], max_iter)
+    name_set = set(model0.error_names)
+    try:
+        rig = analyze_stack(model0, tblocks, free={n for n in free if n.startswith(("base.", "tool."))},
+                            rank_tol=rank_tol)
+        before = fit_stack(model0, tblocks, free=[n for n in rig.kept if n in name_set], max_iter=max_iter,
+                           nuisance=[n for n in rig.kept if n not in name_set])
+        analysis = analyze_stack(before.model, tblocks, free=free, rank_tol=rank_tol)
+    except ValueError as exc:
+        raise KincalInputError(str(exc), file=None if sources is None else str(sources[0])) from None
+    return tree0, tblocks, held_on, model0, before, analysis
+
+
+def analyze_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Sequence[Observations],
+                 block_frames: Sequence[str], level: str = DEFAULT_LEVEL, rank_tol: float = 1e-7,
+                 max_iter: int = 100, sources: Sequence[str] | None = None) -> dict:
+    """Identifiability of a tree from observation blocks (``kincal analyze --frame-of``): the stacked QR at
+    the nominal tree with its rig frames fitted, as :func:`calibrate_tree` runs it before its fit.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``frames``, ``shared``, ``rank`` (the tree's coordinates the QR keeps),
+        ``complete_count`` (:meth:`~kincal.kinematics.tree.TreeModel.complete_count`), ``unknowns``,
+        ``stack_rank``, ``n_rows``, ``condition``, ``gauges``, ``summary`` (the QR's text) and
+        ``parameters`` (per global coordinate: ``name``, ``unit``, ``frames``, ``status`` identifiable /
+        redundant / fixed).
+
+    Raises
+    ------
+    KincalInputError
+        As :func:`calibrate_tree` before its fit.
+    """
+    tree0, tblocks, held_on, model0, before, an = _prepare(robots, frames, blocks, block_frames, (), (), level,
+                                                           rank_tol, max_iter, sources)
+    kept, red = set(an.kept), set(an.redundant)
+    position_only = [not any(b.orientation for b, h in zip(tblocks, held_on) if k in h) for k in range(len(frames))]
+    return {"frames": list(model0.frames), "shared": list(model0.shared), "level": level,
+            "rank": sum(n in kept for n in model0.error_names), "complete_count": tree0.complete_count(position_only),
+            "unknowns": len(model0.error_names), "stack_rank": int(an.rank), "n_rows": int(an.n_rows),
+            "condition": float(an.condition), "gauges": list(an.gauges), "summary": an.summary(),
+            "parameters": [{"name": n, "unit": u, "frames": list(model0.holders(n)),
+                            "status": "identifiable" if n in kept else "redundant" if n in red else "fixed"}
+                           for n, u in zip(model0.error_names, model0.error_units)]}
+
+
 def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Sequence[Observations],
                    block_frames: Sequence[str], fixed: set[str] | None = None, loss: str = "linear",
                    rank_tol: float = 1e-7, max_iter: int = 100, sources: Sequence[str] | None = None,
@@ -309,31 +370,14 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         No blocks, a block of a frame the tree does not have or with another joint count, robots that
         are not one tree, a block's unknowns that its data cannot place, fewer equations than unknowns.
     """
-    blocks, block_frames = tuple(blocks), tuple(block_frames)
-    if not blocks:
-        raise KincalInputError("no observations", hint="give at least one data file")
-    if len(block_frames) != len(blocks):
-        raise ValueError(f"{len(blocks)} blocks but {len(block_frames)} frames")
-    tree0 = tree_of(robots, frames)
-    if tree_needs_zeros(level):
-        tree0 = tree0.with_zeros(np.zeros(tree0.n_joints))
+    block_frames = tuple(block_frames)
     free_given = set(free or ())
-    free = tree_free(tree0, level, fixed, free_given)  # names checked before any fit
-    tblocks = _check_blocks(tree0, blocks, block_frames, sources)
+    tree0, tblocks, held_on, model0, before, analysis = _prepare(robots, frames, blocks, block_frames, fixed,
+                                                                 free_given, level, rank_tol, max_iter, sources)
     held = _check_blocks(tree0, validation, validation_frames, validation_sources, "held-out")
-    held_on = [_frames_of(tree0, b, f) for b, f in zip(tblocks, block_frames)]  # chains each block observes
     cidx = [h[0] for h in held_on]
-    model0 = _start(tree0, blocks, cidx, max_iter)
     names = model0.error_names
     name_set = set(names)
-    try:
-        rig = analyze_stack(model0, tblocks, free={n for n in free if n.startswith(("base.", "tool."))},
-                            rank_tol=rank_tol)
-        before = fit_stack(model0, tblocks, free=[n for n in rig.kept if n in name_set], max_iter=max_iter,
-                           nuisance=[n for n in rig.kept if n not in name_set])
-        analysis = analyze_stack(before.model, tblocks, free=free, rank_tol=rank_tol)
-    except ValueError as exc:
-        raise KincalInputError(str(exc), file=None if sources is None else str(sources[0])) from None
     kept = [n for n in analysis.kept if n in name_set]
     equations = sum(b.n * b.equations() for b in tblocks)
     if equations <= len(analysis.kept):

@@ -87,7 +87,7 @@ def _instruments():
 
 
 @cli.command("analyze")
-@click.argument("meas", type=click.Path(dir_okay=False))
+@click.argument("meas", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
 @click.option("--model", "convention", default="zrm", show_default=True,
               type=CONVENTION)
@@ -98,11 +98,29 @@ def _instruments():
               help="CAMERA.yaml (intrinsics, mounting), for a camera file")
 @click.option("--markers", type=click.Path(dir_okay=False), default=None,
               help="MARKERS.csv (id, x, y, z mm), for a camera file")
+@click.option("--frame-of", "frame_of", multiple=True, metavar="FILE=LINK",
+              help="a kinematic tree (--robot ROBOT.urdf): the URDF link FILE observes (repeatable; or a 'frame' "
+                   "column per row): the tree's rank against its complete-model count (docs/trees.md)")
 @ANGLE_UNIT
 @XACRO_ARG
-def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, angle_unit):
+def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, frame_of, angle_unit):
     """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD): tracker
-    measurements, or any instrument's data file (docs/instruments.md)."""
+    measurements, or any instrument's data file (docs/instruments.md). Several files, each naming
+    the URDF link it observes (--frame-of), are analyzed as one kinematic tree."""
+    from .tree import analyze_tree_cmd, frame_files
+
+    if frame_files(robot, meas, frame_of):
+        others = {"--model": convention != "zrm", "--instrument": instrument, "--camera": camera, "--markers": markers}
+        given = [k for k, v in others.items() if v]
+        if given:
+            raise KincalInputError(f"{given[0]} is not available for a tree (--frame-of) yet", key=given[0],
+                                   hint=f"drop {given[0]} (a tree is analyzed as POE chains)")
+        analyze_tree_cmd(meas, robot, frame_of, error_model, angle_unit)
+        return
+    if len(meas) > 1:
+        raise KincalInputError(f"{len(meas)} data files: analyze takes one, or several of a kinematic tree",
+                               hint="give one file, or --robot ROBOT.urdf with --frame-of FILE=LINK for each")
+    (meas,) = meas
     from ..calibration.calibrate import starting_model
     from ..calibration.identify import analyze, fit_rig
     from ..io.columns import robot_joint_names

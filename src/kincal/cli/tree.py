@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import KincalInputError, StrictQualityError
 from .common import Table, console, say, warn
 
-__all__ = ["frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
+__all__ = ["analyze_tree_cmd", "frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
 
 
 def frame_files(robot: str | None, paths, frame_of) -> bool:
@@ -43,6 +43,42 @@ def tree_outputs(output: str, frames) -> dict[str, str]:
     return {f: str(p.with_name(f"{stem}.{re.sub(r'[^A-Za-z0-9._-]', '_', f)}.json")) for f in frames}
 
 
+def _read(meas, robot, frame_of, val, error_model, angle_unit):
+    """The tree's files (and held-out files) as blocks (:func:`kincal.io.tree_files.read_tree_data`)."""
+    from ..io.tree_files import parse_frame_of, read_tree_data
+    from ..io.urdf import is_urdf_spec
+
+    if robot is None or not is_urdf_spec(robot):
+        raise KincalInputError("--frame-of needs --robot ROBOT.urdf (a tree is read from a URDF)", key="--robot",
+                               hint="give the URDF (or .urdf.xacro) whose links the files observe")
+    fo = parse_frame_of(frame_of, [*meas, *val])
+    data = read_tree_data(robot, meas, fo, error_model, angle_unit)
+    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames) if val else None
+    return data, held
+
+
+def analyze_tree_cmd(meas, robot, frame_of, error_model=None, angle_unit="rad") -> None:
+    """``kincal analyze`` of a tree: the QR's rank against the complete-model count, the shared coordinates."""
+    from ..calibration.tree import analyze_tree
+
+    data, _ = _read(meas, robot, frame_of, (), error_model, angle_unit)
+    a = analyze_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=data.sources)
+    say(f"[bold]tree[/bold] of {robot}: {len(a['frames'])} frames ({', '.join(a['frames'])}), {a['unknowns']} "
+        f"coordinates ({len(a['shared'])} shared), {a['n_rows']} rows from {len(data.blocks)} file(s)")
+    say(a["summary"], markup=False)
+    ok = a["rank"] == a["complete_count"]
+    say(f"rank {a['rank']} of the tree's complete-model count {a['complete_count']} (4 per revolute, 2 per "
+        "prismatic joint, each once; 6 per frame, 3 fewer seen by position only)"
+        + ("" if ok else " — the poses do not excite the complete tree"), markup=False)
+    t = Table("shared coordinate", "frames", "status", title="coordinates the frames share (identified once)")
+    for r in a["parameters"]:
+        if len(r["frames"]) > 1:
+            t.add_row(r["name"], ", ".join(r["frames"]), r["status"])
+    console.print(t)
+    red = [r["name"] for r in a["parameters"] if r["status"] == "redundant"]
+    say(f"redundant (fixed at nominal): {', '.join(red) or 'none'}", markup=False)
+
+
 def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear", fix=(), max_iter=100,
                        error_model=None, angle_unit="rad", level="geometric", free=(), report=None, residuals=None,
                        strict=False, accept_bad_fit=False) -> list:
@@ -54,15 +90,8 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear"
     from ..calibration.tree import calibrate_tree
     from ..fileio import atomic_write_text
     from ..io.calfile import TREE_KIND, save_calibration
-    from ..io.tree_files import parse_frame_of, read_tree_data
-    from ..io.urdf import is_urdf_spec
 
-    if robot is None or not is_urdf_spec(robot):
-        raise KincalInputError("--frame-of needs --robot ROBOT.urdf (a tree is read from a URDF)", key="--robot",
-                               hint="give the URDF (or .urdf.xacro) whose links the files observe")
-    fo = parse_frame_of(frame_of, [*meas, *val])
-    data = read_tree_data(robot, meas, fo, error_model, angle_unit)
-    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames) if val else None
+    data, held = _read(meas, robot, frame_of, val, error_model, angle_unit)
     if held is not None and held.frames != data.frames:
         extra = [f for f in held.frames if f not in data.frames]
         raise KincalInputError(f"held-out data observe frame {extra[0]!r}, which no calibration file does",
