@@ -49,8 +49,8 @@ from .observe import (
 from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, analyze_stack, fit_stack
 
-__all__ = ["TreeCalibration", "tree_of", "analyze_tree", "calibrate_tree", "tree_free", "tree_needs_zeros", "zero_table",
-           "TREE_METHOD"]
+__all__ = ["TreeCalibration", "tree_of", "analyze_tree", "calibrate_tree", "tree_free", "tree_needs_zeros",
+           "zero_table", "TREE_METHOD"]
 
 #: The convention of a tree's chains (a POE coordinate moves its own joint only, so joints are shared exactly).
 TREE_METHOD = "poe"
