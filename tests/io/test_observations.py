@@ -83,3 +83,28 @@ def test_plane_and_fixed_point_files_are_told_apart_by_their_columns(tmp_path, r
     with pytest.raises(KincalInputError, match="several instruments"):
         read_observations(both, robot)
     assert isinstance(read_observations(both, robot, instrument="plane-contact"), PlaneContacts)
+
+
+def test_joint_columns_by_joint_name_as_tracker_files_take_them(tmp_path, robot):
+    """``q_<joint name>`` (any order, any letter case) reads the same observations as ``q1 … qN``; a q_ column
+    naming no joint, one missing, or both kinds of column together are one line naming the column."""
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-60, 60, (8, 6))
+    d = rng.uniform(140, 160, 8)
+    ref = read_observations(_write(tmp_path / "num.csv", q, distance_mm=d, pivot=list("AAAABBBB")), robot)
+    named = {f"q_{n.upper() if k % 2 else n.lower()}": q[:, k] for k, n in reversed(list(enumerate(robot.joint_names)))}
+    pd.DataFrame(named | {"distance_mm": d, "pivot": list("AAAABBBB")}).to_csv(tmp_path / "named.csv", index=False)
+    obs = read_observations(tmp_path / "named.csv", robot)
+    assert np.array_equal(obs.q, ref.q) and np.array_equal(obs.distance_mm, ref.distance_mm)
+    bad = pd.read_csv(tmp_path / "named.csv").rename(columns={f"q_{robot.joint_names[2].lower()}": "q_elbow"})
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(KincalInputError, match="column 'q_elbow' names no joint of the robot") as e:
+        read_observations(tmp_path / "bad.csv", robot)
+    assert e.value.column == "q_elbow" and e.value.row == 1
+    bad.drop(columns=["q_elbow"]).to_csv(tmp_path / "missing.csv", index=False)
+    with pytest.raises(KincalInputError, match=f"missing joint column q_{robot.joint_names[2]}"):
+        read_observations(tmp_path / "missing.csv", robot)
+    both = pd.read_csv(tmp_path / "named.csv").assign(q1=q[:, 0])
+    both.to_csv(tmp_path / "both.csv", index=False)
+    with pytest.raises(KincalInputError, match="joint columns by number .q1. and by name"):
+        read_observations(tmp_path / "both.csv", robot)

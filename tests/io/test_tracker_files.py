@@ -242,3 +242,33 @@ def test_three_smr_missing_column(tmp_path):
     with pytest.raises(KincalInputError) as exc_info:
         read_three_smr(path)
     assert_input_error(exc_info, path, 1, "p3z", "missing required column p3z")
+
+
+def test_import_readers_take_joint_columns_by_joint_name(tmp_path):
+    """The three-SMR file and the tracker export's joint file with ``q_<joint name>`` columns (given the robot's
+    names) read the same poses as with ``q1 … q6``; a name the robot lacks is one line naming the column."""
+    from kincal.io.columns import robot_joint_names
+    from kincal.io.tracker import import_tracker_export
+    from kincal.robots import load_robot
+
+    names = robot_joint_names(load_robot("ur5e"))
+    renamed = {f"q{k + 1}": f"q_{n}" for k, n in enumerate(names.names)}
+
+    def rename(src, dst, **extra):
+        lines = (EXAMPLES / src).read_text().splitlines()
+        i = next(k for k, ln in enumerate(lines) if not ln.startswith("#"))
+        lines[i] = ",".join(renamed.get(h, h) for h in lines[i].split(",") + list(extra))
+        lines[i + 1:] = [ln + "".join("," + v for v in extra.values()) for ln in lines[i + 1:]]
+        (tmp_path / dst).write_text("\n".join(lines) + "\n")
+        return tmp_path / dst
+
+    ref = read_three_smr(EXAMPLES / "three_smr.csv", n_joints=6)
+    got = read_three_smr(rename("three_smr.csv", "smr.csv"), n_joints=6, joint_names=names)
+    assert np.array_equal(got.q, ref.q) and np.array_equal(got.position, ref.position)
+    ref = import_tracker_export(EXAMPLES / "tracker_export.csv", EXAMPLES / "joints_for_tracker.csv").measurements
+    got = import_tracker_export(EXAMPLES / "tracker_export.csv", rename("joints_for_tracker.csv", "joints.csv"),
+                                joint_names=names).measurements
+    assert np.array_equal(got.q, ref.q) and np.array_equal(got.position, ref.position)
+    with pytest.raises(KincalInputError, match="column 'q_wrist_9_joint' names no joint") as e:
+        read_three_smr(rename("three_smr.csv", "bad.csv", q_wrist_9_joint="0"), joint_names=names)
+    assert e.value.column == "q_wrist_9_joint"

@@ -33,6 +33,15 @@ def _clocks():
     return CLOCKS
 
 
+def _joint_names(robot):
+    """The joint names a reader matches ``q_<joint name>`` columns to: the robot's, None without ``--robot``."""
+    if robot is None:
+        return None
+    from ..io.columns import robot_joint_names
+
+    return robot_joint_names(robot)
+
+
 def _mountings():
     from ..instruments.camera import MOUNTINGS
 
@@ -77,7 +86,7 @@ def import_tracker_cmd(tracker_file, joints_file, output, robot, euler, nests_ou
         r = load_robot(robot) if robot else None
         result = import_tracker_export(tracker_file, joints_file, n_joints=r.n_joints if r else None,
                                        joint_types=r.model.joint_types if r else None, angle_unit=angle_unit,
-                                       euler=euler)
+                                       euler=euler, joint_names=_joint_names(r))
         m = result.measurements
         names, nest_xyz, nest_sigma = result.nests
         nests_file = nests_out if nests_out is not None else (str(nests_path_for(output)) if names else None)
@@ -110,7 +119,8 @@ def import_smr_cmd(smr_file, output, robot, angle_unit):
         dest = out.file(output, "-o")
         r = load_robot(robot) if robot else None
         m = read_three_smr(smr_file, n_joints=r.n_joints if r else None,
-                           joint_types=r.model.joint_types if r else None, angle_unit=angle_unit)
+                           joint_types=r.model.joint_types if r else None, angle_unit=angle_unit,
+                           joint_names=_joint_names(r))
         columns = write_measurements(dest, m)
     console.print(f"wrote {m.n_poses} full poses to {output}{replaced(out)} — {columns}; target frame "
                   "(origin p1, x → p2) in the tracker frame", highlight=False, markup=False)
@@ -210,7 +220,8 @@ def import_images_cmd(joints_file, images, output, markers_out, kind, squares, s
         dest_markers = out.file(markers_out, "--markers-out")
         dest_camera = out.file(camera_out, "--camera-out") if camera_out else None
         r = load_robot(robot) if robot else None
-        result = import_images(joints_file, images, board, n_joints=r.n_joints if r else None)
+        result = import_images(joints_file, images, board, n_joints=r.n_joints if r else None,
+                               joint_names=_joint_names(r))
         camera_line = _write_images(result, dest, dest_markers, dest_camera, mounting, sigma_px,
                                     calibrate_intrinsics, camera_out)
     for line in result.warnings():

@@ -432,7 +432,8 @@ def _pair_images(table, image_col, images: list[Path]) -> tuple[list[tuple[int, 
     return pairs, "image name"
 
 
-def import_images(joints_path, images=(), board: Board | None = None, n_joints: int | None = None) -> ImageImport:
+def import_images(joints_path, images=(), board: Board | None = None, n_joints: int | None = None,
+                  joint_names=None) -> ImageImport:
     """Find the board in each photograph and pair the corners with the joints file's values.
 
     Parameters
@@ -444,6 +445,9 @@ def import_images(joints_path, images=(), board: Board | None = None, n_joints: 
     board : Board
     n_joints : int, optional
         The robot's joint count, checked against the joints file.
+    joint_names : JointNames or sequence of str, optional
+        The robot's joint names: ``q_<joint name>`` columns are then read instead of ``q1 … qN``
+        (:func:`kincal.io.columns.joint_columns`, as tracker measurement files take them).
 
     Raises
     ------
@@ -456,7 +460,7 @@ def import_images(joints_path, images=(), board: Board | None = None, n_joints: 
     cv2 = opencv()
     table = read_table(joints_path)
     columns = simple_columns(table)
-    joint_cols = joint_columns(table, columns, n_joints)
+    joint_cols = joint_columns(table, columns, n_joints, None, joint_names)
     require_data_rows(table)
     (q,) = parse_groups(table, table.records, joint_cols)
     pairs, joined_by = _pair_images(table, columns.get("image"), _expand(images))

@@ -1,7 +1,8 @@
 """Data files of the instruments beyond the tracker: joint columns plus each instrument's own columns.
 
-A file has the controller joints ``q1 … qN`` (degrees for revolute joints unless
-``angle_unit='rad'``, mm for prismatic ones) and the columns its instrument declares
+A file has the controller joints ``q1 … qN`` — or ``q_<joint name>`` (the robot's joint names,
+e.g. a URDF's), as tracker files take them (:func:`kincal.io.columns.joint_columns`) — (degrees for
+revolute joints unless ``angle_unit='rad'``, mm for prismatic ones) and the columns its instrument declares
 (:attr:`kincal.instruments.base.Observations.file_columns`, e.g. ``distance_mm, pivot[,
 sigma_mm]`` for a ballbar). Which instrument a file holds is read from its columns: the one
 registered instrument whose required columns are all there (``instrument=`` names it when
@@ -23,6 +24,7 @@ from .columns import (
     joint_values_to_internal,
     positive_uncertainties,
     require_data_rows,
+    robot_joint_names,
     simple_columns,
 )
 from .table import Table, parse_groups, read_table
@@ -71,7 +73,7 @@ def instrument_of(table: Table, instrument: str | None = None) -> type[Observati
         what = (f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} of {candidates[0].instrument}"
                 if candidates else "the columns are no instrument's")
         raise KincalInputError(what, file=table.file, row=table.header_line, column=missing[0] if missing else None,
-                               hint="an instrument file has q1..qN and: "
+                               hint="an instrument file has q1..qN (or q_<joint name>) and: "
                                     + "; ".join(_describe(c) for c in (candidates or known.values())))
     return candidates[0]
 
@@ -132,7 +134,7 @@ def observations_from_table(table: Table, robot: Robot, instrument: str | None =
     cls = instrument_of(table, instrument)
     columns = simple_columns(table)
     joint_types = tuple(robot.model.joint_types)
-    joint_cols = joint_columns(table, columns, len(joint_types), joint_types)
+    joint_cols = joint_columns(table, columns, len(joint_types), joint_types, robot_joint_names(robot))
     require_data_rows(table)
     records = table.records
     (q,) = parse_groups(table, records, joint_cols)

@@ -34,6 +34,7 @@ def read_three_smr(
     n_joints: int | None = None,
     joint_types: Sequence[str] | None = None,
     angle_unit: str = "deg",
+    joint_names=None,
 ) -> Measurements:
     """Read poses measured with three SMRs on the flange.
 
@@ -57,6 +58,9 @@ def read_three_smr(
         Joint types; also fixes `n_joints`.  Default: all revolute.
     angle_unit : {'deg', 'rad'}, default 'deg'
         Unit of the revolute ``q`` columns.
+    joint_names : JointNames or sequence of str, optional
+        The robot's joint names: ``q_<joint name>`` columns are then read instead of ``q1 … qN``
+        (:func:`kincal.io.columns.joint_columns`, as tracker measurement files take them).
 
     Returns
     -------
@@ -78,7 +82,7 @@ def read_three_smr(
     check_angle_unit(angle_unit)
     table = read_table(path)
     columns = simple_columns(table)
-    joint_cols = joint_columns(table, columns, n_joints)
+    joint_cols = joint_columns(table, columns, n_joints, None, joint_names)
     joint_types = joint_types or ("R",) * len(joint_cols)
     smr_cols = required_columns(table, columns, tuple(f"p{i}{axis}" for i in (1, 2, 3) for axis in "xyz"))
     require_data_rows(table)

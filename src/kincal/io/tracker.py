@@ -123,6 +123,7 @@ def read_tracker_export(
     joint_types: Sequence[str] | None = None,
     angle_unit: str = "deg",
     euler: str | None = None,
+    joint_names=None,
 ) -> Measurements:
     """Read a laser-tracker point export together with the robot's joint file.
 
@@ -132,7 +133,7 @@ def read_tracker_export(
     Parameters, return value and errors are those of
     :func:`import_tracker_export`.
     """
-    result = import_tracker_export(tracker_path, joints_path, n_joints, joint_types, angle_unit, euler)
+    result = import_tracker_export(tracker_path, joints_path, n_joints, joint_types, angle_unit, euler, joint_names)
     for line in result.notes:
         warnings.warn(line, UserWarning, stacklevel=2)
     if result.poses_without_point:
@@ -147,6 +148,7 @@ def import_tracker_export(
     joint_types: Sequence[str] | None = None,
     angle_unit: str = "deg",
     euler: str | None = None,
+    joint_names=None,
 ) -> TrackerImport:
     """Join a laser-tracker point export with the robot's joint file.
 
@@ -207,6 +209,9 @@ def import_tracker_export(
     euler : {'fixed-xyz', 'moving-xyz', 'ignore'}, optional
         Convention of the tracker file's Rx, Ry, Rz columns (:data:`EULER_CONVENTIONS`);
         ``ignore`` imports positions only. Required when the file has them and no quaternion.
+    joint_names : JointNames or sequence of str, optional
+        The robot's joint names: the joint file's ``q_<joint name>`` columns are then read instead of
+        ``q1 … qN`` (:func:`kincal.io.columns.joint_columns`, as tracker measurement files take them).
 
     Returns
     -------
@@ -249,7 +254,7 @@ def import_tracker_export(
     tracker_name = _name_column(tracker)
 
     joints = read_table(joints_path)
-    joint_cols = joint_columns(joints, simple_columns(joints), n_joints)
+    joint_cols = joint_columns(joints, simple_columns(joints), n_joints, None, joint_names)
     joint_types = joint_types or ("R",) * len(joint_cols)
     joints_name = _name_column(joints)
 

@@ -199,6 +199,11 @@ BAD_FILES = {
                   "<joint name='jr' type='revolute'><parent link='torso'/><child link='r1'/>"
                   "<origin xyz='0 -0.2 0.5'/><axis xyz='0 1 0'/><limit lower='-1' upper='1'/></joint></robot>"),
     "tree-left.csv": "q_jt,q_jl,x,y,z\n" + "".join(f"{k},{2 * k},0,{200 + k},500\n" for k in range(10)),
+    # an instrument file and a three-SMR file whose joint columns by name include one the robot lacks
+    "bar-named-bad.csv": "q_J1,q_J2,q_J3,q_J4,q_J5,q_elbow,distance_mm,pivot\n" + "".join(
+        f"{k},{-40 + k},{60 - k},0,{30 + k},0,{150 + k / 10},A\n" for k in range(20)),
+    "smr-named-bad.csv": ("q_J1,q_J2,q_J3,q_J4,q_J5,q_elbow,p1x,p1y,p1z,p2x,p2y,p2z,p3x,p3y,p3z\n"
+                          "0,-90,90,0,45,0,2390.8,304.8,-367.9,2306.0,307.1,-452.8,2372.1,400.4,-389.2\n"),
     # a tree's OUT.json (calibrate --frame-of) where one chain's CAL.json is expected
     "tree-out.json": ('{"kind": "kincal-tree", "frames": ["l1", "r1"], "calibrations": {"l1": "tree-out.l1.json", '
                       '"r1": "tree-out.r1.json"}, "shared": [], "rank": 0, "complete_count": 16, "unknowns": 0}\n'),

@@ -95,6 +95,11 @@ INPUT_CASES = [
          "--world-points is not available for a tree calibration"),
     Case("analyze:several-files-not-a-tree", ("analyze", "meas.csv", "val.csv", "--robot", "staubli-tx60"), 2,
          "2 data files: analyze takes one, or several of a kinematic tree"),
+    Case("calibrate:instrument-joint-name-unknown", ("calibrate", "bar-named-bad.csv", "--robot", "staubli-tx60",
+                                                     "-o", "c.json"), 2,
+         "bar-named-bad.csv, line 1, column q_elbow: column 'q_elbow' names no joint of the robot"),
+    Case("import-smr:joint-name-unknown", ("import", "smr", "smr-named-bad.csv", "--robot", "ur5e", "-o", "m.csv"), 2,
+         "smr-named-bad.csv, line 1, column q_elbow: column 'q_elbow' names no joint of the robot"),
     Case("show:tree-out-damaged", ("show", "tree-out.json"), 2, "tree-out.json, key fit: missing"),
     # session 7: kincal view (issue 22)
     Case("view:unknown-file-type", ("view", "weld.mod", "-o", "v.html"), 2, "weld.mod: unknown file type '.mod'"),
