@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from kincal.io.calfile import load_calibration
 from tests.cli.test_cli_tree import ARMS, URDF, _run, files  # noqa: F401  (the module's twin files)
 
 
@@ -32,6 +33,13 @@ def test_level_residuals_and_report_of_a_tree(files, capsys):  # noqa: F811
     assert tree["level"] == "joint-offsets" and set(tree["zeros"]) >= {"torso_2_joint", "arm_left_3_joint"}
     identified = {r["name"] for r in tree["parameters"] if r["status"] == "identified"}
     assert all(n.startswith(("base.", "tool.", "zero.")) for n in identified)  # the lines stay nominal
+    # each frame's CAL.json (json, and kincal's checked reader): the level, its joints' zeros as the tree has them
+    for f in ARMS:
+        raw = json.loads((d / f"lv.{f}.json").read_text())
+        assert raw["options"]["level"] == "joint-offsets"
+        zeros = raw["options"]["tree"]["zeros"]
+        assert zeros and all(zeros[j] == tree["zeros"][j] for j in zeros)
+        assert load_calibration(d / f"lv.{f}.json").data["options"]["tree"]["frame"] == f
     # the residuals: one line per residual row, a frame column; their RMS is the tree's own figure per file
     r = pd.read_csv(d / "lv.csv")
     assert list(r.columns[:4]) == ["set", "file", "frame", "instrument"]
