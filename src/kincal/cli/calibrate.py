@@ -87,7 +87,7 @@ def _instruments():
 
 
 @cli.command("analyze")
-@click.argument("meas", type=click.Path(dir_okay=False))
+@click.argument("meas", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--robot", required=True, help="built-in name, robot file or CAL.json")
 @click.option("--model", "convention", default="zrm", show_default=True,
               type=CONVENTION)
@@ -98,11 +98,29 @@ def _instruments():
               help="CAMERA.yaml (intrinsics, mounting), for a camera file")
 @click.option("--markers", type=click.Path(dir_okay=False), default=None,
               help="MARKERS.csv (id, x, y, z mm), for a camera file")
+@click.option("--frame-of", "frame_of", multiple=True, metavar="FILE=LINK",
+              help="a kinematic tree (--robot ROBOT.urdf): the URDF link FILE observes (repeatable; or a 'frame' "
+                   "column per row): the tree's rank against its complete-model count (docs/trees.md)")
 @ANGLE_UNIT
 @XACRO_ARG
-def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, angle_unit):
+def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, frame_of, angle_unit):
     """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD): tracker
-    measurements, or any instrument's data file (docs/instruments.md)."""
+    measurements, or any instrument's data file (docs/instruments.md). Several files, each naming
+    the URDF link it observes (--frame-of), are analyzed as one kinematic tree."""
+    from .tree import analyze_tree_cmd, frame_files
+
+    if frame_files(robot, meas, frame_of):
+        others = {"--model": convention != "zrm", "--instrument": instrument, "--camera": camera, "--markers": markers}
+        given = [k for k, v in others.items() if v]
+        if given:
+            raise KincalInputError(f"{given[0]} is not available for a tree (--frame-of) yet", key=given[0],
+                                   hint=f"drop {given[0]} (a tree is analyzed as POE chains)")
+        analyze_tree_cmd(meas, robot, frame_of, error_model, angle_unit)
+        return
+    if len(meas) > 1:
+        raise KincalInputError(f"{len(meas)} data files: analyze takes one, or several of a kinematic tree",
+                               hint="give one file, or --robot ROBOT.urdf with --frame-of FILE=LINK for each")
+    (meas,) = meas
     from ..calibration.calibrate import starting_model
     from ..calibration.identify import analyze, fit_rig
     from ..io.columns import robot_joint_names
@@ -319,10 +337,13 @@ def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method,
     from .tree import frame_files
 
     if frame_files(robot, meas, frame_of) or sensor_frame:
-        _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method,
+        _tree(meas, robot, frame_of, output, val, method,
+              dict(loss=loss, fix=fix, max_iter=max_iter, error_model=error_model, angle_unit=angle_unit, level=level,
+                   free=free, sensor_frame=sensor_frame, report=report, residuals=residuals, strict=strict,
+                   accept_bad_fit=accept_bad_fit),
               {"--instrument": instruments, "--camera": camera, "--markers": markers, "--bar-length": bar_length,
-               "--report": report, "--residuals": residuals, "--strict": strict, "--accept-bad-fit": accept_bad_fit,
-               "--prior": prior, **tracker_only_options(cv, compliance, transmission, level, free)}, sensor_frame)
+               "--prior": prior, "--cv": cv, "--compliance": compliance, "--transmission": transmission,
+               "--world-points": world_points})
         return
     files = dict(instruments=instruments, camera=camera, markers=markers, bar_length=bar_length)
     tracker_only = {"--cv": cv, "--prior": prior, "--level auto": level == "auto", "--world-points": world_points}
@@ -354,9 +375,10 @@ def tracker_only_options(cv, compliance, transmission, level, free) -> dict:
             "--level": level != "geometric", "--free": free}
 
 
-def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, method, others,
-          sensor_frame=()) -> None:
-    """``kincal calibrate`` of a kinematic tree (:mod:`kincal.cli.tree`)."""
+def _tree(meas, robot, frame_of, output, val, method, options: dict, others: dict) -> None:
+    """``kincal calibrate`` of a kinematic tree (:mod:`kincal.cli.tree`): ``options`` are
+    :func:`~kincal.cli.tree.calibrate_tree_cmd`'s keywords, ``others`` the options a tree does not take
+    (name → value: refused when given)."""
     from .tree import calibrate_tree_cmd
 
     given = [k for k, v in others.items() if v]
@@ -366,10 +388,10 @@ def _tree(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, 
         raise KincalInputError(f"{given[0]} is not available for a tree calibration (--frame-of) yet", key=given[0],
                                hint=f"drop {given[0]} (a tree is fitted as POE chains)")
     with Outputs(inputs=[*meas, *val, robot]) as out:
-        wrote = calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit,
-                                   out, sensor_frame=sensor_frame)
-    for _, text in wrote:
-        say(text, markup=False)
+        wrote = calibrate_tree_cmd(meas, robot, frame_of, output, val, out=out, **options)
+    was = {str(f) for f, replaced_ in out.published if replaced_}
+    for path, text in wrote:
+        say(text + (" (replaced)" if str(Path(path).expanduser().absolute()) in was else ""), markup=False)
 
 
 class _PriorSpec:

@@ -14,10 +14,10 @@ import json
 import re
 from pathlib import Path
 
-from ..errors import KincalInputError
-from .common import Table, console, say
+from ..errors import KincalInputError, StrictQualityError
+from .common import Table, console, say, warn
 
-__all__ = ["frame_files", "calibrate_tree_cmd", "tree_outputs"]
+__all__ = ["analyze_tree_cmd", "frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
 
 
 def frame_files(robot: str | None, paths, frame_of) -> bool:
@@ -43,12 +43,9 @@ def tree_outputs(output: str, frames) -> dict[str, str]:
     return {f: str(p.with_name(f"{stem}.{re.sub(r'[^A-Za-z0-9._-]', '_', f)}.json")) for f in frames}
 
 
-def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, error_model, angle_unit, out,
-                       sensor_frame=()) -> list:
-    """Read, fit, print and stage the outputs of a tree calibration; returns the ``(path, "wrote …")`` lines."""
-    from ..calibration.tree import calibrate_tree
-    from ..fileio import atomic_write_text
-    from ..io.calfile import save_calibration
+def _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame=()):
+    """The tree's files (and held-out files) as blocks (:func:`kincal.io.tree_files.read_tree_data`);
+    ``sensor_frame`` the ``--sensor-frame FILE=LINK`` of relative-pose files."""
     from ..io.tree_files import parse_frame_of, parse_sensor_frames, read_tree_data
     from ..io.urdf import is_urdf_spec
 
@@ -59,19 +56,68 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
     so = parse_sensor_frames(sensor_frame, [*meas, *val], fo)
     data = read_tree_data(robot, meas, fo, error_model, angle_unit, sensor_of=so)
     held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames, sensor_of=so) if val else None
+    return data, held
+
+
+def analyze_tree_cmd(meas, robot, frame_of, error_model=None, angle_unit="rad") -> None:
+    """``kincal analyze`` of a tree: the QR's rank against the complete-model count, the shared coordinates."""
+    from ..calibration.tree import analyze_tree
+
+    data, _ = _read(meas, robot, frame_of, (), error_model, angle_unit)
+    a = analyze_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=data.sources)
+    say(f"[bold]tree[/bold] of {robot}: {len(a['frames'])} frames ({', '.join(a['frames'])}), {a['unknowns']} "
+        f"coordinates ({len(a['shared'])} shared), {a['n_rows']} rows from {len(data.blocks)} file(s)")
+    say(a["summary"], markup=False)
+    ok = a["rank"] == a["complete_count"]
+    say(f"rank {a['rank']} of the tree's complete-model count {a['complete_count']} (4 per revolute, 2 per "
+        "prismatic joint, each once; 6 per frame, 3 fewer seen by position only)"
+        + ("" if ok else " — the poses do not excite the complete tree"), markup=False)
+    t = Table("shared coordinate", "frames", "status", title="coordinates the frames share (identified once)")
+    for r in a["parameters"]:
+        if len(r["frames"]) > 1:
+            t.add_row(r["name"], ", ".join(r["frames"]), r["status"])
+    console.print(t)
+    red = [r["name"] for r in a["parameters"] if r["status"] == "redundant"]
+    say(f"redundant (fixed at nominal): {', '.join(red) or 'none'}", markup=False)
+
+
+def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear", fix=(), max_iter=100,
+                       error_model=None, angle_unit="rad", level="geometric", free=(), report=None, residuals=None,
+                       strict=False, accept_bad_fit=False, sensor_frame=()) -> list:
+    """Read, fit, print and stage the outputs of a tree calibration (``-o`` the tree and a CAL.json per frame,
+    ``--residuals`` one table with a ``frame`` column, ``--report`` the tree's page); returns the
+    ``(path, "wrote …")`` lines. ``--strict`` and a fit kincal does not trust stop before anything is written,
+    as for one chain."""
+    from ..calibration.quality import untrusted
+    from ..calibration.tree import calibrate_tree
+    from ..fileio import atomic_write_text
+    from ..io.calfile import TREE_KIND, save_calibration
+
+    data, held = _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame)
     if held is not None and held.frames != data.frames:
         extra = [f for f in held.frames if f not in data.frames]
         raise KincalInputError(f"held-out data observe frame {extra[0]!r}, which no calibration file does",
                                key="--validate", hint="validate the frames the calibration files observe")
     dests = {f: out.file(p, "-o") for f, p in tree_outputs(output, data.frames).items()}
     main = out.file(output, "-o")
+    res_dest = out.file(residuals, "--residuals") if residuals else None
+    report_stage = out.folder(report, "--report") if report else None
     res = calibrate_tree(data.robots, data.frames, data.blocks, data.block_frames, fixed=set(fix), loss=loss,
                          max_iter=max_iter, sources=data.sources,
                          validation=held.blocks if held else (), validation_frames=held.block_frames if held else (),
-                         validation_sources=held.sources if held else None)
+                         validation_sources=held.sources if held else None, level=level, free=set(free))
     _print(res, robot)
+    for w in res.warnings:
+        warn(str(w))
+    if strict and res.warnings:  # raised inside the Outputs block: nothing is published
+        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
+    bad = untrusted(res.warnings)
+    if bad and not accept_bad_fit:
+        codes = ", ".join(dict.fromkeys(w.code for w in bad))
+        raise StrictQualityError(f"kincal does not trust this fit ({codes}); {output} not written — fix the input, "
+                                 "or add --accept-bad-fit to write it anyway")
     summary = res.summary()
-    summary["kind"] = "kincal-tree"
+    summary["kind"] = TREE_KIND
     summary["urdf"] = str(robot)
     summary["calibrations"] = tree_outputs(output, data.frames)
     atomic_write_text(main, json.dumps(summary, indent=1, default=float) + "\n")
@@ -80,13 +126,25 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, loss, fix, max_iter, 
     for f, p in tree_outputs(output, data.frames).items():
         save_calibration(res.calibrations[f], dests[f])
         wrote.append((p, f"wrote {p} (frame {f})"))
+    if res_dest is not None:
+        from ..io.residuals import write_residuals
+
+        write_residuals(res_dest, res.residual_table())
+        wrote.append((residuals, f"wrote per-row residuals (measured − predicted, each row's unit; a frame column) "
+                                 f"to {residuals}"))
+    if report_stage is not None:
+        from ..report import build_tree_report
+
+        build_tree_report(res, report_stage, str(robot), tree_outputs(output, data.frames))
+        wrote.append((report, f"wrote report {report}/index.html"))
     return wrote
 
 
 def _print(res, robot) -> None:
     t = res.tree
     say(f"[bold]tree[/bold] of {robot}: {len(t.frames)} frames ({', '.join(t.frames)}), {t.n_joints} joints, "
-        f"{len(t.error_names)} coordinates ({len(t.shared)} shared)")
+        f"{len(t.error_names)} coordinates ({len(t.shared)} shared)"
+        + ("" if res.level == "geometric" else f", level {res.level}"))
     how = ("4 per revolute, 2 per prismatic joint, each once; 6 per frame, 3 fewer seen by position only"
            if not all(c["instrument"] == "relative-pose" for c in res.instruments) else
            "relative poses: the chain from the sensor to the target, 4 per revolute and 2 per prismatic joint the "
@@ -118,3 +176,36 @@ def _print(res, robot) -> None:
                            str(v["observations"]) if j == 0 else "", u, f"{v['error_before'][u]:.4g}",
                            f"{v['error_after'][u]:.4g}")
         console.print(tv)
+
+
+def show_tree(d: dict, source: str) -> None:
+    """``kincal show OUT.json`` of a tree (:func:`kincal.io.calfile.load_tree_summary`): its frames and their
+    CAL.json files, the rank against the complete-model count, the fit, each file's part, every coordinate."""
+    import numpy as np
+
+    from ..io.calfile._tree import tree_frame_files
+
+    say(f"kinematic tree calibration of {d.get('urdf', '?')}: {len(d['frames'])} frames, {d['unknowns']} "
+        f"coordinates ({len(d['shared'])} shared by several frames)", markup=False)
+    say(f"rank {d['rank']} of the tree's complete-model count {d['complete_count']} (4 per revolute, 2 per "
+        "prismatic joint, each once; 6 per frame, 3 fewer seen by position only)", markup=False)
+    fit = d["fit"]
+    say(f"fit: cost {fit['cost_initial']:.4g} → {fit['cost']:.4g}, σ0 = {fit['sigma0']:.3f}"
+        + ("" if fit.get("converged", True) else " (not converged)"), markup=False)
+    tf = Table("frame", "CAL.json (export, fk, compensate take it)", title="frames")
+    for f, p in tree_frame_files(d, source).items():
+        tf.add_row(f, p)
+    console.print(tf)
+    if d.get("blocks"):
+        tb = Table("frame", "file", "instrument", "observations", title="data files")
+        for b in d["blocks"]:
+            tb.add_row(str(b.get("frame", "")), str(b.get("file") or ""), str(b.get("instrument", "")),
+                       str(b.get("observations", "")))
+        console.print(tb)
+    t = Table("coordinate", "frames", "status", "change", "σ", "unit",
+              title="the tree's coordinates (shared ones once; angles in deg)")
+    for r in d["parameters"]:
+        scale, unit = (np.rad2deg(1.0), "deg") if r["unit"] == "rad" else (1.0, r["unit"])
+        t.add_row(r["name"], ", ".join(r["frames"]), r["status"], f"{r['change'] * scale:+.6f}",
+                  "—" if r["std"] is None else f"{r['std'] * scale:.2g}", unit)
+    console.print(t)
