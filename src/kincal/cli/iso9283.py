@@ -24,8 +24,9 @@ from .common import (
 )
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
-__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "build_plan", "certificate_date", "certificate_files", "cube_for",
-           "evaluate_cmd", "iso_grp", "parse_orientation", "plan_cmd", "plan_columns", "simulate_run"]
+__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "build_plan", "certificate_date", "certificate_files",
+           "cube_for", "evaluate_cmd", "iso_grp", "parse_orientation", "plan_cmd", "plan_columns", "simulate_run",
+           "test_conditions"]
 
 
 @cli.group("iso9283")
@@ -137,6 +138,36 @@ CERTIFICATE = click.option("--certificate", default=None, type=click.Path(dir_ok
                            help="also write a printable certificate: one A4 PDF page per test (docs/iso9283.md)")
 
 
+def CONDITIONS(f):
+    """The test-condition options (ISO 9283 clause 6; kincal.iso9283.conditions): --load-kg, --speed,
+    --temperature-c, --warm-up-min."""
+    for opt in reversed((
+            click.option("--load-kg", type=float, default=None, metavar="KG",
+                         help="test condition: the payload carried, kg (printed with its % of the robot's rated "
+                              "payload where the robot file states it)"),
+            click.option("--speed", default=None, metavar="PCT%|V mm/s",
+                         help="test condition: the speed, % of rated (100%) or the path speed (250mm/s)"),
+            click.option("--temperature-c", type=float, default=None, metavar="C",
+                         help="test condition: the ambient temperature, °C"),
+            click.option("--warm-up-min", type=float, default=None, metavar="MIN",
+                         help="test condition: minutes of warm-up before the test"))):
+        f = opt(f)
+    return f
+
+
+def test_conditions(load_kg, speed, temperature_c, warm_up_min, planned=None, plan_file=None):
+    """The options' test conditions, combined with those a plan (or run) states (one line and exit 2
+    when they disagree or a value is out of range)."""
+    from ..iso9283.conditions import combine_conditions, conditions_from_options
+
+    given = conditions_from_options(load_kg=load_kg, speed=speed, temperature_c=temperature_c,
+                                    warm_up_min=warm_up_min)
+    return given if planned is None else combine_conditions(given, planned, plan_file)
+
+
+test_conditions.__test__ = False  # not a pytest function, despite its name
+
+
 def certificate_files(*labelled) -> list:
     """(label, path, SHA-256 hex digest) of each (label, path) given whose path is an existing file
     (a built-in robot's name is not one and is left out)."""
@@ -173,12 +204,13 @@ _CYCLES = click.option("--cycles", default=30, show_default=True, type=click.Int
 @_ORIENTATION
 @MULTIDIRECTIONAL
 @PATH
+@CONDITIONS
 @FLOOR
 @KEEP_OUT
 @ANGLE_UNIT
 @XACRO_ARG
-def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation, multidirectional, path, floor,
-             keep_out, angle_unit):
+def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation, multidirectional, path, load_kg,
+             speed, temperature_c, warm_up_min, floor, keep_out, angle_unit):
     """The ISO 9283 pose test of ROBOT: P1 … P5 of the test cube, CYCLES × P1 → P5 → P4 → P3 → P2.
 
     PLAN.csv: step, pose_id, cycle, approach_from, controller joints q1..qN, and the target pose
@@ -196,6 +228,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
         raise KincalInputError("--auto and --cube exclude each other", hint="give one of them")
     if path and multidirectional:
         raise KincalInputError("--path and --multidirectional exclude each other", hint="plan one test at a time")
+    conds = test_conditions(load_kg, speed, temperature_c, warm_up_min)
     with Outputs(inputs=[robot, cal_path]) as out:
         dest = out.file(output, "-o")
         r = load_robot(robot)
@@ -206,6 +239,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
         if cal_path:
             q = _compensated(cal_path, r, plan.q)
         steps = [("step", [str(k) for k in range(1, len(plan.pose_id) + 1)])] + plan_columns(plan)
+        steps += [(k, [text] * len(plan.pose_id)) for k, text in conds.columns()]  # the test conditions stated
         columns = write_poses(dest, q, plan.T, joint_types=r.model.joint_types, angle_unit=angle_unit,
                               leading_columns=steps)
     console.print(_cube_line(cube) + arm_space_text(floor_mm, avoid), highlight=False)
@@ -255,15 +289,19 @@ def _compensated(cal_path, robot, q):
 @click.option("--min-cycles", default=30, show_default=True, type=click.IntRange(2, None),
               help="fewest cycles per pose accepted (below 30 the test does not conform to the standard)")
 @CERTIFICATE
+@CONDITIONS
 @ANGLE_UNIT
 @XACRO_ARG
-def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, angle_unit):
+def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, load_kg, speed, temperature_c,
+                 warm_up_min, angle_unit):
     """AP, RP (position and orientation) per pose and AD/RD per pose pair of the run in MEAS.csv.
 
     MEAS.csv is a measurement file plus pose_id and cycle columns ('kincal simulate --iso9283'
     writes one). 'before': the nominal arm's command poses; 'after' (with --cal): the calibrated
     arm's. Everything in the robot's base frame, mm and degrees. --certificate CERT.pdf: one A4
-    page per evaluation (before, after).
+    page per evaluation (before, after). The test conditions (--load-kg, --speed, --temperature-c,
+    --warm-up-min, or the load_kg … columns the plan gave the run) go into RESULT.json and onto the
+    certificate.
     """
     import numpy as np
 
@@ -292,12 +330,14 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
             raise KincalInputError("the calibration names no robot kincal can load", file=cal_path,
                                    hint="give --robot")
         run = read_run(meas, r, angle_unit)
+        conds = test_conditions(load_kg, speed, temperature_c, warm_up_min, run.conditions, meas)
         if cal is not None:
             result = evaluate_with_calibration(run, cal, r, min_cycles)
             result["calibration"] = str(cal_path)
         else:
             result = evaluate_run(run, r, r.model, np.eye(4), None, min_cycles)
         result["source"] = str(meas)
+        result["test_conditions"] = conds.to_dict(r.metadata.get("payload_kg"))
         atomic_write_text(dest, json.dumps(result, indent=2, allow_nan=False) + "\n")
         if stage is not None:
             from ..report import build_iso9283_report

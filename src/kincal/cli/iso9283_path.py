@@ -9,15 +9,22 @@ import click
 
 from ..errors import KincalInputError
 from .common import ANGLE_UNIT, console, replaced
-from .iso9283 import CERTIFICATE, certificate_date, certificate_files, iso_grp
+from .iso9283 import CERTIFICATE, CONDITIONS, certificate_date, certificate_files, iso_grp, test_conditions
 
-__all__ = ["evaluate_path_cmd", "path_command_mm"]
+__all__ = ["evaluate_path_cmd", "path_command", "path_command_mm"]
 
 
 def path_command_mm(cal, plan_file: str, angle_unit: str = "deg"):
-    """The measured target's command path (m, 3) mm, base frame, and the path's kind, from PATH.csv
-    (``kincal iso9283 plan --path``: the robot tool's targets) and the calibration's measured target
-    on the nominal arm (the same TCP the compensation aims with)."""
+    """The measured target's command path (m, 3) mm, base frame, and the path's kind (:func:`path_command`)."""
+    T, kind, _ = path_command(cal, plan_file, angle_unit)
+    return T[:, :3, 3], kind
+
+
+def path_command(cal, plan_file: str, angle_unit: str = "deg"):
+    """The measured target's command poses base_T_target (m, 4, 4) mm along the path, the path's
+    kind, and PATH.csv's table, from PATH.csv (``kincal iso9283 plan --path``: the robot tool's
+    targets) and the calibration's measured target on the nominal arm (the same TCP the
+    compensation aims with)."""
     import numpy as np
 
     from ..compensation.targets import tcp_models
@@ -47,7 +54,7 @@ def path_command_mm(cal, plan_file: str, angle_unit: str = "deg"):
         raise KincalInputError("the path plan is not of this calibration's robot", file=plan_file,
                                hint="plan the path for the calibrated robot")
     T = make_T(plan.rotation, plan.position) @ tool_T_target[0]
-    return T[:, :3, 3], next(iter(kinds))
+    return T, next(iter(kinds)), table
 
 
 @iso_grp.command("evaluate-path")
@@ -57,49 +64,68 @@ def path_command_mm(cal, plan_file: str, angle_unit: str = "deg"):
 @click.option("--cal", "cal_path", required=True, type=click.Path(dir_okay=False),
               help="CAL.json: its frames place the tracker and the measured target")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="RESULT.json to write")
+@click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="HTML report folder")
 @CERTIFICATE
+@CONDITIONS
 @ANGLE_UNIT
-def evaluate_path_cmd(stream, plan_file, cal_path, output, certificate, angle_unit):
-    """Path accuracy AT_p and repeatability RT_p of the path stream in STREAM.csv (ISO 9283 clause 8).
+def evaluate_path_cmd(stream, plan_file, cal_path, output, report_dir, certificate, load_kg, speed, temperature_c,
+                      warm_up_min, angle_unit):
+    """Path accuracy AT and repeatability RT of the path stream in STREAM.csv (ISO 9283 clause 8).
 
     STREAM.csv: the tracker's samples of the target along the path, columns cycle, x, y, z (mm, tracker
-    frame; other columns are ignored), in time order within each cycle ('kincal simulate --iso9283
-    --path' writes one). The path is judged against the command path of PATH.csv: the nominal path
-    whether the robot ran the plain plan or the one compensated with --cal. Base frame, mm.
-    --certificate CERT.pdf: one A4 page with AT_p, RT_p and AT along the path.
+    frame) and, from a 6-DoF probe, qw, qx, qy, qz (other columns are ignored), in time order within
+    each cycle ('kincal simulate --iso9283 --path' writes one). The path is judged against the command
+    path of PATH.csv: the nominal path whether the robot ran the plain plan or the one compensated
+    with --cal. AT_p, RT_p always; AT_a … RT_c where the stream has orientations. Base frame, mm, deg.
+    --report DIR: an HTML page (the path, its deviations, the AT/RT table); --certificate CERT.pdf:
+    one A4 page. Test conditions: --load-kg … or the plan's load_kg … columns.
     """
     from ..fileio import atomic_write_text
     from ..io.calfile import load_calibration
     from ..io.outputs import Outputs
-    from ..iso9283.path import evaluate_path, read_path_stream
+    from ..iso9283.conditions import conditions_from_table
+    from ..iso9283.path import evaluate_path, read_path_samples
 
     with Outputs(inputs=[stream, plan_file, cal_path]) as out:
         dest = out.file(output, "-o")
+        stage = out.folder(report_dir, "--report") if report_dir else None
         cert = out.file(certificate, "--certificate") if certificate else None
         cal = load_calibration(cal_path)
         if not cal.base_determined or cal.nominal_robot is None:
             raise KincalInputError("--cal: this calibration does not determine the robot's base frame (or names no "
                                    "robot), so it cannot place the tracker's stream", file=cal_path,
                                    hint="give a calibration from a tracker")
-        command, kind = path_command_mm(cal, plan_file, angle_unit)
-        position, cycle = read_path_stream(stream)
+        command, kind, table = path_command(cal, plan_file, angle_unit)
+        conds = test_conditions(load_kg, speed, temperature_c, warm_up_min, conditions_from_table(table), plan_file)
+        samples = read_path_samples(stream)
         try:
-            res = evaluate_path(position, cycle, command, kind, cal.tracker_T_base)
+            res = evaluate_path(samples.position, samples.cycle, command[:, :3, 3], kind, cal.tracker_T_base,
+                                samples.quaternion, command[:, :3, :3])
         except ValueError as exc:
             raise KincalInputError(str(exc), file=stream,
                                    hint="measure the path of this plan, with this calibration's tracker") from None
+        robot = cal.nominal_robot
         result = {"format": "kincal-iso9283-path/1", "standard": "ISO 9283:1998, clause 8", "path": kind,
-                  "source": str(stream), "plan": str(plan_file), "calibration": str(cal_path),
-                  "frame": "robot base", "units": {"length": "mm"}, **res}
+                  "robot": robot.name, "source": str(stream), "plan": str(plan_file), "calibration": str(cal_path),
+                  "frame": "robot base", "units": {"length": "mm", "angle": "deg"},
+                  "test_conditions": conds.to_dict(robot.metadata.get("payload_kg")), **res}
         atomic_write_text(dest, json.dumps(result, indent=2, allow_nan=False) + "\n")
+        if stage is not None:
+            from ..report import build_path_report
+
+            build_path_report(result, stage)
         if cert is not None:
             from ..report.certificate import write_path_certificate
 
-            write_path_certificate(cert, result, cal.nominal_robot.name, certificate_files(
+            write_path_certificate(cert, result, robot.name, certificate_files(
                 ("stream", stream), ("plan", plan_file), ("calibration", cal_path)), certificate_date())
+    orient = (f", AT_a/b/c {res['AT_a_deg']:.4f}/{res['AT_b_deg']:.4f}/{res['AT_c_deg']:.4f} deg, RT_a/b/c "
+              f"{res['RT_a_deg']:.4f}/{res['RT_b_deg']:.4f}/{res['RT_c_deg']:.4f} deg" if res["orientation"]
+              else "; position-only stream: no orientation characteristics")
     console.print(f"ISO 9283 {kind} path, {res['n']} cycles, {res['calculation_points']} calculation points"
                   + (f" ({res['missed_points']} not crossed by every cycle, left out)" if res["missed_points"] else "")
-                  + f": AT_p {res['AT_p_mm']:.4f} mm, RT_p {res['RT_p_mm']:.4f} mm (robot base frame)",
+                  + f": AT_p {res['AT_p_mm']:.4f} mm, RT_p {res['RT_p_mm']:.4f} mm{orient} (robot base frame)",
                   highlight=False, markup=False)
-    console.print(f"wrote {Path(output)}{replaced(out)}" + (f"; certificate {certificate} (1 page)" if certificate
-                                                           else ""), highlight=False, markup=False)
+    rep = f"; report {Path(report_dir) / 'index.html'}" if report_dir else ""
+    rep += f"; certificate {certificate} (1 page)" if certificate else ""
+    console.print(f"wrote {Path(output)}{replaced(out)}{rep}", highlight=False, markup=False)

@@ -19,6 +19,7 @@ from ..io.measurements import measurements_from_table
 from ..io.table import name_key, read_table
 from ..kinematics.transforms import inv_T
 from ..measurements import Measurements
+from .conditions import TestConditions, conditions_from_table
 from .metrics import (
     MIN_CYCLES,
     distance_characteristics,
@@ -68,6 +69,8 @@ class IsoRun:
     step_column : bool
         The file has the ``step`` column of ``kincal iso9283 plan``'s output (named in the error
         when the run turns out to be that plan).
+    conditions : TestConditions or None
+        The test conditions the file states (its plan's ``load_kg`` … columns), None if not read.
     """
 
     meas: Measurements
@@ -75,6 +78,7 @@ class IsoRun:
     cycle: np.ndarray
     approach_from: tuple | None = None
     step_column: bool = False
+    conditions: TestConditions | None = None
 
     @property
     def poses(self) -> list[str]:
@@ -90,7 +94,7 @@ class IsoRun:
         idx = np.flatnonzero(keep)
         return IsoRun(meas=self.meas.subset(idx), pose_id=tuple(self.pose_id[i] for i in idx), cycle=self.cycle[idx],
                       approach_from=None if self.approach_from is None else tuple(self.approach_from[i] for i in idx),
-                      step_column=self.step_column)
+                      step_column=self.step_column, conditions=self.conditions)
 
     def rows_of(self, pose: str) -> np.ndarray:
         """Row indices of ``pose``, ordered by cycle."""
@@ -142,7 +146,8 @@ def read_run(path, robot, angle_unit: str = "deg") -> IsoRun:
         cycles.append(int(text))
     approach = None if app is None else tuple(f[app[0]].strip() for _, f in table.records)
     return IsoRun(meas=meas, pose_id=tuple(ids), cycle=np.array(cycles, dtype=np.int64), approach_from=approach,
-                  step_column=_text_column(table, "step", False) is not None)
+                  step_column=_text_column(table, "step", False) is not None,
+                  conditions=conditions_from_table(table))
 
 
 def check_run(run: IsoRun, robot, min_cycles: int = MIN_CYCLES) -> int:

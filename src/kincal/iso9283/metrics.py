@@ -23,6 +23,7 @@ __all__ = [
     "distance_characteristics",
     "multidirectional_variation",
     "repeatability_factor",
+    "wrap_angle",
 ]
 
 #: Cycles the standard prescribes for pose accuracy / repeatability and distance tests (clause 6.9).
@@ -37,8 +38,12 @@ def orientation_angles(R: np.ndarray) -> np.ndarray:
     return matrix_to_rpy(R)
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into [−π, π): how the characteristics take differences of angles."""
     return np.remainder(np.asarray(angle, float) + np.pi, 2 * np.pi) - np.pi
+
+
+_wrap = wrap_angle
 
 
 def _std(x: np.ndarray, axis=0) -> np.ndarray:

@@ -10,7 +10,15 @@ crossing nearest the point is taken); over the n cycles those crossings have a b
 * AT_p = max over the points of |barycentre − command point|;
 * RT_p = max over the points of l̄ + 3·S_l, with l the crossings' distances to their barycentre.
 
-Frames: everything in the robot's base frame, mm.
+Where the stream carries orientations (a 6-DoF probe), the attained orientation at a crossing is
+interpolated between the two samples around it (along the geodesic), and with the angles a, b, c
+of :func:`kincal.iso9283.metrics.orientation_angles` (differences to the command wrapped to
+±π):
+
+* AT_a = max over the points of |mean over the cycles of (a_j − a_c)| (likewise b, c);
+* RT_a = max over the points of 3·S_a, S_a the sample standard deviation of the a_j there.
+
+Frames: everything in the robot's base frame, mm, rad.
 """
 
 from __future__ import annotations
@@ -23,13 +31,14 @@ from ..errors import KincalInputError
 from ..io.columns import simple_columns
 from ..io.table import parse_groups, read_table
 from ..kinematics.ik import solve_ik
-from ..kinematics.transforms import inv_T, make_T
+from ..kinematics.transforms import exp_so3, inv_T, log_so3, make_T, quat_to_matrix
 from ..robots.workspace import FLOOR_MM, arm_clear
+from .metrics import orientation_angles, wrap_angle
 from .plan import CORNER_SIGNS, DISTANCE_PAIR, IK_MAX_ITER, IK_TOL_MM, IK_TOL_RAD, Cube, Plan, reach_positions
 
 __all__ = ["CALCULATION_POINTS", "CIRCLE_RADIUS_FRACTION", "MAX_CROSSING_MM", "MAX_PATH_STEP_DEG", "PATH_KINDS",
-           "PathCharacteristics", "TestPath", "evaluate_path", "make_path_plan", "path_characteristics",
-           "plane_crossing", "read_path_stream", "test_path"]
+           "PathCharacteristics", "PathStream", "TestPath", "evaluate_path", "make_path_plan", "path_characteristics",
+           "QUATERNION_NORM_TOL", "plane_crossing", "read_path_samples", "read_path_stream", "test_path"]
 
 #: Calculation points along the command path.
 CALCULATION_POINTS = 100
@@ -105,24 +114,39 @@ def test_path(cube: Cube, kind: str) -> TestPath:
 test_path.__test__ = False  # not a pytest function, despite its name
 
 
+def _crossing(path_xyz: np.ndarray, point: np.ndarray, normal: np.ndarray, max_mm: float):
+    """(crossing (3,), segment index k, weight w in [0, 1]) of the crossing of ``path_xyz`` with the
+    plane nearest ``point``; (NaN (3,), −1, NaN) where none lies within ``max_mm``."""
+    s = (path_xyz - point) @ normal
+    k = np.flatnonzero(((s[:-1] <= 0.0) & (s[1:] > 0.0)) | ((s[:-1] >= 0.0) & (s[1:] < 0.0)))
+    if len(k) == 0:
+        return np.full(3, np.nan), -1, np.nan
+    w = s[k] / (s[k] - s[k + 1])
+    x = path_xyz[k] + w[:, None] * (path_xyz[k + 1] - path_xyz[k])
+    d = np.linalg.norm(x - point, axis=1)
+    i = int(np.argmin(d))
+    if d[i] > max_mm:
+        return np.full(3, np.nan), -1, np.nan
+    return x[i], int(k[i]), float(w[i])
+
+
 def plane_crossing(path_xyz: np.ndarray, point: np.ndarray, normal: np.ndarray,
                    max_mm: float = MAX_CROSSING_MM) -> np.ndarray:
     """Where the polyline ``path_xyz`` (k, 3) crosses the plane through ``point`` with unit
     ``normal``, the crossing nearest ``point`` (3,); NaN where it does not cross within ``max_mm``."""
-    s = (path_xyz - point) @ normal
-    k = np.flatnonzero(((s[:-1] <= 0.0) & (s[1:] > 0.0)) | ((s[:-1] >= 0.0) & (s[1:] < 0.0)))
-    if len(k) == 0:
-        return np.full(3, np.nan)
-    w = s[k] / (s[k] - s[k + 1])
-    x = path_xyz[k] + w[:, None] * (path_xyz[k + 1] - path_xyz[k])
-    d = np.linalg.norm(x - point, axis=1)
-    return x[int(np.argmin(d))] if d.min() <= max_mm else np.full(3, np.nan)
+    return _crossing(path_xyz, point, normal, max_mm)[0]
 
 
 @dataclass(frozen=True, eq=False)
 class PathCharacteristics:
     """AT_p and RT_p (mm), their values at each calculation point used (m,), the cycles ``n``, and
-    ``missed``: calculation points left out because some cycle's path does not cross their plane."""
+    ``missed``: calculation points left out because some cycle's path does not cross their plane.
+
+    With orientations: ``AT_abc``, ``RT_abc`` (3,) rad, the path orientation accuracy and
+    repeatability AT_a, AT_b, AT_c and RT_a, RT_b, RT_c, and their values at each point used,
+    ``at_abc``, ``rt_abc`` (m, 3) rad; None for a position-only stream. ``barycentre`` (m, 3) mm,
+    the crossings' barycentre at each point used, and ``used`` (M,) bool, which of the command's
+    points were used."""
 
     AT_p: float
     RT_p: float
@@ -130,18 +154,30 @@ class PathCharacteristics:
     rt: np.ndarray
     n: int
     missed: int
+    AT_abc: np.ndarray | None = None
+    RT_abc: np.ndarray | None = None
+    at_abc: np.ndarray | None = None
+    rt_abc: np.ndarray | None = None
+    barycentre: np.ndarray | None = None
+    used: np.ndarray | None = None
 
 
-def path_characteristics(cycles, command: np.ndarray, tangents: np.ndarray) -> PathCharacteristics:
+def path_characteristics(cycles, command: np.ndarray, tangents: np.ndarray, rotations=None,
+                         command_R: np.ndarray | None = None) -> PathCharacteristics:
     """AT_p and RT_p of the attained paths ``cycles`` (a sequence of (k_j, 3) arrays, one per cycle,
     base frame, mm) against the command points (m, 3) with unit tangents (m, 3).
+
+    ``rotations`` (a sequence of (k_j, 3, 3) attained orientations, one per cycle, sample for
+    sample) with ``command_R`` (m, 3, 3), the command orientations at the points, add the
+    orientation characteristics AT_a … RT_c.
 
     Raises ValueError with fewer than 2 cycles, or when no calculation plane is crossed by every cycle.
     """
     cycles = [np.asarray(c, float) for c in cycles]
     if len(cycles) < 2:
         raise ValueError("a path repeatability needs at least 2 cycles")
-    X = np.array([[plane_crossing(c, p, t) for p, t in zip(command, tangents)] for c in cycles])  # (n, m, 3)
+    hits = [[_crossing(c, p, t, MAX_CROSSING_MM) for p, t in zip(command, tangents)] for c in cycles]
+    X = np.array([[h[0] for h in row] for row in hits])  # (n, m, 3)
     ok = np.isfinite(X).all(axis=(0, 2))
     if not ok.any():
         raise ValueError("no calculation plane is crossed by every cycle: is the measured path the command path's?")
@@ -150,8 +186,22 @@ def path_characteristics(cycles, command: np.ndarray, tangents: np.ndarray) -> P
     at = np.linalg.norm(bary - command, axis=1)
     lengths = np.linalg.norm(X - bary, axis=2)
     rt = lengths.mean(axis=0) + 3.0 * lengths.std(axis=0, ddof=1)
+    orient = {}
+    if rotations is not None and command_R is not None:
+        idx = np.flatnonzero(ok)
+        R = np.empty((len(cycles), len(idx), 3, 3))
+        for j, (Rc, row) in enumerate(zip(rotations, hits)):
+            Rc = np.asarray(Rc, float)
+            k = np.array([row[i][1] for i in idx])
+            w = np.array([row[i][2] for i in idx])
+            # Along the geodesic from sample k to sample k + 1, the fraction w of the way.
+            step = log_so3(np.swapaxes(Rc[k], -1, -2) @ Rc[k + 1])
+            R[j] = Rc[k] @ exp_so3(w[:, None] * step)
+        d = wrap_angle(orientation_angles(R) - orientation_angles(np.asarray(command_R, float)[ok])[None])  # (n, m, 3)
+        at_abc, rt_abc = np.abs(d.mean(axis=0)), 3.0 * d.std(axis=0, ddof=1)
+        orient = {"AT_abc": at_abc.max(axis=0), "RT_abc": rt_abc.max(axis=0), "at_abc": at_abc, "rt_abc": rt_abc}
     return PathCharacteristics(AT_p=float(at.max()), RT_p=float(rt.max()), at=at, rt=rt, n=len(cycles),
-                               missed=int((~ok).sum()))
+                               missed=int((~ok).sum()), barycentre=bary, used=ok, **orient)
 
 
 def _centred_turns(robot, q: np.ndarray) -> np.ndarray:
@@ -207,7 +257,8 @@ def _tangents(points: np.ndarray, closed: bool) -> np.ndarray:
 
 
 def evaluate_path(position_tracker: np.ndarray, cycle: np.ndarray, command_mm: np.ndarray, kind: str,
-                  tracker_T_base) -> dict:
+                  tracker_T_base, quaternion_tracker: np.ndarray | None = None,
+                  command_R: np.ndarray | None = None) -> dict:
     """AT / RT of a measured path stream against the command path of the measured target.
 
     Parameters
@@ -222,33 +273,72 @@ def evaluate_path(position_tracker: np.ndarray, cycle: np.ndarray, command_mm: n
         "line" or "circle" (a circle is closed).
     tracker_T_base : (4, 4) array
         Places the base frame in the tracker's.
+    quaternion_tracker : (N, 4) array, optional
+        Measured target orientations (qw, qx, qy, qz), tracker frame; with ``command_R`` the
+        orientation characteristics are computed.
+    command_R : (m, 3, 3) array, optional
+        The target's command orientations at the calculation points, base frame.
 
     Returns
     -------
     dict
         ``AT_p_mm``, ``RT_p_mm``, ``n`` (cycles), ``calculation_points`` (used), ``missed_points``,
-        and per point ``AT_mm``, ``RT_mm``.
+        per point ``AT_mm``, ``RT_mm``, ``command_mm`` and ``barycentre_mm`` (base frame), and
+        ``orientation`` (bool). With orientations: ``AT_a_deg`` … ``RT_c_deg`` and per point
+        ``AT_abc_deg``, ``RT_abc_deg``; without them ``orientation_note`` says so.
     """
     base_T_tracker = inv_T(np.asarray(tracker_T_base, float))
     p = np.asarray(position_tracker, float) @ base_T_tracker[:3, :3].T + base_T_tracker[:3, 3]
     cycle = np.asarray(cycle)
-    runs = [p[cycle == c] for c in np.unique(cycle)]
+    sel = [cycle == c for c in np.unique(cycle)]
     command_mm = np.asarray(command_mm, float)
-    pc = path_characteristics(runs, command_mm, _tangents(command_mm, closed=kind == "circle"))
-    return {"AT_p_mm": pc.AT_p, "RT_p_mm": pc.RT_p, "n": pc.n, "calculation_points": len(command_mm) - pc.missed,
-            "missed_points": pc.missed, "AT_mm": pc.at.tolist(), "RT_mm": pc.rt.tolist()}
+    with_orientation = quaternion_tracker is not None and command_R is not None
+    rotations = None
+    if with_orientation:
+        R = base_T_tracker[:3, :3] @ quat_to_matrix(np.asarray(quaternion_tracker, float))
+        rotations = [R[s] for s in sel]
+    pc = path_characteristics([p[s] for s in sel], command_mm, _tangents(command_mm, closed=kind == "circle"),
+                              rotations, command_R)
+    out = {"AT_p_mm": pc.AT_p, "RT_p_mm": pc.RT_p, "n": pc.n, "calculation_points": len(command_mm) - pc.missed,
+           "missed_points": pc.missed, "AT_mm": pc.at.tolist(), "RT_mm": pc.rt.tolist(),
+           "command_mm": command_mm[pc.used].tolist(), "barycentre_mm": pc.barycentre.tolist(),
+           "orientation": with_orientation}
+    if with_orientation:
+        for name, v in (("AT", pc.AT_abc), ("RT", pc.RT_abc)):
+            out.update({f"{name}_{a}_deg": float(np.degrees(x)) for a, x in zip("abc", v)})
+        out["AT_abc_deg"] = np.degrees(pc.at_abc).tolist()
+        out["RT_abc_deg"] = np.degrees(pc.rt_abc).tolist()
+    else:
+        out["orientation_note"] = ("position-only stream (no qw, qx, qy, qz): the path orientation "
+                                   "characteristics AT_a … RT_c are not computed")
+    return out
 
 
-def read_path_stream(path) -> tuple[np.ndarray, np.ndarray]:
-    """A measured path stream: ``cycle`` and ``x, y, z`` (tracker frame, mm) columns, rows in time
-    order within each cycle; any other column (joints, orientation, σ) is ignored. Returns
-    (positions (N, 3) mm, cycles (N,) int).
+@dataclass(frozen=True, eq=False)
+class PathStream:
+    """A measured path stream: ``position`` (N, 3) mm and ``quaternion`` (N, 4) (qw, qx, qy, qz, unit;
+    None for a position-only stream), tracker frame, and the ``cycle`` (N,) of each sample."""
+
+    position: np.ndarray
+    cycle: np.ndarray
+    quaternion: np.ndarray | None = None
+
+
+#: Largest departure of a stream's quaternion from unit length accepted (a rounding, not another unit).
+QUATERNION_NORM_TOL = 1e-3
+
+
+def read_path_samples(path) -> PathStream:
+    """A measured path stream: ``cycle`` and ``x, y, z`` (tracker frame, mm) columns, and the target's
+    orientation ``qw, qx, qy, qz`` where the probe measures it (a 6-DoF probe); rows in time order
+    within each cycle; any other column (joints, σ) is ignored.
 
     Raises
     ------
     KincalInputError
         A missing column, a cell that is not a finite number, a cycle that is not a positive whole
-        number, fewer than 2 cycles or a cycle of fewer than 3 samples — naming file, line, column.
+        number, fewer than 2 cycles or a cycle of fewer than 3 samples, some but not all of the
+        quaternion columns, a quaternion that is not of unit length — naming file, line, column.
     """
     table = read_table(path)
     cols = simple_columns(table)
@@ -258,13 +348,31 @@ def read_path_stream(path) -> tuple[np.ndarray, np.ndarray]:
                                file=table.file, row=table.header_line, column=missing[0],
                                hint="write the tracker's stream of each cycle with its cycle number and the "
                                     "target's position in mm (tracker frame)")
-    xyz, cyc = parse_groups(table, table.records, [cols[k] for k in "xyz"], [cols["cycle"]])
+    qkeys = ("qw", "qx", "qy", "qz")
+    have_q = [k for k in qkeys if k in cols]
+    if have_q and len(have_q) < 4:
+        absent = next(k for k in qkeys if k not in cols)
+        raise KincalInputError(f"the stream has {', '.join(have_q)} but no {absent}: an orientation needs all four "
+                               "of qw, qx, qy, qz", file=table.file, row=table.header_line, column=absent,
+                               hint="add the missing quaternion column, or drop the others for a position-only "
+                                    "stream")
+    xyz, cyc, quat = parse_groups(table, table.records, [cols[k] for k in "xyz"], [cols["cycle"]],
+                                  [cols[k] for k in qkeys] if have_q else None)
     cyc = cyc[:, 0]
     bad = np.flatnonzero((cyc < 1) | (cyc != np.round(cyc)))
     if len(bad):
         raise KincalInputError(f"cycle {cyc[bad[0]]:g} is not a positive whole number", file=table.file,
                                row=table.records[int(bad[0])][0], column=cols["cycle"].name,
                                hint="number the cycles 1, 2, … n")
+    if quat is not None:
+        norm = np.linalg.norm(quat, axis=1)
+        off = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_NORM_TOL)
+        if len(off):
+            i = int(off[0])
+            raise KincalInputError(f"the quaternion has length {norm[i]:.6g}, not 1", file=table.file,
+                                   row=table.records[i][0], column=cols["qw"].name,
+                                   hint="write the target's orientation as a unit quaternion qw, qx, qy, qz")
+        quat = quat / norm[:, None]
     cyc = cyc.astype(np.int64)
     counts = {int(c): int((cyc == c).sum()) for c in np.unique(cyc)}
     if len(counts) < 2:
@@ -274,4 +382,10 @@ def read_path_stream(path) -> tuple[np.ndarray, np.ndarray]:
     if short is not None:
         raise KincalInputError(f"cycle {short} has {counts[short]} sample(s); a path needs the tracker's stream "
                                "along it", file=table.file, column=cols["cycle"].name)
-    return xyz, cyc
+    return PathStream(position=xyz, cycle=cyc, quaternion=quat)
+
+
+def read_path_stream(path) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (N, 3) mm, cycles (N,) int) of :func:`read_path_samples` (its checks included)."""
+    s = read_path_samples(path)
+    return s.position, s.cycle

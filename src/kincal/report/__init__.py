@@ -32,11 +32,11 @@ and links to it.
 from .calibration import build_calibration_report, write_calibration_report
 from .experiment import build_experiment_report, write_experiment_report
 from .instruments import build_instrument_report, write_instrument_report
-from .iso9283 import build_iso9283_report, iso9283_section
+from .iso9283 import build_iso9283_report, build_path_report, iso9283_section
 from .scene import Scene, calibration_scene, iso_plan_scene, measurement_scene, plan_scene
 from .view3d import scene_html, write_scene
 
 __all__ = ["Scene", "build_calibration_report", "build_experiment_report", "build_instrument_report",
-           "build_iso9283_report", "calibration_scene", "iso9283_section", "iso_plan_scene", "measurement_scene",
-           "plan_scene", "scene_html", "write_calibration_report", "write_experiment_report", "write_instrument_report",
-           "write_scene"]
+           "build_iso9283_report", "build_path_report", "calibration_scene", "iso9283_section", "iso_plan_scene",
+           "measurement_scene", "plan_scene", "scene_html", "write_calibration_report", "write_experiment_report",
+           "write_instrument_report", "write_scene"]

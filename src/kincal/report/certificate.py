@@ -20,8 +20,9 @@ from __future__ import annotations
 import textwrap
 
 from .._version import __version__
+from ..iso9283.conditions import describe_conditions
 from .figures import _figure
-from .iso9283 import _draw_iso_accuracy, _draw_path_accuracy
+from .iso9283 import _draw_iso_accuracy, _draw_path_accuracy, path_rows
 
 __all__ = ["A4_INCHES", "CLAUSE_CAVEAT", "write_path_certificate", "write_pose_certificate"]
 
@@ -167,7 +168,7 @@ def write_pose_certificate(path, result: dict, files, issued: str) -> int:
                                                    else " (fewer than the standard's 30: not conforming)")
         _head(page, "ISO 9283 pose test certificate", _CONDITION[k],
               [("robot", result.get("robot") or "—"), ("date of issue", issued), *_files(files),
-               ("cycles", cycles),
+               ("cycles", cycles), ("test conditions", describe_conditions(result.get("test_conditions"))),
                ("frame", result.get("frame", "robot base")),
                ("units", "lengths mm, angles degrees" + ("" if orient else " (no orientation measured)"))])
         ev = result[k]
@@ -219,7 +220,8 @@ def write_pose_certificate(path, result: dict, files, issued: str) -> int:
 
 
 def write_path_certificate(path, result: dict, robot: str, files, issued: str) -> int:
-    """Write the certificate of a path test: one A4 page with AT_p, RT_p and AT, RT along the path.
+    """Write the certificate of a path test: one A4 page with AT_p, RT_p (AT_a … RT_c where the stream
+    has orientations) and AT, RT along the path.
 
     Parameters
     ----------
@@ -247,17 +249,19 @@ def write_path_certificate(path, result: dict, robot: str, files, issued: str) -
            ("calculation points", f"{result['calculation_points']} used"
             + (f", {result['missed_points']} not crossed by every cycle (left out)" if result["missed_points"]
                else "")),
-           ("frame", result.get("frame", "robot base")), ("units", "lengths mm (position only)")])
+           ("test conditions", describe_conditions(result.get("test_conditions"))),
+           ("frame", result.get("frame", "robot base")),
+           ("units", "lengths mm, angles degrees" if result.get("orientation") else
+            "lengths mm (position only: the stream has no orientations, AT_a … RT_c not computed)")])
     page.y += 0.05
     page.text(f"AT_p {result['AT_p_mm']:.4f} mm   RT_p {result['RT_p_mm']:.4f} mm", size=11, weight="bold",
               step=0.25)
     page.heading("Path accuracy AT and repeatability RT")
-    page.table(["characteristic", "value mm", "definition (as read here)"],
-               [["AT_p", f"{result['AT_p_mm']:.4f}", "max over the points of |barycentre of the crossings − command|"],
-                ["RT_p", f"{result['RT_p_mm']:.4f}", "max over the points of l̄ + 3·S_l about the barycentre"]],
-               [1.2, 0.8, 4.5], left=(0, 2))
+    page.table(["characteristic", "value", "unit", "definition (as read here)"], path_rows(result),
+               [1.2, 0.8, 0.4, 4.1], left=(0, 3))
     page.heading("AT and RT at each calculation point along the path (mm)")
-    _draw_path_accuracy(page.axes(3.6), result, fontsize=7)
+    room = page.h - _MARGIN - 4 * _LINE - 0.1 - page.y
+    _draw_path_accuracy(page.axes(max(min(room, 3.6), 1.6)), result, fontsize=7)
     _foot(page, _PATH_CLAUSES, 1, 1)
     _pdf(path, [page], f"ISO 9283 {result['path']} path test, {robot}", issued)
     return 1
