@@ -177,3 +177,26 @@ def test_a_certificate_that_fails_half_written_leaves_nothing(iso_run, tmp_path,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--certificate" in err[0] and "cert.pdf" in err[0] and "No space" in err[0]
     assert list(tmp_path.iterdir()) == []  # neither RESULT.json, the report nor a staged PDF
+
+
+@pytest.mark.slow
+def test_pose_certificate_and_result_carry_the_test_conditions(iso_run, tmp_path, capsys):
+    import pandas as pd
+
+    run = pd.read_csv(iso_run / "run.csv")
+    run.insert(3, "load_kg", 3.0)  # the plan's column, kept by the run built from it
+    run.to_csv(tmp_path / "run.csv", index=False)
+    out, cert = tmp_path / "r.json", tmp_path / "c.pdf"
+    assert main(["iso9283", "evaluate", str(tmp_path / "run.csv"), "--cal", str(iso_run / "cal.json"), "-o", str(out),
+                 "--speed", "100%", "--temperature-c", "19.5", "--certificate", str(cert)]) == 0
+    tc = json.loads(out.read_text())["test_conditions"]
+    assert tc["load_kg"] == 3.0 and tc["load_pct_of_rated"] == pytest.approx(100.0)  # the TX60's rated 3 kg
+    assert tc["speed"] == {"value": 100.0, "unit": "%"} and tc["temperature_c"] == 19.5 and tc["warm_up_min"] is None
+    for page in _read(cert)[1].pages:
+        text = page.extract_text()
+        assert "load 3 kg (100 % of the rated 3 kg)" in text and "speed 100 % of rated" in text
+        assert "temperature 19.5 °C" in text and "not stated: warm-up" in text
+    capsys.readouterr()
+    assert main(["iso9283", "evaluate", str(tmp_path / "run.csv"), "--cal", str(iso_run / "cal.json"), "-o",
+                 str(tmp_path / "bad.json"), "--load-kg", "2"]) == 2
+    assert "disagrees with the plan's load_kg" in capsys.readouterr().err and not (tmp_path / "bad.json").exists()
