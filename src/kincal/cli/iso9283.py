@@ -25,8 +25,8 @@ from .common import (
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "build_plan", "certificate_date", "certificate_files",
-           "cube_for", "evaluate_cmd", "iso_grp", "parse_orientation", "plan_cmd", "plan_columns", "simulate_run",
-           "test_conditions"]
+           "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation", "plan_cmd", "plan_columns",
+           "simulate_run", "test_conditions"]
 
 
 @cli.group("iso9283")
@@ -395,8 +395,45 @@ def _print_summary(result) -> None:
                       highlight=False)
 
 
+def parse_backlash(specs, robot):
+    """``--backlash-mrad J=VALUE[,J=VALUE…]`` (repeatable; J = 1 … n or ``all``) as a
+    :class:`kincal.sim.backlash.Backlash` of ``robot`` (rad), or None when not given; one line and
+    exit 2 for a bad entry."""
+    if not specs:
+        return None
+    from ..sim.backlash import MAX_BACKLASH_RAD, Backlash
+
+    n = robot.n_joints
+    hint = f"give --backlash-mrad J=VALUE with J one of 1 … {n} (or all) and VALUE in mrad, e.g. 2=0.3"
+    per: dict[int, float] = {}
+    for spec in specs:
+        for item in spec.split(","):
+            key, eq, text = item.partition("=")
+            key = key.strip().lower()
+            if not eq or not (key == "all" or key.isdigit()):
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r} is not J=VALUE", hint=hint)
+            joints = range(n) if key == "all" else [int(key) - 1]
+            if key != "all" and not 0 <= joints[0] < n:
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: {robot.name} has joints 1 … {n}",
+                                       hint=hint)
+            try:
+                v = float(text)
+            except ValueError:
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: {text.strip()!r} is not a number",
+                                       hint=hint) from None
+            if not (0.0 <= v <= 1e3 * MAX_BACKLASH_RAD):  # NaN fails too
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: the backlash must be in [0, "
+                                       f"{1e3 * MAX_BACKLASH_RAD:g}] mrad", hint=hint)
+            for j in joints:
+                if robot.model.joint_types[j] != "R" and v > 0:
+                    raise KincalInputError(f"--backlash-mrad {item.strip()!r}: joint {j + 1} of {robot.name} is "
+                                           "prismatic (a backlash in mrad is a revolute joint's)", hint=hint)
+                per[j] = 1e-3 * v
+    return Backlash.of_joints(n, per)
+
+
 def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles, floor_mm=0.0, keep_out=(),
-                 multidirectional=False, path=None) -> None:
+                 multidirectional=False, path=None, backlash_specs=()) -> None:
     """``kincal simulate --iso9283``: the twin executes the ISO plan of ROBOT's test cube."""
     import numpy as np
 
@@ -416,33 +453,40 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
         dest = out.file(output, "-o")
         tdest = out.file(truth, "--truth") if truth else None
         r = load_robot(robot_spec)
+        backlash = parse_backlash(backlash_specs, r)
         cube = cube_for(r, cube_spec, floor_mm=floor_mm, keep_out=keep_out)
         if path is not None:
             try:
                 sim, cycle = simulate_path(r, cube, path, cycles, seed, rig=twin_rig(r, seed),
-                                           orientation=not no_orientation)
+                                           orientation=not no_orientation, backlash=backlash)
             except ValueError as exc:
                 raise KincalInputError(str(exc), hint=_hint(floor_mm, keep_out)) from None
             columns = write_measurements(dest, sim.meas, leading_columns=[("pose_id", [path] * len(cycle)),
                                                                           ("cycle", [str(c) for c in cycle])])
         else:
             plan = build_plan(r, cube, cycles, floor_mm=floor_mm, keep_out=keep_out, multidirectional=multidirectional)
-            sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed))
+            sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed),
+                                   backlash=backlash)
             # The arm moves through every step; the tracker reads the test poses only.
             keep = np.array([not is_motion_step(p) for p in plan.pose_id])
             columns = write_measurements(dest, sim.meas.subset(np.flatnonzero(keep)),
                                          leading_columns=[(k, [v for v, ok in zip(vals, keep) if ok])
                                                           for k, vals in plan_columns(plan)])
         if tdest:
-            atomic_write_text(tdest, json.dumps(sim.truth.to_dict(), indent=2) + "\n")
+            record = sim.truth.to_dict()
+            if backlash is not None:  # a term of this run, not of the twin's arm: recorded beside it
+                record["backlash_rad"] = list(backlash.rad)
+            atomic_write_text(tdest, json.dumps(record, indent=2) + "\n")
     console.print(_cube_line(cube), highlight=False)
     if path is not None:
         console.print(f"wrote {len(cycle)} simulated samples of the {path} test path of {r.name} ({cycles} cycles, "
                       f"seed {seed}) to {output}{replaced(out)} — {columns}; tracker frame", highlight=False,
                       markup=False)
         return
+    lost = "" if backlash is None else ", backlash " + (", ".join(
+        f"J{j + 1} {1e3 * b:g} mrad" for j, b in enumerate(backlash.rad) if b > 0) or "0")
     console.print(f"wrote {int(keep.sum())} simulated ISO 9283 steps of {r.name} ({cycles} cycles, seed {seed}, "
-                  f"repeatability {sim.repeatability_mm:g} mm) to {output}{replaced(out)}"
+                  f"repeatability {sim.repeatability_mm:g} mm{lost}) to {output}{replaced(out)}"
                   + (f"; truth to {truth}" if truth else "")
                   + f" — {columns}; target poses in the tracker frame",
                   highlight=False, markup=False)

@@ -117,6 +117,9 @@ def _sampler_budget(robot, region, n_poses: int, floor_mm=0.0, keep_out=()) -> i
 @click.option("--multidirectional", is_flag=True, help="with --iso9283: the multi-directional test (vAP)")
 @click.option("--path", "iso_path", type=LibraryChoice(path_kinds), default=None,
               help="with --iso9283: the tracker's stream of a test path (line or circle), --cycles times")
+@click.option("--backlash-mrad", "backlash", multiple=True, metavar="J=VALUE[,J=VALUE…]",
+              help="with --iso9283: joint J's backlash (lost motion), mrad: the joint lags VALUE/2 behind its "
+                   "command, the side depending on the direction it arrives from; J = 1…n or 'all'; repeatable")
 @click.option("--instrument", default="tracker", show_default=True, type=LibraryChoice(_instruments),
               help=_INSTRUMENT_HELP)
 @click.option("--plane-reading", type=LibraryChoice(_plane_readings), default=None, help=_PLANE_READING_HELP)
@@ -124,14 +127,15 @@ def _sampler_budget(robot, region, n_poses: int, floor_mm=0.0, keep_out=()) -> i
 @KEEP_OUT
 @XACRO_ARG
 def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, transmission, validation,
-                 iso9283, cycles, multidirectional, iso_path, instrument, plane_reading, floor, keep_out):
+                 iso9283, cycles, multidirectional, iso_path, backlash, instrument, plane_reading, floor, keep_out):
     """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin), or another instrument's.
 
     Every tracker pose keeps the arm above --floor (default the base plane) and out of --keep-out boxes."""
     if instrument != "tracker":
-        if iso9283 or region or no_orientation or compliance or transmission or keep_out or floor != "0":
+        if iso9283 or region or no_orientation or compliance or transmission or backlash or keep_out or floor != "0":
             fail(f"--instrument {instrument} takes --poses, --seed, --validation and --truth, not --iso9283, "
-                 "--region, --no-orientation, --compliance, --transmission, --floor or --keep-out (the instrument "
+                 "--region, --no-orientation, --compliance, --transmission, --backlash-mrad, --floor or --keep-out "
+                 "(the instrument "
                  "stands where its geometry puts it, around the arm's own box)")
         if poses is None:
             fail("missing option --poses (the number of robot poses to simulate)")
@@ -145,13 +149,16 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
         fail(f"--{'path' if iso_path else 'multidirectional'} is an option of --iso9283")
     if multidirectional and iso_path:
         fail("--path and --multidirectional exclude each other")
+    if backlash and not iso9283:
+        fail("--backlash-mrad is an option of --iso9283: a joint's lost motion shows in the sequence of a test run "
+             "(the poses of a calibration set have no order)")
     if iso9283:
         if poses is not None or validation or compliance or transmission:
             fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
         from .iso9283 import simulate_run
 
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles, floor_mm, avoid,
-                            multidirectional, iso_path)
+                            multidirectional, iso_path, backlash)
     if poses is None:
         fail("missing option --poses (the number of poses to simulate)")
     from ..fileio import atomic_write_text

@@ -2,7 +2,8 @@
 the ground truth, the paper's experiment.
 
 * the true arm: geometric errors (:func:`perturb_model`), gravity compliance (:class:`Compliance`),
-  joint transmission error (:class:`Transmission`), CAD-like dynamics (:func:`cad_dynamics`);
+  joint transmission error (:class:`Transmission`), joint backlash along a test run's sequence
+  (:class:`Backlash`), CAD-like dynamics (:func:`cad_dynamics`);
 * the rig: where the tracker and the probe are and how noisy they are (:class:`Rig`), placed for
   any arm (:func:`twin_rig`, :func:`experiment_regions`);
 * the ground truth and its measurements (:class:`Truth`, :func:`measure`);
@@ -42,6 +43,8 @@ _HOMES = {
     "DEFAULT_TRANSMISSION_URAD": "transmission",
     "DEFAULT_TRANSMISSION_PHASE_DEG": "transmission",
     "Transmission": "transmission",
+    "Backlash": "backlash",
+    "MAX_BACKLASH_RAD": "backlash",
     "cad_dynamics": "dynamics",
     # the rig and where it stands
     "Rig": "rig",

@@ -4,14 +4,16 @@ The arm and the rig are those of :func:`kincal.sim.simulate.simulate_sets` with 
 calibration simulated with that seed calibrates the very arm this run measures. Per step ``k`` of
 the plan (commanded controller joints ``q_k``)::
 
-    attained_k = true tracker_T_target(q_k).p + e_robot,k + drift · k / (N − 1)
-    measured_k = attained_k + e_tracker,k,      orientation = exp(ω_k) · true R(q_k)
+    attained_k = true tracker_T_target(q_k + lag_k).p + e_robot,k + drift · k / (N − 1)
+    measured_k = attained_k + e_tracker,k,      orientation = exp(ω_k) · true R(q_k + lag_k)
 
 ``e_robot`` is the robot's return scatter, isotropic Gaussian with σ = RP / 3.616 per coordinate
 (:func:`kincal.iso9283.metrics.repeatability_factor`: the σ whose expected ISO RP_l is the stated
 RP); ``e_tracker`` is the tracker's short-term noise when it measures a point again seconds later
 (σ ``tracker_sigma_mm``), far below its volumetric MPE, which is mostly systematic and would bias AP,
-not RP; ``ω`` is the probe's orientation noise (the rig's σ_r).
+not RP; ``ω`` is the probe's orientation noise (the rig's σ_r). ``lag`` is the joints' backlash
+along the commanded sequence (:class:`kincal.sim.backlash.Backlash`, an option, none by default):
+the term a multi-directional test's vAP finds.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from ..iso9283.path import make_path_plan
 from ..iso9283.plan import largest_cube, make_plan
 from ..kinematics.transforms import exp_so3, matrix_to_quat
 from ..measurements import Measurements
+from .backlash import Backlash
 from .simulate import seed_sequence, simulate_sets
 from .truth import Truth
 
@@ -73,7 +76,7 @@ class IsoSimulation:
 def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = None,
                      tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
                      orientation: bool = True, rig=None, errors=None, compliance=None, run: int = 0,
-                     transmission=None) -> IsoSimulation:
+                     transmission=None, backlash: Backlash | None = None) -> IsoSimulation:
     """Measure the commanded steps ``q`` ((N, n) controller joints, rad / mm) on the twin of ``robot``.
 
     Parameters
@@ -91,17 +94,19 @@ def simulate_iso9283(robot, q, seed=None, *, repeatability_mm: float | None = No
         Index of the run on this twin (≥ 0): each run draws its own scatter and noise.
     rig, errors, compliance, transmission
         As for :func:`kincal.sim.simulate.simulate_sets` (default: its random rig and errors, rigid arm).
+    backlash : Backlash, optional
+        The joints' lost motion along the sequence ``q`` (:mod:`kincal.sim.backlash`); None: none.
     """
     kw = {} if errors is None else {"errors": errors}
     _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=orientation, compliance=compliance,
                              transmission=transmission, **kw)
     return measure_iso9283(truth, robot, q, repeatability_mm=repeatability_mm, tracker_sigma_mm=tracker_sigma_mm,
-                           drift_mm=drift_mm, orientation=orientation, run=run)
+                           drift_mm=drift_mm, orientation=orientation, run=run, backlash=backlash)
 
 
 def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
                     tracker_sigma_mm: float = TRACKER_SHORT_TERM_SIGMA_MM, drift_mm=(0.0, 0.0, 0.0),
-                    orientation: bool = True, run: int = 0) -> IsoSimulation:
+                    orientation: bool = True, run: int = 0, backlash: Backlash | None = None) -> IsoSimulation:
     """Measure the commanded steps ``q`` on an already built twin ``truth`` of ``robot`` (a
     :class:`~kincal.sim.truth.Truth`); parameters as :func:`simulate_iso9283`. Runs of one twin
     share it: each ``run`` draws its own scatter and noise from the twin's seed."""
@@ -115,7 +120,8 @@ def measure_iso9283(truth, robot, q, *, repeatability_mm: float | None = None,
         raise ValueError("run must be ≥ 0")
     rng = np.random.default_rng(np.random.SeedSequence(seed_sequence(truth.seed).entropy).spawn(4 + run)[3 + run])
     N = len(q)
-    T = truth.true_poses(q)
+    lag = None if backlash is None else backlash.lag(robot.model.joint_types, robot.to_model_joints(q))
+    T = truth.true_poses(q, lag)
     sigma_r = rep / repeatability_factor()
     ramp = np.arange(N) / max(N - 1, 1)
     attained = T[:, :3, 3] + sigma_r * rng.standard_normal((N, 3)) + ramp[:, None] * np.asarray(drift_mm, float)
@@ -170,14 +176,16 @@ PATH_SAMPLES = 400
 
 
 def simulate_path(robot, cube, kind: str, cycles: int, seed=None, *, calibration=None, samples: int = PATH_SAMPLES,
-                  rig=None, compliance=None, transmission=None, orientation: bool = False, run: int = 0):
+                  rig=None, compliance=None, transmission=None, orientation: bool = False, run: int = 0,
+                  backlash: Backlash | None = None):
     """The twin runs the ISO 9283 test path ``kind`` (:func:`kincal.iso9283.path.test_path`)
     ``cycles`` times and the tracker streams it.
 
     The controller interpolates the Cartesian path on its nominal model (``samples`` points per
     cycle, :func:`kincal.iso9283.path.make_path_plan`), or, with ``calibration``, commands those
     points' compensated joints; the arm's scatter and the tracker's noise are as in
-    :func:`measure_iso9283`. A circle's stream closes its loop (its first point again). Returns
+    :func:`measure_iso9283`, and so is ``backlash``. A circle's stream closes its loop (its first point
+    again). Returns
     (:class:`IsoSimulation`, cycle of each sample (N,)).
     """
     q = make_path_plan(robot, cube, kind, points=samples).q
@@ -190,5 +198,6 @@ def simulate_path(robot, cube, kind: str, cycles: int, seed=None, *, calibration
         q = np.vstack([q, q[:1]])
     _, truth = simulate_sets(robot, [0], seed, rig=rig, orientation=orientation, compliance=compliance,
                              transmission=transmission)
-    sim = measure_iso9283(truth, robot, np.tile(q, (cycles, 1)), orientation=orientation, run=run)
+    sim = measure_iso9283(truth, robot, np.tile(q, (cycles, 1)), orientation=orientation, run=run,
+                          backlash=backlash)
     return sim, np.repeat(np.arange(1, cycles + 1), len(q))

@@ -104,21 +104,25 @@ class Truth:
         return gravity_deflection(self.target_model(), self.robot.to_model_joints(q) + self.joint_offsets,
                                   self.compliance)
 
-    def true_joints(self, q: np.ndarray) -> np.ndarray:
+    def true_joints(self, q: np.ndarray, lag: np.ndarray | None = None) -> np.ndarray:
         """Actual model joint values (N, n) for commanded controller values ``q`` (N, n): the
-        controller map, the zero offsets, the transmission error (if any), plus deflection if
-        compliant (at the angles the gears give)."""
+        controller map, the zero offsets, a gear's lag behind the command (``lag`` (N, n), rad / mm,
+        e.g. :meth:`kincal.sim.backlash.Backlash.lag` of a commanded sequence; None: none), the
+        transmission error (if any), plus deflection if compliant (at the angles the gears give)."""
         q = np.atleast_2d(np.asarray(q, float))
         qt = self.robot.to_model_joints(q) + self.joint_offsets
+        if lag is not None:
+            qt = qt + lag
         if self.transmission is not None:
             qt = qt + self.transmission.error(self.true_model.joint_types, qt)
         if self.compliance is not None:
             qt = qt + gravity_deflection(self.target_model(), qt, self.compliance)
         return qt
 
-    def true_poses(self, q: np.ndarray) -> np.ndarray:
-        """Noise-free ``tracker_T_target`` (N, 4, 4), mm, for commanded controller values ``q`` (N, n)."""
-        return self.rig.tracker_T_base @ self.target_model().fk(self.true_joints(q))
+    def true_poses(self, q: np.ndarray, lag: np.ndarray | None = None) -> np.ndarray:
+        """Noise-free ``tracker_T_target`` (N, 4, 4), mm, for commanded controller values ``q`` (N, n)
+        (``lag`` as for :meth:`true_joints`)."""
+        return self.rig.tracker_T_base @ self.target_model().fk(self.true_joints(q, lag))
 
     def to_dict(self) -> dict:
         """JSON-friendly mapping; see :func:`truth_to_dict`."""

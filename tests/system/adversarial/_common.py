@@ -101,6 +101,18 @@ def _iso9283_files(ws: Path, tx60) -> None:
     bad = [r.split(",") for r in rows]
     bad[4][col] = "2.5"
     put("path-bad-cycle.csv", [",".join(c) for c in bad], header)
+    # Orientation columns: one missing, one quaternion not of unit length (issue 22: path orientation).
+    names = header.split(",")
+    qz, qw = names.index("qz"), names.index("qw")
+    put("path-three-quats.csv", [",".join(c for j, c in enumerate(r.split(",")) if j != qz) for r in rows],
+        ",".join(n for j, n in enumerate(names) if j != qz))
+    bad = [r.split(",") for r in rows]
+    bad[6][qw:qw + 4] = [str(1.2 * float(v)) for v in bad[6][qw:qw + 4]]
+    put("path-long-quat.csv", [",".join(c) for c in bad], header)
+    # Test conditions in the plan: a constant load, and one that changes in the middle of the test.
+    head, *plan_rows = (ws / "path.csv").read_text().splitlines()
+    put("path-load.csv", [r + ",2" for r in plan_rows], head + ",load_kg")
+    put("path-load-differs.csv", [r + (",3" if k == 4 else ",2") for k, r in enumerate(plan_rows)], head + ",load_kg")
 
 
 
