@@ -10,6 +10,8 @@ import numpy as np
 from ..iso9283.conditions import describe_conditions
 from .figures import _AFTER, _AXES, _AXIS_COLORS, _BEFORE, _figure, _save
 from .page import _cards, _e, _fmt, _img, _page, _table
+from .scene import iso_path_scene, iso_result_scene
+from .view3d import write_scene
 
 __all__ = ["build_iso9283_report", "build_path_report", "iso9283_section", "path_rows"]
 
@@ -136,6 +138,22 @@ def iso9283_section(folder, result: dict, prefix: str = "") -> list[str]:
     return body
 
 
+def _view_section(folder: Path, scene, what: str) -> list[str]:
+    """The 3D view of ``scene`` as ``view3d.html`` beside index.html, linked from it (index.html stays
+    script-free); a note instead where plotly is not installed."""
+    import importlib.util
+
+    body = ["<h2>3D view</h2>"]
+    if importlib.util.find_spec("plotly") is None:
+        return body + ['<p class="small">The interactive 3D view needs plotly: <code>pip install '
+                       "'kincal[view]'</code> and write the report again.</p>"]
+    write_scene(scene, folder / "view3d.html")
+    return body + ['<p><a href="view3d.html"><b>Open the interactive 3D view</b></a> (view3d.html in this folder: '
+                   "self-contained, works offline).</p>",
+                   f'<p class="small">{_e(what)}, in the robot base frame (mm); drag to rotate, scroll to zoom, '
+                   "click a legend entry to show or hide it.</p>"]
+
+
 def build_iso9283_report(result: dict, folder) -> None:
     """Write the ISO 9283 report (``index.html`` and the figures of :func:`iso9283_section`) into ``folder``.
 
@@ -151,6 +169,9 @@ def build_iso9283_report(result: dict, folder) -> None:
                     ("source", result.get("source", "—"))]),
             f'<p><b>Test conditions:</b> {_e(describe_conditions(result.get("test_conditions")))}</p>']
     body += iso9283_section(folder, result)
+    body += _view_section(folder, iso_result_scene(result), "The test cube, its test plane and P1 … P5, and every "
+                                                            "cycle's attained position coloured by its distance "
+                                                            "from the command")
     (folder / "index.html").write_text(_page("kincal ISO 9283 evaluation", f"robot {result.get('robot', '—')}",
                                              body), encoding="utf-8")
 
@@ -260,5 +281,7 @@ def build_path_report(result: dict, folder) -> None:
     body.append("<h3>At each calculation point</h3>"
                 + _table(["point", "x mm", "y mm", "z mm", "AT mm", "RT mm"]
                          + (["|Δa| °", "|Δb| °", "|Δc| °"] if orient else []), rows, num_cols=range(0, 10)))
+    body += _view_section(folder, iso_path_scene(result), "The command path and the barycentre of the crossings at "
+                                                          "each calculation point, coloured by AT")
     (folder / "index.html").write_text(_page(f"kincal ISO 9283 {result['path']} path evaluation",
                                              f"robot {result.get('robot', '—')}", body), encoding="utf-8")

@@ -28,8 +28,8 @@ from ..calibration.identify import error_statistics, fit_rig
 from ..iso9283.plan import CORNER_FRACTION, CORNER_SIGNS, POSITION_CORNERS, Cube
 from ..kinematics.transforms import inv_T
 
-__all__ = ["ArmPoses", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
-           "measurement_scene", "plan_scene"]
+__all__ = ["ArmPoses", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_path_scene", "iso_plan_scene",
+           "iso_result_scene", "measurement_scene", "plan_scene"]
 
 #: Most poses the arm's pose slider offers (evenly spaced over a longer file).
 MAX_ARM_POSES = 120
@@ -347,3 +347,57 @@ def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: st
     else:
         notes.append("no robot given: the arm is not shown (kincal view PLAN.csv --robot ROBOT)")
     return Scene(title or f"ISO 9283 plan: {len(positions)} steps — robot base frame, mm", layers, arm, notes)
+
+
+def iso_result_scene(result: dict, title: str | None = None) -> Scene:
+    """An ISO 9283 pose test's result (RESULT.json of ``kincal iso9283 evaluate``): the test cube and
+    P1 … P5 where the commands are its five positions, the command positions, and every cycle's
+    attained position coloured by its distance from the command (mm) — "before" and, shown when
+    clicked, "after". Robot base frame, mm; the attained points at scale (they lie within a
+    millimetre of their command: hover for the distance)."""
+    keys = [k for k in ("before", "after") if result.get(k)]
+    poses = result["before"]["poses"]
+    commands = {p["pose_id"]: np.asarray(p["command_mm"], float) for p in poses}
+    cube = iso_cube(commands)
+    layers, notes = [], []
+    if cube is not None:
+        layers += _cube_layers(cube)
+        notes.append(f"test cube centre {np.round(cube.centre, 3).tolist()} mm, side {cube.side:.3f} mm")
+    else:
+        notes.append("the poses are not the five positions of an axis-parallel test cube (a multi-directional run "
+                     "has P1, P2, P4 only): no cube drawn")
+        layers.append(Points("command poses", np.stack(list(commands.values())), text=tuple(commands),
+                             color=_CUBE, size=5.0, labels=True))
+    for k in keys:
+        pts, dist, text = [], [], []
+        for p in result[k]["poses"]:
+            d = np.asarray(p["attained_minus_command_mm"], float).reshape(-1, 3)
+            pts.append(np.asarray(p["command_mm"], float) + d)
+            dist.append(np.linalg.norm(d, axis=1))
+            text += [f"{p['pose_id']} cycle {c}: {v:.4f} mm from the command ({k})"
+                     for c, v in zip(p["cycles"], dist[-1])]
+        layers.append(Points(f"attained, {k}", np.concatenate(pts), np.concatenate(dist), f"mm from command ({k})",
+                             tuple(text), size=3.5, visible=k == keys[0]))
+    notes.append("the attained positions are drawn at scale, coloured by their distance from the command (mm); "
+                 "'after' is listed in the legend (click to show)" if len(keys) > 1 else
+                 "the attained positions are drawn at scale, coloured by their distance from the command (mm)")
+    return Scene(title or f"ISO 9283 evaluation: {len(poses)} poses, {result.get('cycles', '?')} cycles — robot "
+                          "base frame, mm", layers, None, notes)
+
+
+def iso_path_scene(result: dict, title: str | None = None) -> Scene:
+    """An ISO 9283 path test's result (RESULT.json of ``kincal iso9283 evaluate-path``): the command
+    path through its calculation points and the crossings' barycentre at each, coloured by AT (mm).
+    Robot base frame, mm, at scale."""
+    command = np.asarray(result["command_mm"], float)
+    bary = np.asarray(result["barycentre_mm"], float)
+    at = np.asarray(result["AT_mm"], float)
+    path = np.vstack([command, command[:1]]) if result.get("path") == "circle" else command
+    layers = [Lines(f"command path ({result.get('path', 'path')})", path, color=_CUBE, width=3.0),
+              Points("attained (barycentres of the crossings)", bary, at, "AT mm",
+                     tuple(f"point {i + 1}: AT {v:.4f} mm, RT {r:.4f} mm" for i, (v, r) in
+                           enumerate(zip(at, result["RT_mm"]))), size=3.5)]
+    return Scene(title or f"ISO 9283 {result.get('path', '')} path: {result.get('n', '?')} cycles — robot base "
+                          "frame, mm", layers, None,
+                 [f"AT_p {result['AT_p_mm']:.4f} mm, RT_p {result['RT_p_mm']:.4f} mm; the barycentres at scale, "
+                  "coloured by AT (hover for AT and RT at each calculation point)"])
