@@ -24,8 +24,9 @@ from .common import (
 )
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
-__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "build_plan", "certificate_date", "certificate_files", "cube_for",
-           "evaluate_cmd", "iso_grp", "parse_orientation", "plan_cmd", "plan_columns", "simulate_run"]
+__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "build_plan", "certificate_date", "certificate_files",
+           "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation", "plan_cmd", "plan_columns",
+           "simulate_run", "test_conditions"]
 
 
 @cli.group("iso9283")
@@ -142,6 +143,36 @@ CERTIFICATE = click.option("--certificate", default=None, type=click.Path(dir_ok
                            help="also write a printable certificate: one A4 PDF page per test (docs/iso9283.md)")
 
 
+def CONDITIONS(f):
+    """The test-condition options (ISO 9283 clause 6; kincal.iso9283.conditions): --load-kg, --speed,
+    --temperature-c, --warm-up-min."""
+    for opt in reversed((
+            click.option("--load-kg", type=float, default=None, metavar="KG",
+                         help="test condition: the payload carried, kg (printed with its % of the robot's rated "
+                              "payload where the robot file states it)"),
+            click.option("--speed", default=None, metavar="PCT%|V mm/s",
+                         help="test condition: the speed, % of rated (100%) or the path speed (250mm/s)"),
+            click.option("--temperature-c", type=float, default=None, metavar="C",
+                         help="test condition: the ambient temperature, °C"),
+            click.option("--warm-up-min", type=float, default=None, metavar="MIN",
+                         help="test condition: minutes of warm-up before the test"))):
+        f = opt(f)
+    return f
+
+
+def test_conditions(load_kg, speed, temperature_c, warm_up_min, planned=None, plan_file=None):
+    """The options' test conditions, combined with those a plan (or run) states (one line and exit 2
+    when they disagree or a value is out of range)."""
+    from ..iso9283.conditions import combine_conditions, conditions_from_options
+
+    given = conditions_from_options(load_kg=load_kg, speed=speed, temperature_c=temperature_c,
+                                    warm_up_min=warm_up_min)
+    return given if planned is None else combine_conditions(given, planned, plan_file)
+
+
+test_conditions.__test__ = False  # not a pytest function, despite its name
+
+
 def certificate_files(*labelled) -> list:
     """(label, path, SHA-256 hex digest) of each (label, path) given whose path is an existing file
     (a built-in robot's name is not one and is left out)."""
@@ -178,6 +209,7 @@ _CYCLES = click.option("--cycles", default=30, show_default=True, type=click.Int
 @_ORIENTATION
 @MULTIDIRECTIONAL
 @PATH
+@CONDITIONS
 @FLOOR
 @KEEP_OUT
 @click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
@@ -185,8 +217,8 @@ _CYCLES = click.option("--cycles", default=30, show_default=True, type=click.Int
                    "cell's world (--cal of a calibration with --world-points)")
 @ANGLE_UNIT
 @XACRO_ARG
-def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation, multidirectional, path, floor,
-             keep_out, frame, angle_unit):
+def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation, multidirectional, path, load_kg,
+             speed, temperature_c, warm_up_min, floor, keep_out, frame, angle_unit):
     """The ISO 9283 pose test of ROBOT: P1 … P5 of the test cube, CYCLES × P1 → P5 → P4 → P3 → P2.
 
     PLAN.csv: step, pose_id, cycle, approach_from, controller joints q1..qN, and the target pose
@@ -209,6 +241,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
     if frame == "world" and not cal_path:
         raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
                                key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
+    conds = test_conditions(load_kg, speed, temperature_c, warm_up_min)
     with Outputs(inputs=[robot, cal_path]) as out:
         dest = out.file(output, "-o")
         r = load_robot(robot)
@@ -227,6 +260,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
         if cal_path:
             q = _compensated(cal_path, r, plan.q)
         steps = [("step", [str(k) for k in range(1, len(plan.pose_id) + 1)])] + plan_columns(plan)
+        steps += [(k, [text] * len(plan.pose_id)) for k, text in conds.columns()]  # the test conditions stated
         columns = write_poses(dest, q, plan.T if F is None else F @ plan.T, joint_types=r.model.joint_types,
                               angle_unit=angle_unit, leading_columns=steps)
     console.print(_cube_line(cube, F) + arm_space_text(floor_mm, avoid), highlight=False)
@@ -277,18 +311,22 @@ def _compensated(cal_path, robot, q):
 @click.option("--min-cycles", default=30, show_default=True, type=click.IntRange(2, None),
               help="fewest cycles per pose accepted (below 30 the test does not conform to the standard)")
 @CERTIFICATE
+@CONDITIONS
 @click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
               help="state the results in the robot's base frame or the cell's world frame (--cal of a calibration "
                    "with --world-points)")
 @ANGLE_UNIT
 @XACRO_ARG
-def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, frame, angle_unit):
+def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, load_kg, speed, temperature_c,
+                 warm_up_min, frame, angle_unit):
     """AP, RP (position and orientation) per pose and AD/RD per pose pair of the run in MEAS.csv.
 
     MEAS.csv is a measurement file plus pose_id and cycle columns ('kincal simulate --iso9283'
     writes one). 'before': the nominal arm's command poses; 'after' (with --cal): the calibrated
     arm's. Everything in the robot's base frame (--frame world: the cell's world frame), mm and
-    degrees. --certificate CERT.pdf: one A4 page per evaluation (before, after).
+    degrees. --certificate CERT.pdf: one A4 page per evaluation (before, after). The test conditions
+    (--load-kg, --speed, --temperature-c, --warm-up-min, or the load_kg … columns the plan gave the
+    run) go into RESULT.json and onto the certificate.
     """
     import numpy as np
 
@@ -320,12 +358,14 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
             raise KincalInputError("the calibration names no robot kincal can load", file=cal_path,
                                    hint="give --robot")
         run = read_run(meas, r, angle_unit)
+        conds = test_conditions(load_kg, speed, temperature_c, warm_up_min, run.conditions, meas)
         if cal is not None:
             result = evaluate_with_calibration(run, cal, r, min_cycles, frame)
             result["calibration"] = str(cal_path)
         else:
             result = evaluate_run(run, r, r.model, np.eye(4), None, min_cycles)
         result["source"] = str(meas)
+        result["test_conditions"] = conds.to_dict(r.metadata.get("payload_kg"))
         atomic_write_text(dest, json.dumps(result, indent=2, allow_nan=False) + "\n")
         if stage is not None:
             from ..report import build_iso9283_report
@@ -384,8 +424,45 @@ def _print_summary(result) -> None:
                       highlight=False)
 
 
+def parse_backlash(specs, robot):
+    """``--backlash-mrad J=VALUE[,J=VALUE…]`` (repeatable; J = 1 … n or ``all``) as a
+    :class:`kincal.sim.backlash.Backlash` of ``robot`` (rad), or None when not given; one line and
+    exit 2 for a bad entry."""
+    if not specs:
+        return None
+    from ..sim.backlash import MAX_BACKLASH_RAD, Backlash
+
+    n = robot.n_joints
+    hint = f"give --backlash-mrad J=VALUE with J one of 1 … {n} (or all) and VALUE in mrad, e.g. 2=0.3"
+    per: dict[int, float] = {}
+    for spec in specs:
+        for item in spec.split(","):
+            key, eq, text = item.partition("=")
+            key = key.strip().lower()
+            if not eq or not (key == "all" or key.isdigit()):
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r} is not J=VALUE", hint=hint)
+            joints = range(n) if key == "all" else [int(key) - 1]
+            if key != "all" and not 0 <= joints[0] < n:
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: {robot.name} has joints 1 … {n}",
+                                       hint=hint)
+            try:
+                v = float(text)
+            except ValueError:
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: {text.strip()!r} is not a number",
+                                       hint=hint) from None
+            if not (0.0 <= v <= 1e3 * MAX_BACKLASH_RAD):  # NaN fails too
+                raise KincalInputError(f"--backlash-mrad {item.strip()!r}: the backlash must be in [0, "
+                                       f"{1e3 * MAX_BACKLASH_RAD:g}] mrad", hint=hint)
+            for j in joints:
+                if robot.model.joint_types[j] != "R" and v > 0:
+                    raise KincalInputError(f"--backlash-mrad {item.strip()!r}: joint {j + 1} of {robot.name} is "
+                                           "prismatic (a backlash in mrad is a revolute joint's)", hint=hint)
+                per[j] = 1e-3 * v
+    return Backlash.of_joints(n, per)
+
+
 def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles, floor_mm=0.0, keep_out=(),
-                 multidirectional=False, path=None) -> None:
+                 multidirectional=False, path=None, backlash_specs=()) -> None:
     """``kincal simulate --iso9283``: the twin executes the ISO plan of ROBOT's test cube."""
     import numpy as np
 
@@ -405,33 +482,40 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
         dest = out.file(output, "-o")
         tdest = out.file(truth, "--truth") if truth else None
         r = load_robot(robot_spec)
+        backlash = parse_backlash(backlash_specs, r)
         cube = cube_for(r, cube_spec, floor_mm=floor_mm, keep_out=keep_out)
         if path is not None:
             try:
                 sim, cycle = simulate_path(r, cube, path, cycles, seed, rig=twin_rig(r, seed),
-                                           orientation=not no_orientation)
+                                           orientation=not no_orientation, backlash=backlash)
             except ValueError as exc:
                 raise KincalInputError(str(exc), hint=_hint(floor_mm, keep_out)) from None
             columns = write_measurements(dest, sim.meas, leading_columns=[("pose_id", [path] * len(cycle)),
                                                                           ("cycle", [str(c) for c in cycle])])
         else:
             plan = build_plan(r, cube, cycles, floor_mm=floor_mm, keep_out=keep_out, multidirectional=multidirectional)
-            sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed))
+            sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed),
+                                   backlash=backlash)
             # The arm moves through every step; the tracker reads the test poses only.
             keep = np.array([not is_motion_step(p) for p in plan.pose_id])
             columns = write_measurements(dest, sim.meas.subset(np.flatnonzero(keep)),
                                          leading_columns=[(k, [v for v, ok in zip(vals, keep) if ok])
                                                           for k, vals in plan_columns(plan)])
         if tdest:
-            atomic_write_text(tdest, json.dumps(sim.truth.to_dict(), indent=2) + "\n")
+            record = sim.truth.to_dict()
+            if backlash is not None:  # a term of this run, not of the twin's arm: recorded beside it
+                record["backlash_rad"] = list(backlash.rad)
+            atomic_write_text(tdest, json.dumps(record, indent=2) + "\n")
     console.print(_cube_line(cube), highlight=False)
     if path is not None:
         console.print(f"wrote {len(cycle)} simulated samples of the {path} test path of {r.name} ({cycles} cycles, "
                       f"seed {seed}) to {output}{replaced(out)} — {columns}; tracker frame", highlight=False,
                       markup=False)
         return
+    lost = "" if backlash is None else ", backlash " + (", ".join(
+        f"J{j + 1} {1e3 * b:g} mrad" for j, b in enumerate(backlash.rad) if b > 0) or "0")
     console.print(f"wrote {int(keep.sum())} simulated ISO 9283 steps of {r.name} ({cycles} cycles, seed {seed}, "
-                  f"repeatability {sim.repeatability_mm:g} mm) to {output}{replaced(out)}"
+                  f"repeatability {sim.repeatability_mm:g} mm{lost}) to {output}{replaced(out)}"
                   + (f"; truth to {truth}" if truth else "")
                   + f" — {columns}; target poses in the tracker frame",
                   highlight=False, markup=False)
