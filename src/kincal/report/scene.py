@@ -27,8 +27,9 @@ import numpy as np
 from ..calibration.identify import error_statistics, fit_rig
 from ..iso9283.plan import CORNER_FRACTION, CORNER_SIGNS, POSITION_CORNERS, Cube
 from ..kinematics.transforms import inv_T
+from .arm_meshes import urdf_link_meshes
 
-__all__ = ["ArmPoses", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
+__all__ = ["ArmPoses", "ArmShape", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
            "measurement_scene", "plan_scene"]
 
 #: Most poses the arm's pose slider offers (evenly spaced over a longer file).
@@ -74,6 +75,7 @@ class ArmPoses:
     points: np.ndarray
     labels: tuple
     sight: np.ndarray | None = None
+    meshes: tuple = ()  # the links' own shapes (:class:`~kincal.report.arm_meshes.LinkMesh`), posed at each pose
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,6 +86,7 @@ class Scene:
     layers: list = field(default_factory=list)
     arm: ArmPoses | None = None
     notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)  # what could not be drawn (a URDF mesh not found, ...)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Smallest and largest coordinate (3,) of everything drawn, mm."""
@@ -92,6 +95,11 @@ class Scene:
             pts.append(self.arm.points.reshape(-1, 3))
             if self.arm.sight is not None:
                 pts.append(self.arm.sight.reshape(-1, 3))
+            for m in self.arm.meshes:  # the corners of each mesh's box at every pose
+                lo, hi = m.vertices.min(axis=0), m.vertices.max(axis=0)
+                box = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
+                                for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+                pts.append((box @ m.poses[:, :3, :3].transpose(0, 2, 1) + m.poses[:, None, :3, 3]).reshape(-1, 3))
         allp = np.concatenate(pts) if pts else np.zeros((1, 3))
         allp = allp[np.isfinite(allp).all(axis=1)]
         if not len(allp):
@@ -153,12 +161,35 @@ def _home(robot) -> np.ndarray:
     return np.clip(np.zeros(robot.n_joints), lo, hi)
 
 
-def _arm(model, q_model, labels, tracker=None) -> ArmPoses:
+def _arm(model, q_model, labels, tracker=None, shape=None) -> ArmPoses:
+    """The arm at each pose; ``shape`` (:class:`ArmShape`) adds the URDF's link meshes (its warnings on it)."""
     pts = stick_points(model, q_model)
     sight = None
     if tracker is not None:
         sight = np.stack([np.broadcast_to(tracker, (len(pts), 3)), pts[:, -1]], axis=1)
-    return ArmPoses(pts, tuple(labels), sight)
+    meshes = ()
+    if shape is not None and shape.meshes:
+        got, warnings = urdf_link_meshes(shape.robot, model, q_model, shape.package_paths, shape.face_budget)
+        meshes = tuple(got)
+        shape.warnings.extend(warnings)
+    return ArmPoses(pts, tuple(labels), sight, meshes)
+
+
+@dataclass(eq=False)
+class ArmShape:
+    """How the arm is drawn: ``meshes`` — the links' URDF visuals (when ``robot`` was read from a URDF)
+    besides the stick figure; ``package_paths`` resolve ``package://`` names. ``warnings`` collects what
+    could not be drawn."""
+
+    robot: object = None
+    meshes: bool = True
+    package_paths: dict | None = None
+    face_budget: int | None = None
+    warnings: list = field(default_factory=list)
+
+
+def _shape(robot, meshes: bool, package_paths) -> ArmShape:
+    return ArmShape(robot, meshes, package_paths)
 
 
 def _arm_layers(model, q_model) -> list:
@@ -222,7 +253,8 @@ def _drawing_model(cal):
     return m.with_frames(base=np.linalg.inv(cal.tracker_T_base) @ m.base)
 
 
-def calibration_scene(cal, measurements=None, validation=None, title: str | None = None) -> Scene:
+def calibration_scene(cal, measurements=None, validation=None, title: str | None = None, meshes: bool = True,
+                      package_paths: dict | None = None) -> Scene:
     """The calibrated arm, the tracker and (given) the measured poses coloured by their residual after calibration.
 
     Parameters
@@ -234,6 +266,10 @@ def calibration_scene(cal, measurements=None, validation=None, title: str | None
         given to ``calibrate``.
     title : str, optional
         Default: the robot and method.
+    meshes : bool
+        Draw the links' URDF visuals (a robot read from a URDF) besides the stick figure.
+    package_paths : dict, optional
+        ``package://`` name → directory, for the URDF's mesh files.
     """
     model = _drawing_model(cal)
     robot = cal.robot or cal.nominal_robot
@@ -271,10 +307,12 @@ def calibration_scene(cal, measurements=None, validation=None, title: str | None
     else:
         notes.append("the instruments of this calibration do not determine the base frame: no tracker is shown")
     title = title or f"{cal.nominal_robot.name} calibrated ({cal.method}) — robot base frame, mm"
-    return Scene(title, layers, _arm(model, q_show, labels, tracker), notes)
+    shape = _shape(cal.nominal_robot, meshes, package_paths)
+    return Scene(title, layers, _arm(model, q_show, labels, tracker, shape), notes, shape.warnings)
 
 
-def measurement_scene(robot, meas, title: str | None = None) -> Scene:
+def measurement_scene(robot, meas, title: str | None = None, meshes: bool = True,
+                      package_paths: dict | None = None) -> Scene:
     """Measurements of ``robot`` (its nominal geometry): the tracker registered to them, each pose coloured by
     its residual with the nominal geometry (least-squares rig frames: what calibration starts from)."""
     mm = robot.model_measurements(meas)
@@ -291,11 +329,14 @@ def measurement_scene(robot, meas, title: str | None = None) -> Scene:
     layers += _arm_layers(drawing, mm.q[0]) + _tracker_layers(base_T_tracker, 0.15 * _reach(drawing))
     notes = [f"{mm.n_poses} poses; residual with the nominal geometry and registered rig frames: mean "
              f"{res.mean():.4f} mm, max {res.max():.4f} mm (before calibration)"]
-    arm = _arm(drawing, mm.q[pick], tuple(f"line {r}" for r in mm.rows[pick]), base_T_tracker[:3, 3])
-    return Scene(title or f"{robot.name}: measurements {meas.source} — robot base frame, mm", layers, arm, notes)
+    shape = _shape(robot, meshes, package_paths)
+    arm = _arm(drawing, mm.q[pick], tuple(f"line {r}" for r in mm.rows[pick]), base_T_tracker[:3, 3], shape)
+    return Scene(title or f"{robot.name}: measurements {meas.source} — robot base frame, mm", layers, arm, notes,
+                 shape.warnings)
 
 
-def plan_scene(robot, q_controller, rows=None, title: str | None = None) -> Scene:
+def plan_scene(robot, q_controller, rows=None, title: str | None = None, meshes: bool = True,
+               package_paths: dict | None = None) -> Scene:
     """Planned configurations of ``robot`` (controller joints (N, n)): the target at each, numbered in order."""
     q = robot.to_model_joints(np.atleast_2d(q_controller))
     rows = np.arange(1, len(q) + 1) if rows is None else np.asarray(rows)
@@ -305,12 +346,15 @@ def plan_scene(robot, q_controller, rows=None, title: str | None = None) -> Scen
                      tuple(f"pose {k} (line {r})" for k, r in zip(range(1, len(q) + 1), rows)), size=4.5)]
     layers += _arm_layers(robot.model, q[0])
     pick = _pick(len(q))
-    arm = _arm(robot.model, q[pick], tuple(f"pose {k + 1}" for k in pick))
+    shape = _shape(robot, meshes, package_paths)
+    arm = _arm(robot.model, q[pick], tuple(f"pose {k + 1}" for k in pick), shape=shape)
     return Scene(title or f"{robot.name}: {len(q)} planned poses — robot base frame, mm", layers, arm,
-                 [f"{len(q)} planned configurations; the target of each is the robot file's tool point"])
+                 [f"{len(q)} planned configurations; the target of each is the robot file's tool point"],
+                 shape.warnings)
 
 
-def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: str | None = None) -> Scene:
+def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: str | None = None,
+                   meshes: bool = True, package_paths: dict | None = None) -> Scene:
     """An ISO 9283 plan: the test cube, P1 … P5 and each step's target; the arm when ``robot`` and its joints are given.
 
     Parameters
@@ -322,6 +366,8 @@ def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: st
     robot : Robot, optional
     q_controller : (N, n) array, optional
         The steps' controller joints.
+    meshes, package_paths
+        As :func:`calibration_scene`.
     """
     positions = np.asarray(positions, float)
     first = {}
@@ -339,11 +385,13 @@ def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: st
                          tuple(f"step {k}: {pid}" for k, pid in zip(range(1, len(positions) + 1), pose_ids)),
                          size=3.5))
     arm = None
+    shape = _shape(robot, meshes, package_paths)
     if robot is not None and q_controller is not None:
         q = robot.to_model_joints(np.atleast_2d(q_controller))
         layers += _arm_layers(robot.model, q[0])
         pick = _pick(len(q))
-        arm = _arm(robot.model, q[pick], tuple(f"step {k + 1}: {pose_ids[k]}" for k in pick))
+        arm = _arm(robot.model, q[pick], tuple(f"step {k + 1}: {pose_ids[k]}" for k in pick), shape=shape)
     else:
         notes.append("no robot given: the arm is not shown (kincal view PLAN.csv --robot ROBOT)")
-    return Scene(title or f"ISO 9283 plan: {len(positions)} steps — robot base frame, mm", layers, arm, notes)
+    return Scene(title or f"ISO 9283 plan: {len(positions)} steps — robot base frame, mm", layers, arm, notes,
+                 shape.warnings)

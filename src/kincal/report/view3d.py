@@ -82,10 +82,14 @@ def figure_json(scene: Scene) -> dict:
     }
     arm = scene.arm
     if arm is not None:
+        mesh_first = len(data)
+        meshes = _mesh_traces(arm.meshes)
+        data += meshes
         first = len(data)
-        data.append({"type": "scatter3d", "name": "arm", "mode": "lines+markers", **_xyz(arm.points[0]),
-                     "line": {"color": "#34495e", "width": 7}, "marker": {"size": 3, "color": "#34495e"},
-                     "hoverinfo": "name"})
+        width = 4 if meshes else 7
+        data.append({"type": "scatter3d", "name": "arm (stick figure)" if meshes else "arm", "mode": "lines+markers",
+                     **_xyz(arm.points[0]), "line": {"color": "#34495e", "width": width},
+                     "marker": {"size": 3, "color": "#34495e"}, "hoverinfo": "name"})
         which = [first]
         if arm.sight is not None:
             data.append({"type": "scatter3d", "name": "line of sight", "mode": "lines", **_xyz(arm.sight[0]),
@@ -99,24 +103,79 @@ def figure_json(scene: Scene) -> dict:
                               "args": [{c: [p[c] for p in parts] for c in "xyz"}, which]})
             layout["sliders"] = [{"active": 0, "steps": steps, "currentvalue": {"prefix": "arm at "},
                                   "pad": {"t": 10}, "len": 0.9, "x": 0.05}]
-    return {"data": data, "layout": layout}
+    fig = {"data": data, "layout": layout}
+    if arm is not None and arm.meshes:
+        fig["kincal_meshes"] = _mesh_poses(arm.meshes, mesh_first)
+    return fig
+
+
+def _mesh_traces(meshes) -> list[dict]:
+    """The plotly.js ``mesh3d`` trace of each link mesh at the arm's first pose (one legend entry for all)."""
+    out = []
+    for k, m in enumerate(meshes):
+        t = {"type": "mesh3d", "name": "arm (URDF visuals)", "text": m.name, **_xyz(m.world_vertices(0)),
+             "i": m.faces[:, 0].tolist(), "j": m.faces[:, 1].tolist(), "k": m.faces[:, 2].tolist(),
+             "color": m.color, "opacity": m.opacity, "flatshading": True, "hoverinfo": "text",
+             "lighting": {"ambient": 0.55, "diffuse": 0.7, "specular": 0.15}, "legendgroup": "arm meshes",
+             "showlegend": k == 0}
+        out.append(t)
+    return out
+
+
+def _mesh_poses(meshes, first: int) -> dict:
+    """What the page's script needs to move the meshes with the slider: the mesh traces' indices, each
+    mesh's vertices in its link frame (mm, 1 µm) and each link's pose at each slider step (the first
+    three rows of the 4 × 4, row by row: rotation to 1e-7, translation to 1 µm)."""
+    local = [np.round(m.vertices, 3).T.tolist() for m in meshes]
+    K = len(meshes[0].poses)
+    poses = []
+    for k in range(K):
+        step = []
+        for m in meshes:
+            T = m.poses[k][:3]
+            step.append(np.concatenate([np.round(T[:, :3], 7), np.round(T[:, 3:], 3)], axis=1).reshape(-1).tolist())
+        poses.append(step)
+    return {"traces": list(range(first, first + len(meshes))), "local": local, "poses": poses}
 
 
 _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">
 <meta name="generator" content="kincal {version}"><title>{title}</title>
 <style>body{{font-family:system-ui,sans-serif;margin:0;color:#1d232a}} #view{{width:100%;height:86vh}}
-p.note{{margin:2px 12px;font-size:.85em;color:#4a5561}}</style>
+p.note{{margin:2px 12px;font-size:.85em;color:#4a5561}} p.warn{{color:#9a5b00}}</style>
 <script>{plotly}</script></head><body>
 <div id="view"></div>
 {notes}
 <p class="note">Drag to rotate, scroll to zoom, click a legend entry to show or hide it{slider}. Written by
 kincal {version}; self-contained (plotly.js is embedded).</p>
-<script>
-Plotly.newPlot("view", {figure}.data, {figure_layout}, {{responsive: true, displaylogo: false}});
+<script>{meshes}
+Plotly.newPlot("view", {figure}.data, {figure_layout}, {{responsive: true, displaylogo: false}}){then};
 </script>
 </body></html>
 """
+
+
+#: Places the link meshes: each vertex (link frame) times its link's pose at the slider's step.
+_MESH_SCRIPT = """
+const kincalMeshes = BLOB;
+function kincalPlace(k) {
+  const out = {x: [], y: [], z: []};
+  kincalMeshes.local.forEach(function (L, m) {
+    const T = kincalMeshes.poses[k][m], n = L[0].length, x = new Array(n), y = new Array(n), z = new Array(n);
+    for (let i = 0; i < n; i++) {
+      const a = L[0][i], b = L[1][i], c = L[2][i];
+      x[i] = T[0] * a + T[1] * b + T[2] * c + T[3];
+      y[i] = T[4] * a + T[5] * b + T[6] * c + T[7];
+      z[i] = T[8] * a + T[9] * b + T[10] * c + T[11];
+    }
+    out.x.push(x); out.y.push(y); out.z.push(z);
+  });
+  return out;
+}
+function kincalReady(gd) {
+  gd.on("plotly_sliderchange", function (e) { Plotly.restyle(gd, kincalPlace(e.slider.active), kincalMeshes.traces); });
+  return Plotly.restyle(gd, kincalPlace(0), kincalMeshes.traces);
+}"""
 
 
 def scene_html(scene: Scene) -> str:
@@ -131,10 +190,18 @@ def scene_html(scene: Scene) -> str:
     fig = figure_json(scene)
     dump = json.dumps(fig["data"], separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     lay = json.dumps(fig["layout"], separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
-    notes = "\n".join(f'<p class="note">{html.escape(n)}</p>' for n in scene.notes)
+    notes = "\n".join([f'<p class="note">{html.escape(n)}</p>' for n in scene.notes]
+                      + [f'<p class="note warn">warning: {html.escape(w)}</p>' for w in scene.warnings])
+    meshes = ""
+    if "kincal_meshes" in fig:
+        for t in fig["kincal_meshes"]["traces"]:  # the script places them (from the link frames): not twice
+            fig["data"][t].update(x=[], y=[], z=[])
+        dump = json.dumps(fig["data"], separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+        blob = json.dumps(fig["kincal_meshes"], separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+        meshes = _MESH_SCRIPT.replace("BLOB", blob)
     slider = "; the slider puts the arm in another pose" if "sliders" in fig["layout"] else ""
     return _PAGE.format(version=html.escape(__version__), title=html.escape(scene.title), plotly=js,
-                        notes=notes, slider=slider,
+                        notes=notes, slider=slider, meshes=meshes, then=".then(kincalReady)" if meshes else "",
                         figure=f"{{data:{dump}}}", figure_layout=lay)
 
 
