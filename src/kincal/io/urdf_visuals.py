@@ -118,19 +118,20 @@ def sphere_mesh(radius: float, rings: int = 12, segments: int = _SEGMENTS) -> tu
 
 
 def _cluster(vertices: np.ndarray, faces: np.ndarray, cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh with the vertices of each cell of a ``cells``-wide grid (over its largest extent) merged."""
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     size = max(float((hi - lo).max()), 1e-12) / cells
-    key = np.floor((vertices - lo) / size).astype(np.int64)
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    key = np.minimum(np.floor((vertices - lo) / size).astype(np.int64), cells)
+    _, inverse = np.unique((key[:, 0] * (cells + 1) + key[:, 1]) * (cells + 1) + key[:, 2], return_inverse=True)
     inverse = inverse.reshape(-1)
     n = int(inverse.max()) + 1
     counts = np.bincount(inverse, minlength=n)[:, None]
     merged = np.stack([np.bincount(inverse, vertices[:, c], minlength=n) for c in range(3)], axis=1) / counts
     f = inverse[faces]
-    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    f = f[keep]
-    if len(f):
-        f = f[np.unique(np.sort(f, axis=1), axis=0, return_index=True)[1]]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    if len(f):  # one of each triangle (the same three cells), whatever its winding
+        s = np.sort(f, axis=1)
+        f = f[np.unique((s[:, 0] * n + s[:, 1]) * n + s[:, 2], return_index=True)[1]]
     used = np.unique(f)
     remap = np.full(n, -1)
     remap[used] = np.arange(len(used))
@@ -138,28 +139,26 @@ def _cluster(vertices: np.ndarray, faces: np.ndarray, cells: int) -> tuple[np.nd
 
 
 def decimate(vertices, faces, budget: int) -> tuple[np.ndarray, np.ndarray]:
-    """At most ``budget`` triangles of a mesh (vertex clustering: the finest grid that fits; unchanged when it fits).
+    """At most ``budget`` triangles of a mesh (vertex clustering on the finest grid found that fits; the mesh
+    unchanged when it fits already).
 
     Parameters
     ----------
     vertices : (V, 3) array
     faces : (F, 3) int array
     budget : int
-        Most triangles kept (≥ 12 is kept whatever the mesh).
+        Most triangles kept (at least 12).
     """
     vertices, faces = np.asarray(vertices, float), np.asarray(faces, int)
     budget = max(int(budget), 12)
     if len(faces) <= budget:
         return vertices, faces
-    best = None
-    cells = 512
-    while cells >= 2:
+    cells = 1024
+    while True:  # a surface's triangles grow as the square of the grid's resolution
         v, f = _cluster(vertices, faces, cells)
-        if len(f) <= budget:
-            best = (v, f)
-            break
-        cells = int(cells / 1.4)
-    return best if best is not None else _cluster(vertices, faces, 2)
+        if len(f) <= budget or cells <= 2:
+            return v, f
+        cells = max(2, min(int(cells / 1.15), int(cells * 0.97 * np.sqrt(budget / len(f)))))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -247,7 +246,8 @@ def _load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise RuntimeError("reading mesh files needs trimesh: pip install 'kincal[view]'") from None
     scene = trimesh.load_scene(str(path))
     mesh = scene.to_mesh() if hasattr(scene, "to_mesh") else scene.dump(concatenate=True)
-    factor = _units_factor(scene.metadata.get("units")) if path.suffix.lower() in (".dae", ".zae") else 1.0
+    units = getattr(scene, "units", None) or scene.metadata.get("units")
+    factor = _units_factor(units) if path.suffix.lower() in (".dae", ".zae") else 1.0
     return np.asarray(mesh.vertices, float) * factor, np.asarray(mesh.faces, int)
 
 

@@ -7,14 +7,19 @@ A robot read from a URDF keeps the file's path and its chain (``metadata['urdf']
 calibrated model for a calibration, the nominal one otherwise — at each of the poses.
 
 Each link is rigid on one body of the chain: body 0 (before the first moving joint) or the body
-moved by moving joint k. The body's frame in kincal's FK is the frame of the next joint before its
-motion (:meth:`~kincal.kinematics.chain.Chain.joint_frames`), or the flange after the last joint.
-The link's place on its body, ``C = B_k(0)⁻¹ · L(0)``, is taken from the URDF's nominal chain (its
-POE model, :func:`kincal.io.urdf.urdf_model`, whose zero pose the URDF's link poses are); its pose
-at ``q`` is then ``B_k(q) · C`` with ``B_k`` of the drawing model. A drawing model in another
-convention than the URDF's POE (a DH-family calibration, say) frames each joint differently about
-the same axis: that constant screw (rotation about and shift along the joint's z axis, measured at
-zero joints) is taken out first.
+moved by moving joint k. The body's frame in kincal's FK is the next joint's frame before its
+motion (:meth:`~kincal.kinematics.chain.Chain.joint_frames`), the flange for the last body. The
+link's place on its body, ``C = B_k(0)⁻¹ · L(0)``, is taken from the URDF's nominal chain (its POE
+model, :func:`kincal.io.urdf.urdf_model`, whose zero pose the URDF's link poses are); its pose at
+``q`` is then ``B_k(q) · C`` with ``B_k`` of the drawing model. A drawing model in another
+convention than the URDF's POE (a DH-family calibration, say) frames each joint otherwise about the
+same axis (and a calibrated POE axis may turn the frame POE picks about it): that constant screw
+(rotation about and shift along the joint's z axis, measured at zero joints) is taken out first.
+In another convention the flange differs from the URDF's tip link by what the tool absorbs, so the
+last body's frame is then the last joint's frame after its motion (which misses only the calibrated
+change of the last joint's zero, about its own axis: two calibrations of one data set, POE and
+Hayati-MDH, put the links of an IRB 2400 within 0.06 mm of each other, the last link within 1.1 mm,
+where the flange and the target's tool share what the data see).
 """
 
 from __future__ import annotations
@@ -47,13 +52,28 @@ class LinkMesh:
         return self.vertices @ T[:3, :3].T + T[:3, 3]
 
 
-def body_frames(model, q_model) -> np.ndarray:
-    """Frames (N, n + 1, 4, 4) of the chain's bodies: body 0 (the base side of joint 1), body k (moved by
-    joint k: the frame of joint k + 1 before its motion; the flange for the last)."""
+def body_frames(model, q_model, flange: bool = True) -> np.ndarray:
+    """Frames (N, n + 1, 4, 4) of the chain's bodies in ``model``'s FK at ``q_model`` (N, n).
+
+    Body 0 (the base side of joint 1) is joint 1's frame before its motion, body k < n (moved by
+    joint k) joint k + 1's frame before its motion (both rigid on the body, their z axis the next
+    joint's axis: :meth:`~kincal.kinematics.chain.Chain.joint_frames`); body n is the flange, or
+    with ``flange=False`` joint n's frame after its motion (a turn about or shift along its z axis).
+    """
     q = np.atleast_2d(np.asarray(q_model, float))
-    F = model.chain.joint_frames(q)
-    flange = model.fk(q) @ inv_T(model.tool)
-    return np.concatenate([F, flange[:, None]], axis=1)
+    F = model.chain.joint_frames(q)  # (N, n, 4, 4), each before its joint's motion
+    if flange:
+        last = model.fk(q) @ inv_T(model.tool)
+    else:
+        last = F[:, -1].copy()
+        J = np.broadcast_to(np.eye(4), last.shape).copy()
+        if model.joint_types[-1] == "R":
+            c, s = np.cos(q[:, -1]), np.sin(q[:, -1])
+            J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = c, -s, s, c
+        else:
+            J[:, 2, 3] = q[:, -1]
+        last = last @ J
+    return np.concatenate([F, last[:, None]], axis=1)
 
 
 def _chain_links(doc, base: str, joints) -> dict[str, tuple[int, np.ndarray]]:
@@ -80,12 +100,15 @@ def _chain_links(doc, base: str, joints) -> dict[str, tuple[int, np.ndarray]]:
 
 
 def _screw_about_z(E: np.ndarray) -> np.ndarray:
-    """The rotation about z and shift along z of a transform ``E`` (its other parts dropped)."""
+    """The rotation about z and shift along z of a transform ``E`` (its other parts dropped); when ``E`` turns
+    z over (a convention that points the joint's axis the other way), that half turn about x kept too."""
+    flip = np.diag([1.0, -1.0, -1.0, 1.0]) if E[2, 2] < 0 else np.eye(4)
+    E = E @ flip
     a = np.arctan2(E[1, 0], E[0, 0])
     S = np.eye(4)
     S[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
     S[2, 3] = E[2, 3]
-    return S
+    return S @ flip
 
 
 def urdf_link_meshes(robot, model, q_model, package_paths: dict | None = None,
@@ -133,13 +156,14 @@ def urdf_link_meshes(robot, model, q_model, package_paths: dict | None = None,
         return [], warnings
     nominal, _ = urdf_model(joints)
     q = np.atleast_2d(np.asarray(q_model, float))
-    B0 = body_frames(nominal, np.zeros((1, nominal.n_joints)))[0]
-    B = body_frames(model, q)  # (K, n + 1, 4, 4)
-    if type(model) is not type(nominal):
-        D0 = body_frames(model, np.zeros((1, model.n_joints)))[0]
-        fix = [_screw_about_z(inv_T(B0[k]) @ D0[k]) if k < nominal.n_joints else np.eye(4) for k in range(len(B0))]
-    else:
-        fix = [np.eye(4)] * len(B0)
+    same = type(model) is type(nominal)  # else: the flanges differ (a tool absorbs it), joints by a screw
+    B0 = body_frames(nominal, np.zeros((1, nominal.n_joints)), flange=same)[0]
+    B = body_frames(model, q, flange=same)  # (K, n + 1, 4, 4)
+    # A joint's frame is the model's choice about its axis (POE picks one from the axis alone, which a
+    # calibrated axis may turn): measured at zero joints, taken out (the flange is no choice).
+    D0 = body_frames(model, np.zeros((1, model.n_joints)), flange=same)[0]
+    fix = [_screw_about_z(inv_T(B0[k]) @ D0[k]) for k in range(len(B0) - 1)]
+    fix.append(np.eye(4) if same else _screw_about_z(inv_T(B0[-1]) @ D0[-1]))
     out = []
     for ln, vis in visuals.items():
         body, L0 = links[ln]
