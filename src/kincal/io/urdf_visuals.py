@@ -373,7 +373,7 @@ def _shape(shape, label, urdf_file, package_paths, loaded, warnings):
         return None
     path, why = resolve_mesh_path(filename, urdf_file, package_paths)
     if path is not None and not path.is_file():
-        path, why = None, "no such file"
+        path, why = None, "not a regular file" if path.exists() else "no such file"
     elif path is not None and path.stat().st_size > MAX_MESH_BYTES:
         path, why = None, f"larger than {MAX_MESH_BYTES // 1_000_000} MB"
     if path is None:

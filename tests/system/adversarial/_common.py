@@ -211,6 +211,18 @@ BAD_FILES = {
     "ref-unknown-id.csv": "id,x,y,z\nN1,1200,900,0\nN2,1300,-1000,200\nN9,0,0,0\nN4,-1000,1000,50\n",
     "ref-no-z.csv": "id,x,y\nN1,1200,900\nN2,1300,-1000\nN3,-900,-1100\n",
     "ref-twice.csv": "id,x,y,z\nN1,1200,900,0\nN2,1300,-1000,200\nN1,-900,-1100,800\n",
+    # issue 22: a URDF whose visuals kincal view cannot draw (each one warning, the stick figure instead)
+    "bad-mesh.urdf": (
+        "<robot name='m'><link name='a'>"
+        + "".join(f"<visual><geometry><mesh filename='{f}'/></geometry></visual>" for f in (
+            "package://meshpkg/../../../../../etc/passwd", "package://nopkg/a.stl", "http://example.com/a.stl",
+            "corrupt.stl", "file:///dev/zero", "nosuch.stl"))
+        + "<visual><geometry><box size='0.1 -1 0.1'/></geometry></visual>"
+          "<visual><geometry><box size='0.1 0.1 0.1'/></geometry></visual></link><link name='b'/>"
+          "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/><axis xyz='0 0 1'/>"
+          "<limit lower='-3' upper='3'/></joint></robot>"),
+    "corrupt.stl": "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 zero\n",
+    "mesh-plan.csv": "q1\n0\n10\n",
 }
 
 

@@ -89,6 +89,10 @@ INPUT_CASES = [
          "five-joints.csv"),
     Case("view:text-in-measurements", ("view", "text.csv", "--robot", "staubli-tx60", "-o", "v.html"), 2, "q3"),
     Case("view:unknown-robot", ("view", "meas.csv", "--robot", "no-such-arm", "-o", "v.html"), 2, "no-such-arm"),
+    Case("view:package-path-not-name-dir", ("view", "mesh-plan.csv", "--robot", "bad-mesh.urdf", "--package-path",
+                                            "meshes", "-o", "v.html"), 2, "--package-path 'meshes' is not NAME=DIR"),
+    Case("view:package-path-no-dir", ("view", "mesh-plan.csv", "--robot", "bad-mesh.urdf", "--package-path",
+                                      "meshpkg=nosuchdir", "-o", "v.html"), 2, "meshpkg=nosuchdir: no such directory"),
     # session 6: check, --prior, URDF robots, FANUC programs, instrument plans, images
     Case("check:missing-calibration", ("check", "missing.json", "meas.csv"), 2, "missing.json"),
     Case("check:not-json", ("check", "not-json.json", "meas.csv"), 2, "not-json.json"),
@@ -435,3 +439,22 @@ INPUT_CASES = [
 @pytest.mark.parametrize("case", INPUT_CASES, ids=lambda c: c.id)
 def test_bad_inputs(case, bad_ws, capsys):
     _run_case(case, bad_ws, capsys)
+
+
+def test_view_mesh_faults_are_warnings(bad_ws, capsys):
+    """A URDF visual kincal view cannot draw is one warning naming it, and the page is written (the stick figure
+    for that link): a path leaving its package, an unknown package, a web address, a damaged STL, a device, a
+    missing file, a box of negative size."""
+    from kincal.cli import main
+
+    (bad_ws / "meshpkg").mkdir()
+    code = main(["view", "mesh-plan.csv", "--robot", "bad-mesh.urdf", "--package-path", "meshpkg=meshpkg",
+                 "-o", "v.html"])
+    out, err = capsys.readouterr()
+    assert code == 0 and "Traceback" not in out + err and (bad_ws / "v.html").is_file()
+    warnings = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert len(warnings) == 7 == len(err.strip().splitlines()), err
+    for fragment in ("leaves the package directory", "unknown package 'nopkg'", "http://", "corrupt.stl",
+                     "'file:///dev/zero' not drawn (not a regular file)", "'nosuch.stl' not drawn (no such file)",
+                     "bad box"):
+        assert any(fragment in w for w in warnings), (fragment, warnings)
