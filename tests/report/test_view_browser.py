@@ -6,7 +6,7 @@ per page takes a screenshot (read with Pillow) and logs the page's console to st
 is drawn on plotly's WebGL canvas: where it did not render, the plot area holds only white, the
 grey axes and plotly's "WebGL is not supported" text; where it did, the residual colours (viridis)
 and the tracker's red are there in hundreds of pixels. Marked slow: Chromium parses the embedded
-4.8 MB of plotly.js and renders WebGL in software (2–5 s a page on an idle machine).
+4.8 MB of plotly.js and renders WebGL in software (2–5 s a page on an idle machine, 20 s under a load of 9).
 """
 
 from __future__ import annotations
@@ -86,3 +86,31 @@ def test_report_3d_view_renders_in_chromium(tmp_path, report_calibration, monkey
     build_calibration_report(report_calibration, tmp_path / "rep", measurements=meas)
     assert 'href="view3d.html"' in (tmp_path / "rep" / "index.html").read_text(encoding="utf-8")
     _check_rendered(tmp_path / "rep" / "view3d.html", tmp_path)
+
+
+def test_urdf_meshes_render_in_chromium(tmp_path, capsys):
+    """The arm from the URDF's visuals (tests/report/test_arm_meshes.py's toy: a blue box base, a cylinder, STL
+    tetrahedra) placed by the page's own script: the box's blue is on the canvas, the script raised nothing."""
+    from kincal.cli import main
+    from tests.report.test_arm_meshes import TOY, write_stl
+
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "urdf").mkdir()
+    (tmp_path / "src" / "mypkg" / "meshes").mkdir(parents=True)
+    write_stl(tmp_path / "meshes" / "tet.stl")
+    write_stl(tmp_path / "src" / "mypkg" / "meshes" / "tet.stl")
+    (tmp_path / "urdf" / "arm.urdf").write_text(TOY)
+    (tmp_path / "plan.csv").write_text("q1,q2,q3\n10,20,30\n-40,50,60\n")
+    assert main(["view", str(tmp_path / "plan.csv"), "--robot", str(tmp_path / "urdf" / "arm.urdf"), "-o",
+                 str(tmp_path / "view.html"), "--package-path", f"mypkg={tmp_path / 'src' / 'mypkg'}"]) == 0
+    capsys.readouterr()
+    img, log = _screenshot(tmp_path / "view.html", tmp_path)
+    console = [ln for ln in log.splitlines() if "CONSOLE" in ln]
+    assert not [ln for ln in console if "Uncaught" in ln or "Error" in ln], console
+    scene = img[int(0.08 * _HEIGHT):int(0.6 * _HEIGHT), int(0.25 * _WIDTH):int(0.85 * _WIDTH)]
+    r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
+    blue = ((b > r + 80) & (b > g + 80)).sum()  # the base box (rgba 0 0 1), shaded: no other trace is blue
+    # The links' default blue-grey #b0b7bf, shaded (g − r ≈ 7, b − r ≈ 15): 1873 pixels on this page, 175 (axis
+    # text and lines) on the same page with --arm stick, under a load of 9 on 2 cores.
+    grey = (((g - r) >= 3) & ((g - r) <= 12) & ((b - r) >= 9) & ((b - r) <= 24) & (r > 90) & (r < 215)).sum()
+    assert blue > 300 and grey > 600, f"the meshes look absent ({blue} blue, {grey} grey pixels)"

@@ -244,7 +244,8 @@ def _load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
         import trimesh
     except ImportError:
         raise RuntimeError("reading mesh files needs trimesh: pip install 'kincal[view]'") from None
-    scene = trimesh.load_scene(str(path))
+    load_scene = getattr(trimesh, "load_scene", None)  # trimesh ≥ 4.6; before it, load(force="scene")
+    scene = load_scene(str(path)) if load_scene is not None else trimesh.load(str(path), force="scene")
     mesh = scene.to_mesh() if hasattr(scene, "to_mesh") else scene.dump(concatenate=True)
     units = getattr(scene, "units", None) or scene.metadata.get("units")
     factor = _units_factor(units) if path.suffix.lower() in (".dae", ".zae") else 1.0
