@@ -49,7 +49,7 @@ from .page import (
     _table,
 )
 from .scene import calibration_scene
-from .view3d import write_scene
+from .view3d import view_section
 
 __all__ = ["build_calibration_report", "write_calibration_report"]
 
@@ -314,34 +314,14 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
             _img(name, "Predicted position σ of the calibrated model over the configurations, robot base frame.")]
 
 
-def _view_file(folder: Path, name: str, scene) -> str:
-    write_scene(scene, folder / name)
-    return name
-
-
 def _view_section(folder: Path, res, measurements, validation_poses) -> list[str]:
-    """The interactive 3D view (kincal.report.view3d): a page of its own beside index.html, linked from it.
-
-    Its own file keeps index.html script-free, small and quick to open (plotly.js is ~4.8 MB: in a
-    frame, a browser would load it with the page); it is written with the figures, in a worker
-    process where there is one.
-    """
-    import importlib.util
-
-    body = ["<h2>3D view</h2>"]
-    if importlib.util.find_spec("plotly") is None:
-        return body + ['<p class="small">The interactive 3D view needs plotly: <code>pip install '
-                       "'kincal[view]'</code> and write the report again (or <code>kincal view</code>).</p>"]
-    scene = calibration_scene(res, measurements, validation_poses)
-    name = _later(_view_file, folder, "view3d.html", scene, cost=2.0)
+    """The interactive 3D view (:func:`kincal.report.view3d.view_section`): the calibrated arm, the tracker, the poses."""
     what = "the measured poses coloured by their position residual after calibration (mm), " if (
         measurements is not None or validation_poses is not None) else ""
-    return body + [f'<p><a href="{_e(name)}"><b>Open the interactive 3D view</b></a> ({_e(name)} in this folder: '
-                   "self-contained, works offline).</p>",
-                   f'<p class="small">The calibrated arm (a stick figure through the joint frames), the tracker and '
-                   f"its line of sight, {what}in the robot base frame (mm); drag to rotate, scroll to zoom, the "
-                   "slider moves the arm through the poses. A page of its own: plotly.js (4.8 MB) loads only "
-                   "when it is opened.</p>"]
+    return view_section(folder, lambda: calibration_scene(res, measurements, validation_poses),
+                        "the calibrated arm (a stick figure through the joint frames; a URDF robot's own link "
+                        f"visuals too), the tracker and its line of sight, {what}the slider moving the arm through "
+                        "the poses")
 
 
 def _build_calibration(folder: Path, res, validation_meas, accuracy_map=None, measurements=None,

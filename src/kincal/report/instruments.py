@@ -16,6 +16,8 @@ from .._version import __version__
 from ..calibration.observe import block_residuals
 from .figures import _batch, _distribution_figure, _later
 from .page import _cards, _e, _fmt, _img, _kv_table, _page, _param_rows_html, _publish, _table
+from .scene import calibration_scene
+from .view3d import view_section
 
 __all__ = ["build_instrument_report", "write_instrument_report"]
 
@@ -119,6 +121,10 @@ def _build(folder: Path, res, blocks, validation) -> None:
                 body.append(_img(name, f"{label}: the norm of each observation's {shown} residual rows, before and "
                                        "after (histogram and cumulative distribution, log scale)."))
     body.extend(_unseen_html(res))
+    body.extend(view_section(folder, lambda: calibration_scene(res),
+                             "the calibrated arm at zero joints (a stick figure through the joint frames; a URDF "
+                             "robot's own link visuals too)" + ("" if not res.base_determined else
+                                                                 " and the instruments' world frame origin")))
     stack = (res.options or {}).get("stack", {})
     body.append(_kv_table([("residual rows", an.n_rows), ("arm's coordinates", len(an.names)),
                            ("identified (kept)", len(an.kept)), ("condition number (kept columns)",

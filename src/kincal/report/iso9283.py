@@ -8,6 +8,8 @@ import numpy as np
 
 from .figures import _AFTER, _AXES, _BEFORE, _figure, _save
 from .page import _cards, _e, _fmt, _img, _page, _table
+from .scene import iso_result_scene
+from .view3d import view_section
 
 __all__ = ["build_iso9283_report", "iso9283_section"]
 
@@ -148,5 +150,8 @@ def build_iso9283_report(result: dict, folder) -> None:
     body = [_cards([("robot", result.get("robot", "—")), ("cycles", result["cycles"]),
                     ("source", result.get("source", "—"))])]
     body += iso9283_section(folder, result)
+    body += view_section(folder, lambda: iso_result_scene(result),
+                         "the test cube, its test plane, P1 … P5 and each cycle's attained position coloured by "
+                         "|attained − command| (mm)")
     (folder / "index.html").write_text(_page("kincal ISO 9283 evaluation", f"robot {result.get('robot', '—')}",
                                              body), encoding="utf-8")

@@ -30,7 +30,7 @@ from ..kinematics.transforms import inv_T
 from .arm_meshes import urdf_link_meshes
 
 __all__ = ["ArmPoses", "ArmShape", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
-           "measurement_scene", "plan_scene"]
+           "iso_result_scene", "measurement_scene", "plan_scene"]
 
 #: Most poses the arm's pose slider offers (evenly spaced over a longer file).
 MAX_ARM_POSES = 120
@@ -395,3 +395,33 @@ def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: st
         notes.append("no robot given: the arm is not shown (kincal view PLAN.csv --robot ROBOT)")
     return Scene(title or f"ISO 9283 plan: {len(positions)} steps — robot base frame, mm", layers, arm, notes,
                  shape.warnings)
+
+
+def iso_result_scene(result: dict, title: str | None = None) -> Scene:
+    """An ISO 9283 evaluation (RESULT.json of ``kincal iso9283 evaluate``): the test cube, P1 … P5 and each cycle's
+    attained position coloured by its distance from the command, |attained − command| (mm), before calibration
+    (and after, a layer shown when clicked). The result holds no joint values: no arm is drawn."""
+    poses = result["before"]["poses"]
+    ids = [p["pose_id"] for p in poses]
+    command = np.array([p["command_mm"] for p in poses], float)
+    scene = iso_plan_scene(command, ids, title=title or f"ISO 9283 evaluation of {result.get('robot', 'the robot')} "
+                                                        "— robot base frame, mm")
+    layers = [lay for lay in scene.layers if lay.name != "steps (order)"]
+    for key, visible in (("before", True), ("after", False)):
+        if not result.get(key):
+            continue
+        pts, dist, text = [], [], []
+        for p, c in zip(result[key]["poses"], command):
+            d = np.asarray(p["attained_minus_command_mm"], float).reshape(-1, 3)
+            pts.append(c + np.asarray(result["before"]["poses"][ids.index(p["pose_id"])]["attained_minus_command_mm"],
+                                      float).reshape(-1, 3))
+            dist.append(np.linalg.norm(d, axis=1))
+            text += [f"{p['pose_id']} cycle {k}: {v:.4f} mm" for k, v in zip(p.get("cycles", range(1, len(d) + 1)),
+                                                                            dist[-1])]
+        label = "nominal" if key == "before" else "calibrated"
+        layers.append(Points(f"attained, |attained − command| ({label} arm)", np.concatenate(pts),
+                             np.concatenate(dist), "mm", tuple(text), size=3.5, visible=visible))
+    notes = [n for n in scene.notes if not n.startswith("no robot given")]
+    notes.append(f"{result.get('cycles', '?')} cycles of {len(ids)} poses; the attained positions are the "
+                 "measurements in the robot base frame (the command of the nominal arm plus its deviation)")
+    return Scene(scene.title, layers, None, notes)

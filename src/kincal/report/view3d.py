@@ -20,7 +20,7 @@ from .._version import __version__
 from ..errors import KincalError
 from .scene import Lines, Points, Scene
 
-__all__ = ["scene_html", "write_scene"]
+__all__ = ["scene_html", "view_section", "write_scene"]
 
 _COLORSCALE = "Viridis"
 
@@ -203,6 +203,48 @@ def scene_html(scene: Scene) -> str:
     return _PAGE.format(version=html.escape(__version__), title=html.escape(scene.title), plotly=js,
                         notes=notes, slider=slider, meshes=meshes, then=".then(kincalReady)" if meshes else "",
                         figure=f"{{data:{dump}}}", figure_layout=lay)
+
+
+def _view_file(folder: Path, name: str, scene) -> str:
+    write_scene(scene, folder / name)
+    return name
+
+
+def view_section(folder, scene_of, what: str, name: str = "view3d.html") -> list[str]:
+    """A report's "3D view" section: ``scene_of()``'s page written as ``folder/name`` (with the report's figures,
+    in a worker process where there is one) and a link to it; without plotly, a line saying how to get it.
+
+    The page is a file of its own beside ``index.html``, which stays script-free, small and quick to
+    open (plotly.js is ~4.8 MB: in a frame, a browser would load it with the report).
+
+    Parameters
+    ----------
+    folder : path-like
+        The report's folder.
+    scene_of : callable
+        Returns the :class:`Scene` (called only when plotly is there).
+    what : str
+        What the page shows (HTML-escaped here), after "The 3D view shows".
+    name : str
+        The page's file name.
+    """
+    import importlib.util
+
+    from .figures import _later
+    from .page import _e
+
+    body = ["<h2>3D view</h2>"]
+    if importlib.util.find_spec("plotly") is None:
+        return body + ['<p class="small">The interactive 3D view needs plotly: <code>pip install '
+                       "'kincal[view]'</code> and write the report again (or <code>kincal view</code>).</p>"]
+    scene = scene_of()
+    name = _later(_view_file, Path(folder), name, scene, cost=2.0)
+    warned = "".join(f'<p class="warn">3D view: {_e(w)}</p>' for w in scene.warnings)
+    return body + [f'<p><a href="{_e(name)}"><b>Open the interactive 3D view</b></a> ({_e(name)} in this folder: '
+                   "self-contained, works offline).</p>",
+                   f'<p class="small">The 3D view shows {_e(what)}, in the robot base frame (mm); drag to rotate, '
+                   "scroll to zoom. A page of its own: plotly.js (4.8 MB) loads only when it is opened.</p>"
+                   + warned]
 
 
 def write_scene(scene: Scene, path) -> Path:
