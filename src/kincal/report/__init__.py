@@ -21,9 +21,10 @@ code that runs the experiment and this package depend on nothing but that layout
 The printable ISO 9283 certificate (one A4 PDF page per test, matplotlib's PDF backend) is
 :mod:`kincal.report.certificate`.
 
-The interactive 3D view (``kincal view``, the calibration report's ``view3d.html``) is a
+The interactive 3D view (``kincal view``, the reports' ``view3d.html``) is a
 :class:`Scene` — plain numpy geometry in the robot base frame, made by :func:`calibration_scene`,
-:func:`measurement_scene`, :func:`plan_scene` or :func:`iso_plan_scene` — written by
+:func:`measurement_scene`, :func:`plan_scene`, :func:`iso_plan_scene` or :func:`iso_result_scene`;
+a URDF robot's arm carries its links' own visuals (``kincal.report.arm_meshes``) — written by
 :func:`write_scene` as one self-contained HTML page with plotly.js embedded (``kincal[view]``;
 plotly is imported only then). It is the one page with scripts: ``index.html`` stays script-free
 and links to it.
@@ -33,10 +34,11 @@ from .calibration import build_calibration_report, write_calibration_report
 from .experiment import build_experiment_report, write_experiment_report
 from .instruments import build_instrument_report, write_instrument_report
 from .iso9283 import build_iso9283_report, iso9283_section
-from .scene import Scene, calibration_scene, iso_plan_scene, measurement_scene, plan_scene
+from .scene import Scene, calibration_scene, iso_plan_scene, iso_result_scene, measurement_scene, plan_scene
 from .view3d import scene_html, write_scene
 
 __all__ = ["Scene", "build_calibration_report", "build_experiment_report", "build_instrument_report",
-           "build_iso9283_report", "calibration_scene", "iso9283_section", "iso_plan_scene", "measurement_scene",
+           "build_iso9283_report", "calibration_scene", "iso9283_section", "iso_plan_scene", "iso_result_scene",
+           "measurement_scene",
            "plan_scene", "scene_html", "write_calibration_report", "write_experiment_report", "write_instrument_report",
            "write_scene"]

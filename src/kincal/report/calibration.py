@@ -315,7 +315,7 @@ def _accuracy_map_section(folder: Path, amap: dict) -> list[str]:
 
 
 def _view_section(folder: Path, res, measurements, validation_poses) -> list[str]:
-    """The interactive 3D view (:func:`kincal.report.view3d.view_section`): the calibrated arm, the tracker, the poses."""
+    """The interactive 3D view (:func:`kincal.report.view3d.view_section`): the calibrated arm, tracker, poses."""
     what = "the measured poses coloured by their position residual after calibration (mm), " if (
         measurements is not None or validation_poses is not None) else ""
     return view_section(folder, lambda: calibration_scene(res, measurements, validation_poses),
