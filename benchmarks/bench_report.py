@@ -25,6 +25,7 @@ Run from the repository root::
     python benchmarks/bench_report.py                 # 50 poses, 3 repeats
     python benchmarks/bench_report.py --repeats 5 --validation 25
     python benchmarks/bench_report.py --profile 30    # also the 30 costliest functions of one report (cProfile)
+    python benchmarks/bench_report.py --without-view  # also the whole process without the 3D view (plotly hidden)
     git archive COMMIT src | tar -x -C /tmp/before && python benchmarks/bench_report.py --against /tmp/before/src
 
 Target (idle machine): the 50-pose ``kincal calibrate --report`` ≤ 1.5 s.
@@ -87,6 +88,17 @@ print(json.dumps(out))
 """
 
 
+# `kincal ARGS` with plotly hidden from importlib (the report's 3D view section then says how to get it).
+_NO_VIEW = r"""
+import importlib.util, sys
+_find = importlib.util.find_spec
+importlib.util.find_spec = lambda name, *a, **k: None if name == "plotly" else _find(name, *a, **k)
+from kincal.cli import run
+sys.argv = ["kincal", *sys.argv[1:]]
+run()
+"""
+
+
 def _env(pycache: str, src: Path) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(src) + os.pathsep + env.get("PYTHONPATH", "")
@@ -123,6 +135,9 @@ def main(argv=None) -> int:
     ap.add_argument("--validation", type=int, default=0, help="also simulate and validate on N held-out poses")
     ap.add_argument("--profile", type=int, default=0, help="print the N costliest functions (cumulative) of one report")
     ap.add_argument("--no-process", action="store_true", help="skip the whole-process timing")
+    ap.add_argument("--without-view", action="store_true",
+                    help="also time the whole `calibrate --report` process with plotly hidden (the report then "
+                         "writes no 3D view): the 3D scene's cost")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="kincal source tree to time (default ./src)")
     ap.add_argument("--against", type=Path, default=None,
                     help="another kincal source tree: its whole `calibrate --report` process is timed in turn with "
@@ -166,6 +181,8 @@ def main(argv=None) -> int:
                 cal += ["--validate", val]
             report = [*cal, "--report", str(Path(tmp) / "rep")]
             cases = [("kincal calibrate", cal, env), ("kincal calibrate --report DIR", report, env)]
+            if a.without_view:
+                cases.append(("  the same, no 3D view", [py, "-c", _NO_VIEW, *report[3:]], env))
             if a.against:
                 env_b = _env(str(Path(tmp) / "pycache-against"), a.against)
                 cases.append((f"  the same, kincal from {a.against}", report, env_b))

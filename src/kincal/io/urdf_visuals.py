@@ -153,7 +153,11 @@ def decimate(vertices, faces, budget: int) -> tuple[np.ndarray, np.ndarray]:
     budget = max(int(budget), 12)
     if len(faces) <= budget:
         return vertices, faces
-    cells = 1024
+    # A surface of area A on a grid of cells of side h keeps about 2 A / h² triangles: start just below the budget.
+    t = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+    extent = float(np.ptp(vertices, axis=0).max())
+    cells = int(np.clip(0.9 * extent * np.sqrt(budget / max(2.0 * area, 1e-300)), 2, 1024))
     while True:  # a surface's triangles grow as the square of the grid's resolution
         v, f = _cluster(vertices, faces, cells)
         if len(f) <= budget or cells <= 2:
@@ -341,7 +345,7 @@ def link_visuals(urdf_text: str, urdf_file: str, links, package_paths: dict | No
     out: dict[str, list[LinkVisual]] = {}
     for name, v, f, color, opacity, source in raw:
         budget = len(f) if total <= face_budget else max(12, int(face_budget * len(f) / total))
-        dv, df = decimate(v, f, budget)
+        dv, df = decimate(v, f, budget)  # (in the link frame: the same file on two links is decimated twice)
         out.setdefault(name, []).append(LinkVisual(name, 1000.0 * dv, df, color, opacity, source, len(f)))
     return out, warnings
 
