@@ -222,6 +222,44 @@ def test_two_calibrations_of_one_data_set_draw_the_links_alike(tmp_path):
     poe = cals["poe"].robot.model
     flange = poe.fk(cals["poe"].nominal_robot.model_measurements(meas).q) @ np.linalg.inv(poe.tool)  # 30 ≤ 120
     assert np.abs(a["tool0: box"].poses - flange).max() < 1e-9
+    # A CAL.json keeps the URDF's path: kincal view draws the same links from it (the arm at zero joints).
+    from kincal.io.calfile import save_calibration
+
+    save_calibration(cals["zrm-mdh"], tmp_path / "cal.json")
+    assert main(["view", str(tmp_path / "cal.json"), "-o", str(tmp_path / "v.html")]) == 0
+    assert [t["text"] for t in _page_data(tmp_path / "v.html") if t["type"] == "mesh3d"] == list(b)
+
+
+def test_cylinders_per_link_for_a_built_in_robot(tmp_path, capsys):
+    """``--arm cylinders``: each link's cylinder runs along the stick figure's segment at every pose."""
+    from kincal.report.scene import stick_points
+    from kincal.robots import load_robot
+
+    robot = load_robot("staubli-tx60")
+    qc = np.random.default_rng(4).uniform(0.5 * robot.limits[:, 0], 0.5 * robot.limits[:, 1], (4, 6))
+    q = robot.to_model_joints(qc)
+    scene = plan_scene(robot, qc, meshes="cylinders")
+    stick = stick_points(robot.model, q)  # base, joints 1..6, flange, target
+    meshes = scene.arm.meshes
+    # (coincident frame origins, as the TX60's wrist, make no cylinder)
+    assert scene.warnings == [] and 3 <= len(meshes) <= 8 and all(m.group == "arm (link cylinders)" for m in meshes)
+    radius = max(10.0, 0.04 * float(np.linalg.norm(robot.model.fk(np.zeros((1, 6)))[0, :3, 3])))
+    for m in meshes:
+        k = int(m.name.split()[1].rstrip(":"))
+        for j in range(len(q)):
+            a, b = stick[j, k], stick[j, k + 1]
+            axis = (b - a) / np.linalg.norm(b - a)
+            w = m.world_vertices(j) - a
+            along = w @ axis
+            assert np.allclose(np.linalg.norm(w - np.outer(along, axis), axis=1)[np.abs(along) > 1e-6].max(),
+                               radius, atol=1e-6) or np.linalg.norm(b - a) < 1.0
+            assert along.min() > -1e-6 and along.max() < np.linalg.norm(b - a) + 1e-6
+    assert plan_scene(robot, qc).arm.meshes == ()  # a built-in robot: no URDF, no meshes by default
+    np.savetxt(tmp_path / "p.csv", np.rad2deg(qc), delimiter=",", header="q1,q2,q3,q4,q5,q6", comments="")
+    assert main(["view", str(tmp_path / "p.csv"), "--robot", "staubli-tx60", "--arm", "cylinders", "-o",
+                 str(tmp_path / "v.html")]) == 0
+    capsys.readouterr()
+    assert {t["name"] for t in _page_data(tmp_path / "v.html") if t["type"] == "mesh3d"} == {"arm (link cylinders)"}
 
 
 def test_decimation_keeps_the_budget_and_the_shape():

@@ -93,9 +93,10 @@ def _iso_plan(path: str, robot, angle_unit: str):
                                             "CAL.json: with a CAL.json, measured poses are coloured by their residual "
                                             "after calibration)")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="VIEW.html to write")
-@click.option("--arm", "arm", type=click.Choice(["mesh", "stick"]), default="mesh", show_default=True,
+@click.option("--arm", "arm", type=click.Choice(["mesh", "cylinders", "stick"]), default="mesh", show_default=True,
               help="mesh: a URDF robot's link visuals (box, cylinder, sphere, STL/OBJ/DAE meshes) besides the stick "
-                   "figure; stick: the stick figure only")
+                   "figure; cylinders: a cylinder per link (any robot, the built-in ones too); stick: the stick "
+                   "figure only")
 @click.option("--package-path", "package_path", multiple=True, metavar="NAME=DIR",
               help="where package://NAME/... mesh files of the URDF are (the package's directory; repeatable; "
                    "default: ROS_PACKAGE_PATH)")
@@ -123,7 +124,7 @@ def view_cmd(file, robot, output, arm, package_path, angle_unit):
     from ..report.scene import calibration_scene, iso_plan_scene, measurement_scene, plan_scene
     from ..report.view3d import scene_html
 
-    shape = {"meshes": arm == "mesh", "package_paths": packages}
+    shape = {"meshes": {"mesh": True, "cylinders": "cylinders", "stick": False}[arm], "package_paths": packages}
 
     with Outputs(inputs=[file, robot]) as out:
         dest = out.file(output, "-o")

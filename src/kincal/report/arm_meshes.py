@@ -31,7 +31,7 @@ import numpy as np
 
 from ..kinematics.transforms import inv_T
 
-__all__ = ["LinkMesh", "body_frames", "urdf_link_meshes"]
+__all__ = ["LinkMesh", "body_frames", "cylinder_link_meshes", "urdf_link_meshes"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +45,7 @@ class LinkMesh:
     poses: np.ndarray
     color: str = "#b0b7bf"
     opacity: float = 1.0
+    group: str = "arm (URDF visuals)"  # the legend entry of the arm's meshes
 
     def world_vertices(self, k: int = 0) -> np.ndarray:
         """The vertices (V, 3) mm in the robot base frame at pose ``k``."""
@@ -174,3 +175,40 @@ def urdf_link_meshes(robot, model, q_model, package_paths: dict | None = None,
             src = v.source if v.source in ("box", "cylinder", "sphere") else Path(v.source).name
             out.append(LinkMesh(f"{label}: {src}", v.vertices, v.faces, poses, v.color, v.opacity))
     return out, warnings
+
+
+def cylinder_link_meshes(model, q_model, radius: float | None = None) -> list[LinkMesh]:
+    """A cylinder per link of any model (no URDF needed): from the base origin to joint 1's frame origin, from each
+    joint frame's origin to the next one's and to the flange, posed at ``q_model`` (K, n) by ``model``.
+
+    A joint frame's origin lies on the joint's axis, so it moves with the bodies on both sides of the
+    joint: the segment between two successive origins is rigid on the body between them (body k,
+    in its frame of :func:`body_frames`). ``radius`` defaults to 4 % of the arm's reach at zero
+    joints (at least 10 mm); segments shorter than a millimetre are left out.
+    """
+    from ..io.urdf_visuals import cylinder_mesh
+
+    q = np.atleast_2d(np.asarray(q_model, float))
+    zero = np.zeros((1, model.n_joints))
+    F0 = model.chain.joint_frames(zero)[0]
+    ends = [np.zeros(3), *F0[:, :3, 3], (model.fk(zero)[0] @ inv_T(model.tool))[:3, 3]]
+    if radius is None:
+        radius = max(10.0, 0.04 * float(np.linalg.norm(model.fk(zero)[0, :3, 3])))
+    B0 = body_frames(model, zero)[0]
+    B = body_frames(model, q)
+    out = []
+    for k in range(len(ends) - 1):
+        a, b = ends[k], ends[k + 1]
+        length = float(np.linalg.norm(b - a))
+        if length < 1.0:
+            continue
+        v, f = cylinder_mesh(radius, length, 16)
+        z = (b - a) / length
+        x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+        x /= np.linalg.norm(x)
+        R = np.stack([x, np.cross(z, x), z], axis=1)
+        world = v @ R.T + 0.5 * (a + b)  # at zero joints
+        # segment 0: the base origin to joint 1 (body 0); segment k: joint k to joint k + 1 or the flange (body k)
+        local = (world - B0[k][:3, 3]) @ B0[k][:3, :3]
+        out.append(LinkMesh(f"link {k}: cylinder", local, f, B[:, k], group="arm (link cylinders)"))
+    return out

@@ -27,7 +27,7 @@ import numpy as np
 from ..calibration.identify import error_statistics, fit_rig
 from ..iso9283.plan import CORNER_FRACTION, CORNER_SIGNS, POSITION_CORNERS, Cube
 from ..kinematics.transforms import inv_T
-from .arm_meshes import urdf_link_meshes
+from .arm_meshes import cylinder_link_meshes, urdf_link_meshes
 
 __all__ = ["ArmPoses", "ArmShape", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
            "iso_result_scene", "measurement_scene", "plan_scene"]
@@ -168,7 +168,9 @@ def _arm(model, q_model, labels, tracker=None, shape=None) -> ArmPoses:
     if tracker is not None:
         sight = np.stack([np.broadcast_to(tracker, (len(pts), 3)), pts[:, -1]], axis=1)
     meshes = ()
-    if shape is not None and shape.meshes:
+    if shape is not None and shape.meshes == "cylinders":
+        meshes = tuple(cylinder_link_meshes(model, q_model))
+    elif shape is not None and shape.meshes:
         got, warnings = urdf_link_meshes(shape.robot, model, q_model, shape.package_paths, shape.face_budget)
         meshes = tuple(got)
         shape.warnings.extend(warnings)
@@ -177,18 +179,18 @@ def _arm(model, q_model, labels, tracker=None, shape=None) -> ArmPoses:
 
 @dataclass(eq=False)
 class ArmShape:
-    """How the arm is drawn: ``meshes`` — the links' URDF visuals (when ``robot`` was read from a URDF)
-    besides the stick figure; ``package_paths`` resolve ``package://`` names. ``warnings`` collects what
+    """How the arm is drawn: ``meshes`` — True: the links' URDF visuals (when ``robot`` was read from a URDF)
+    besides the stick figure, ``"cylinders"``: a cylinder per link (any robot), False: the stick figure alone; ``package_paths`` resolve ``package://`` names. ``warnings`` collects what
     could not be drawn."""
 
     robot: object = None
-    meshes: bool = True
+    meshes: bool | str = True
     package_paths: dict | None = None
     face_budget: int | None = None
     warnings: list = field(default_factory=list)
 
 
-def _shape(robot, meshes: bool, package_paths) -> ArmShape:
+def _shape(robot, meshes, package_paths) -> ArmShape:
     return ArmShape(robot, meshes, package_paths)
 
 
@@ -266,8 +268,9 @@ def calibration_scene(cal, measurements=None, validation=None, title: str | None
         given to ``calibrate``.
     title : str, optional
         Default: the robot and method.
-    meshes : bool
-        Draw the links' URDF visuals (a robot read from a URDF) besides the stick figure.
+    meshes : bool or "cylinders"
+        Draw the links' URDF visuals (a robot read from a URDF) besides the stick figure; ``"cylinders"``:
+        a cylinder per link instead (any robot); False: the stick figure alone.
     package_paths : dict, optional
         ``package://`` name → directory, for the URDF's mesh files.
     """

@@ -113,10 +113,10 @@ def _mesh_traces(meshes) -> list[dict]:
     """The plotly.js ``mesh3d`` trace of each link mesh at the arm's first pose (one legend entry for all)."""
     out = []
     for k, m in enumerate(meshes):
-        t = {"type": "mesh3d", "name": "arm (URDF visuals)", "text": m.name, **_xyz(m.world_vertices(0)),
+        t = {"type": "mesh3d", "name": m.group, "text": m.name, **_xyz(m.world_vertices(0)),
              "i": m.faces[:, 0].tolist(), "j": m.faces[:, 1].tolist(), "k": m.faces[:, 2].tolist(),
              "color": m.color, "opacity": m.opacity, "flatshading": True, "hoverinfo": "text",
-             "lighting": {"ambient": 0.55, "diffuse": 0.7, "specular": 0.15}, "legendgroup": "arm meshes",
+             "lighting": {"ambient": 0.55, "diffuse": 0.7, "specular": 0.15}, "legendgroup": m.group,
              "showlegend": k == 0}
         out.append(t)
     return out
