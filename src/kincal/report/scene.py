@@ -180,8 +180,8 @@ def _arm(model, q_model, labels, tracker=None, shape=None) -> ArmPoses:
 @dataclass(eq=False)
 class ArmShape:
     """How the arm is drawn: ``meshes`` — True: the links' URDF visuals (when ``robot`` was read from a URDF)
-    besides the stick figure, ``"cylinders"``: a cylinder per link (any robot), False: the stick figure alone; ``package_paths`` resolve ``package://`` names. ``warnings`` collects what
-    could not be drawn."""
+    besides the stick figure, ``"cylinders"``: a cylinder per link (any robot), False: the stick figure
+    alone; ``package_paths`` resolve ``package://`` names. ``warnings`` collects what could not be drawn."""
 
     robot: object = None
     meshes: bool | str = True
