@@ -331,3 +331,16 @@ def test_kincal_view_warns_and_falls_back_to_the_stick_figure(toy, tmp_path, cap
     assert main(["view", str(tmp_path / "plan.csv"), "--robot", str(urdf), "-o", str(out), "--package-path",
                  f"mypkg={pkg}"]) == 0
     assert capsys.readouterr().err.count("warning:") == 1
+
+
+def test_a_mesh_with_nan_vertices_keeps_its_finite_triangles(tmp_path, monkeypatch):
+    import kincal.io.urdf_visuals as uv
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [np.nan, 0, 0], [0, 1, 0.0]])
+    monkeypatch.setattr(uv, "_load_mesh", lambda path: (v, np.array([[0, 1, 3], [0, 2, 3]])))
+    (tmp_path / "x.stl").write_bytes(b"-")
+    text = '<robot name="r"><link name="a"><visual><geometry><mesh filename="x.stl"/></geometry></visual></link></robot>'
+    vis, warnings = uv.link_visuals(text, str(tmp_path / "r.urdf"), ["a"], face_budget=12)
+    (got,) = vis["a"]
+    assert warnings == [] and np.isfinite(got.vertices).all() and len(got.vertices) == 3
+    assert _same_points(got.vertices[got.faces[0]], 1000.0 * v[[0, 1, 3]])

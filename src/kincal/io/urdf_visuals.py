@@ -387,6 +387,10 @@ def _shape(shape, label, urdf_file, package_paths, loaded, warnings):
     if path not in loaded:
         try:
             v, f = _load_mesh(path)
+            if len(f) and not np.isfinite(v).all():  # no triangle through a NaN, no vertex unused
+                f = f[np.isfinite(v).all(axis=1)[f].all(axis=1)]
+                used = np.unique(f)
+                v, f = v[used], np.searchsorted(used, f)
             if not len(f):
                 raise ValueError("no triangles")
             loaded[path] = (v, f)

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import KincalError
+from ..io.urdf import read_urdf, select_chain, urdf_model, xacro_args_of
+from ..io.urdf_visuals import FACE_BUDGET, cylinder_mesh, link_visuals
 from ..kinematics.transforms import inv_T
 
 __all__ = ["LinkMesh", "body_frames", "cylinder_link_meshes", "urdf_link_meshes"]
@@ -137,10 +140,6 @@ def urdf_link_meshes(robot, model, q_model, package_paths: dict | None = None,
         One per visual left out (then drawn as the stick figure alone), or one when the URDF itself
         cannot be read any more.
     """
-    from ..errors import KincalError
-    from ..io.urdf import read_urdf, select_chain, urdf_model, xacro_args_of
-    from ..io.urdf_visuals import FACE_BUDGET, link_visuals
-
     meta = getattr(robot, "metadata", None) or {}
     file = meta.get("urdf")
     if not file:
@@ -186,8 +185,6 @@ def cylinder_link_meshes(model, q_model, radius: float | None = None) -> list[Li
     in its frame of :func:`body_frames`). ``radius`` defaults to 4 % of the arm's reach at zero
     joints (at least 10 mm); segments shorter than a millimetre are left out.
     """
-    from ..io.urdf_visuals import cylinder_mesh
-
     q = np.atleast_2d(np.asarray(q_model, float))
     zero = np.zeros((1, model.n_joints))
     F0 = model.chain.joint_frames(zero)[0]

@@ -10,6 +10,7 @@ JSON (no plotly figure objects are built in Python: that alone took ~0.8 s).
 from __future__ import annotations
 
 import html
+import importlib.util
 import json
 import math
 from pathlib import Path
@@ -18,6 +19,8 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import KincalError
+from .figures import _later
+from .page import _e
 from .scene import Lines, Points, Scene
 
 __all__ = ["scene_html", "view_section", "write_scene"]
@@ -228,11 +231,6 @@ def view_section(folder, scene_of, what: str, name: str = "view3d.html") -> list
     name : str
         The page's file name.
     """
-    import importlib.util
-
-    from .figures import _later
-    from .page import _e
-
     body = ["<h2>3D view</h2>"]
     if importlib.util.find_spec("plotly") is None:
         return body + ['<p class="small">The interactive 3D view needs plotly: <code>pip install '
