@@ -51,6 +51,7 @@ from kincal.kinematics.convert import convert
 from kincal.kinematics.models import CONVENTIONS
 from kincal.kinematics.transforms import rotation_error
 from kincal.registry import Registry
+from kincal.report.scene import ARM_DRAWINGS
 from kincal.robots import load_robot
 from kincal.sim.instrument_scenes import PLANE_READINGS
 from kincal.sim.instruments import SIMULATED_INSTRUMENTS
@@ -238,6 +239,7 @@ LIBRARY_LISTS = {
     "--instrument": tuple(n for n, _ in INSTRUMENTS.items()),
     "--level": level_choices(), "--drift-thermal": THERMAL, "--drift-sources": DRIFT_SOURCES,
     "--board": BOARDS, "--dictionary": DICTIONARIES, "--mounting": MOUNTINGS, "--path": PATH_KINDS, "--clock": CLOCKS,
+    "--arm": tuple(ARM_DRAWINGS),
 }
 #: Options whose list is another one on some commands: simulate / demo --instrument take the tracker
 #: and every simulated instrument (kincal.sim.instruments), the camera included; so does plan --instrument.

@@ -93,7 +93,8 @@ def _iso_plan(path: str, robot, angle_unit: str):
                                             "CAL.json: with a CAL.json, measured poses are coloured by their residual "
                                             "after calibration)")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="VIEW.html to write")
-@click.option("--arm", "arm", type=click.Choice(["mesh", "cylinders", "stick"]), default="mesh", show_default=True,
+@click.option("--arm", "arm", type=click.Choice(["mesh", "cylinders", "stick"]),  # kincal.report.scene.ARM_DRAWINGS
+              default="mesh", show_default=True,
               help="mesh: a URDF robot's link visuals (box, cylinder, sphere, STL/OBJ/DAE meshes) besides the stick "
                    "figure; cylinders: a cylinder per link (any robot, the built-in ones too); stick: the stick "
                    "figure only")
@@ -121,10 +122,10 @@ def view_cmd(file, robot, output, arm, package_path, angle_unit):
     if kind == "calibration" and robot is not None:
         raise KincalInputError("--robot is for plan and measurement files: a CAL.json carries its robot",
                                hint=f"drop --robot, or view measurements: kincal view MEAS.csv --robot {file}")
-    from ..report.scene import calibration_scene, iso_plan_scene, measurement_scene, plan_scene
+    from ..report.scene import ARM_DRAWINGS, calibration_scene, iso_plan_scene, measurement_scene, plan_scene
     from ..report.view3d import scene_html
 
-    shape = {"meshes": {"mesh": True, "cylinders": "cylinders", "stick": False}[arm], "package_paths": packages}
+    shape = {"meshes": ARM_DRAWINGS[arm], "package_paths": packages}
 
     with Outputs(inputs=[file, robot]) as out:
         dest = out.file(output, "-o")
