@@ -29,8 +29,8 @@ from ..iso9283.plan import CORNER_FRACTION, CORNER_SIGNS, POSITION_CORNERS, Cube
 from ..kinematics.transforms import inv_T
 from .arm_meshes import cylinder_link_meshes, urdf_link_meshes
 
-__all__ = ["ARM_DRAWINGS", "ArmPoses", "ArmShape", "Lines", "Points", "Scene", "calibration_scene", "iso_cube", "iso_plan_scene",
-           "iso_result_scene", "measurement_scene", "plan_scene"]
+__all__ = ["ARM_DRAWINGS", "ArmPoses", "ArmShape", "Lines", "Points", "Scene", "calibration_scene", "iso_cube",
+           "iso_plan_scene", "iso_result_scene", "measurement_scene", "plan_scene"]
 
 #: How the arm can be drawn (``kincal view --arm``): name → the scene builders' ``meshes`` argument.
 ARM_DRAWINGS = {"mesh": True, "cylinders": "cylinders", "stick": False}
