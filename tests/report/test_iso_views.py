@@ -70,11 +70,11 @@ def test_the_iso_reports_link_their_3d_view(tmp_path):
     pytest.importorskip("plotly")
     lxml_html = pytest.importorskip("lxml.html")
     from kincal.report import build_iso9283_report, build_path_report
-    from kincal.report.iso9283 import _view_section
+    from kincal.report.view3d import view_section
     from tests.iso9283.test_path_report import _result
 
     # The pose report's own figures are another test's: the view alone, through the report's section.
-    body = _view_section(tmp_path, iso_result_scene(_pose_result()), "the cube")
+    body = view_section(tmp_path, lambda: iso_result_scene(_pose_result()), "the cube")
     assert 'href="view3d.html"' in "".join(body)
     doc = lxml_html.fromstring((tmp_path / "view3d.html").read_bytes())
     data, _ = _figure(doc)

@@ -50,7 +50,7 @@ def test_the_iso9283_report_links_its_3d_view(tmp_path, monkeypatch):
     assert "view3d.html" in _links(tmp_path / "index.html")
     data = {t["name"]: t for t in _figure(tmp_path / "view3d.html")}
     assert {"ISO cube", "ISO test plane", "P1 … P5"} <= set(data) and "arm" not in data
-    att = data["attained, |attained − command| (nominal arm)"]
+    att = data["attained, before"]
     poses = result["before"]["poses"]
     d = np.concatenate([np.asarray(p["attained_minus_command_mm"]) for p in poses])
     p = np.concatenate([np.asarray(p["command_mm"]) + np.asarray(p["attained_minus_command_mm"]) for p in poses])

@@ -404,33 +404,39 @@ def iso_plan_scene(positions, pose_ids, robot=None, q_controller=None, title: st
 
 
 def iso_result_scene(result: dict, title: str | None = None) -> Scene:
-    """An ISO 9283 evaluation (RESULT.json of ``kincal iso9283 evaluate``): the test cube, P1 … P5 and each cycle's
-    attained position coloured by its distance from the command, |attained − command| (mm), before calibration
-    (and after, a layer shown when clicked). The result holds no joint values: no arm is drawn."""
+    """An ISO 9283 pose test's result (RESULT.json of ``kincal iso9283 evaluate``): the test cube and
+    P1 … P5 where the commands are its five positions, the command positions, and every cycle's
+    attained position coloured by its distance from the command (mm) — "before" and, shown when
+    clicked, "after". Robot base frame, mm; the attained points at scale (they lie within a
+    millimetre of their command: hover for the distance)."""
+    keys = [k for k in ("before", "after") if result.get(k)]
     poses = result["before"]["poses"]
-    ids = [p["pose_id"] for p in poses]
-    command = np.array([p["command_mm"] for p in poses], float)
-    scene = iso_plan_scene(command, ids, title=title or f"ISO 9283 evaluation of {result.get('robot', 'the robot')} "
-                                                        "— robot base frame, mm")
-    layers = [lay for lay in scene.layers if lay.name != "steps (order)"]
-    for key, visible in (("before", True), ("after", False)):
-        if not result.get(key):
-            continue
+    commands = {p["pose_id"]: np.asarray(p["command_mm"], float) for p in poses}
+    cube = iso_cube(commands)
+    layers, notes = [], []
+    if cube is not None:
+        layers += _cube_layers(cube)
+        notes.append(f"test cube centre {np.round(cube.centre, 3).tolist()} mm, side {cube.side:.3f} mm")
+    else:
+        notes.append("the poses are not the five positions of an axis-parallel test cube (a multi-directional run "
+                     "has P1, P2, P4 only): no cube drawn")
+        layers.append(Points("command poses", np.stack(list(commands.values())), text=tuple(commands),
+                             color=_CUBE, size=5.0, labels=True))
+    for k in keys:
         pts, dist, text = [], [], []
-        for p, c in zip(result[key]["poses"], command):
+        for p in result[k]["poses"]:
             d = np.asarray(p["attained_minus_command_mm"], float).reshape(-1, 3)
-            pts.append(c + np.asarray(result["before"]["poses"][ids.index(p["pose_id"])]["attained_minus_command_mm"],
-                                      float).reshape(-1, 3))
+            pts.append(np.asarray(p["command_mm"], float) + d)
             dist.append(np.linalg.norm(d, axis=1))
-            text += [f"{p['pose_id']} cycle {k}: {v:.4f} mm" for k, v in zip(p.get("cycles", range(1, len(d) + 1)),
-                                                                            dist[-1])]
-        label = "nominal" if key == "before" else "calibrated"
-        layers.append(Points(f"attained, |attained − command| ({label} arm)", np.concatenate(pts),
-                             np.concatenate(dist), "mm", tuple(text), size=3.5, visible=visible))
-    notes = [n for n in scene.notes if not n.startswith("no robot given")]
-    notes.append(f"{result.get('cycles', '?')} cycles of {len(ids)} poses; the attained positions are the "
-                 "measurements in the robot base frame (the command of the nominal arm plus its deviation)")
-    return Scene(scene.title, layers, None, notes)
+            text += [f"{p['pose_id']} cycle {c}: {v:.4f} mm from the command ({k})"
+                     for c, v in zip(p["cycles"], dist[-1])]
+        layers.append(Points(f"attained, {k}", np.concatenate(pts), np.concatenate(dist), f"mm from command ({k})",
+                             tuple(text), size=3.5, visible=k == keys[0]))
+    notes.append("the attained positions are drawn at scale, coloured by their distance from the command (mm); "
+                 "'after' is listed in the legend (click to show)" if len(keys) > 1 else
+                 "the attained positions are drawn at scale, coloured by their distance from the command (mm)")
+    return Scene(title or f"ISO 9283 evaluation: {len(poses)} poses, {result.get('cycles', '?')} cycles — robot "
+                          "base frame, mm", layers, None, notes)
 
 
 def iso_path_scene(result: dict, title: str | None = None) -> Scene:
