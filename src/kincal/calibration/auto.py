@@ -54,6 +54,7 @@ from ..kinematics.models import KinematicModel
 from ..measurements import Measurements
 from .identify import Weights, analyze, error_statistics, fit_rig, get_error_model, levenberg_marquardt
 from .levels import AUTO, LEVELS, coordinate_roles
+from .ard import ARD, ard_prior
 from .prior import Prior
 from .selection import backward_elimination
 
@@ -69,6 +70,12 @@ REDUCED = "reduced"
 #: fit's weighting); one candidate per τ, named ``map-<τ>`` (:data:`MAP` prefix).
 MAP_TAUS = (3.0, 10.0, 30.0, 100.0)
 MAP = "map"
+#: The empirical-Bayes candidates (:mod:`.ard`): the complete model with the prior whose variances
+#: maximise the evidence of the training data, one candidate per grouping, named ``ard-<grouping>``;
+#: empty: none. ARD_ORDER places them in the one-standard-error rule's order among the complete-size
+#: candidates: ``first`` (before map-3, the strongest fixed prior) or ``last`` (after map-100).
+ARD_GROUPINGS: tuple[str, ...] = ()
+ARD_ORDER = "first"
 #: The rule, as the record states it.
 RULE = ("the simplest of: the levels, the complete model reduced by backward elimination (Bonferroni-corrected "
         "t-test), the complete model shrunk toward the nominal (MAP, σ = τ/σ0), whose held-out error over K "
@@ -201,7 +208,9 @@ def select_model(start_for: Callable[[str], KinematicModel], free_for: Callable[
     family = _non_rig(starts[geo], fits[geo].free)
     reduced_fit, elimination = backward_elimination(starts[geo], meas, fits[geo], family, weights, error_model, **lm)
     priors = _map_priors(starts[geo], family, fits[geo].sigma0)
-    names = list(LEVELS) + ([REDUCED] if elimination.dropped else []) + list(priors)
+    ards = {f"{ARD}-{g}": ard_prior(starts[geo], meas, kept[geo], family, weights, error_model, grouping=g,
+                                    first=fits[geo], **lm) for g in (ARD_GROUPINGS if family else ())}
+    names = list(LEVELS) + ([REDUCED] if elimination.dropped else []) + list(priors) + list(ards)
     errors = {name: np.zeros(meas.n_poses) for name in names}
     for test, train in zip(folds, trains):
         tr, te = meas.subset(train), meas.subset(test)
@@ -217,8 +226,15 @@ def select_model(start_for: Callable[[str], KinematicModel], free_for: Callable[
         for name, prior in priors.items():  # the shrunk complete models, from the nominal as the complete one
             f = levenberg_marquardt(starts[geo], tr, kept[geo], w_tr, error_model, prior=prior, **lm)
             errors[name][test] = _held_out(f.model, te)
+        if ards:  # the evidence afresh on the fold: its score includes the choice of the variances
+            f0 = levenberg_marquardt(starts[geo], tr, kept[geo], w_tr, error_model, **lm)
+            for name in ards:
+                prior, _ = ard_prior(starts[geo], tr, kept[geo], family, w_tr, error_model,
+                                     grouping=name.removeprefix(ARD + "-"), first=f0, **lm)
+                f = levenberg_marquardt(starts[geo], tr, kept[geo], w_tr, error_model, prior=prior, **lm)
+                errors[name][test] = _held_out(f.model, te)
     n_par = ({lv: len(fits[lv].free) for lv in LEVELS} | ({REDUCED: len(reduced_fit.free)} if REDUCED in errors else {})
-             | {name: len(kept[geo]) for name in priors})
+             | {name: len(kept[geo]) for name in (*priors, *ards)})
     mean = {name: float(e.mean()) for name, e in errors.items()}
     # The contenders: the simpler levels and the complete model as the test leaves it (reduced, when it drops any).
     contenders = [nm for nm in names if nm != (geo if REDUCED in errors else None)]
@@ -229,7 +245,7 @@ def select_model(start_for: Callable[[str], KinematicModel], free_for: Callable[
     # error of the best's (fewest parameters first; among the shrunk models the strongest prior).
     order = sorted(contenders, key=lambda nm: (n_par[nm], _tau(nm)))
     chosen = next(nm for nm in order if mean[nm] <= mean[best] + se[nm])
-    complete = chosen == REDUCED or chosen in priors
+    complete = chosen == REDUCED or chosen in priors or chosen in ards
     level = geo if complete else chosen
     dropped = elimination.dropped_names if chosen == REDUCED else ()
     record = _record(chosen, best, names, contenders, mean, se, n_par, errors, fits, kept, starts, elimination, k, seed,
@@ -237,10 +253,16 @@ def select_model(start_for: Callable[[str], KinematicModel], free_for: Callable[
     if priors:
         record["map"] = {"sigma0": float(fits[geo].sigma0), "taus": list(MAP_TAUS),
                          "coordinates": len(family)}
-    return Selection(chosen, level, tuple(dropped), record, redundant[geo] if complete else (), priors.get(chosen))
+    if ards:
+        record["ard"] = {name: rec for name, (_, rec) in ards.items()}
+    prior = priors.get(chosen) or (ards[chosen][0] if chosen in ards else None)
+    return Selection(chosen, level, tuple(dropped), record, redundant[geo] if complete else (), prior)
 
 
 def _tau(name: str) -> float:
+    """The one-standard-error rule's second key: the shrunk models' τ (the ARD ones per :data:`ARD_ORDER`)."""
+    if name.startswith(ARD + "-"):
+        return -1.0 if ARD_ORDER == "first" else np.inf
     return float(name.removeprefix(MAP + "-")) if name.startswith(MAP + "-") else 0.0
 
 
@@ -263,7 +285,7 @@ def _record(chosen, best, names, contenders, mean, se, n_par, errors, fits, kept
             n) -> dict:
     """The JSON-ready record of the choice (see :func:`select_model`)."""
     geo = "geometric"
-    kept_chosen = (list(fits[chosen].free) if chosen in fits else list(fits[geo].free) if chosen.startswith(MAP)
+    kept_chosen = (list(fits[chosen].free) if chosen in fits else list(fits[geo].free) if chosen.startswith((MAP, ARD))
                    else [m for m in fits[geo].free if m not in set(elimination.dropped_names)])
     dropped = []
     if chosen == REDUCED:
@@ -271,7 +293,7 @@ def _record(chosen, best, names, contenders, mean, se, n_par, errors, fits, kept
             why = (f"insignificant: |t| = {abs(d.t):.2f} < {elimination.t_critical:.2f} (Bonferroni "
                    f"{elimination.alpha:.0%} over {len(elimination.candidates)})")
             dropped.append({"name": d.name, "reason": why, "value": d.value, "std": d.std, "t": d.t})
-    elif chosen != geo and not chosen.startswith(MAP):
+    elif chosen != geo and not chosen.startswith((MAP, ARD)):
         model = REDUCED if REDUCED in names else geo
         what = "the reduced complete model's" if model == REDUCED else "the complete model's"
         why = (f"level {chosen}: the lowest held-out error, {mean[chosen]:.4g} mm against {what} {mean[model]:.4g} mm "
@@ -287,5 +309,5 @@ def _record(chosen, best, names, contenders, mean, se, n_par, errors, fits, kept
                       "se_vs_best": se[nm], "contender": nm in contenders})
     return {"rule": RULE,
             "k": int(k), "seed": int(seed), "n_poses": int(n), "chosen": chosen, "best": best,
-            "level": geo if chosen == REDUCED or chosen.startswith(MAP) else chosen, "candidates": cands,
+            "level": geo if chosen == REDUCED or chosen.startswith((MAP, ARD)) else chosen, "candidates": cands,
             "kept": kept_chosen, "dropped": dropped, "elimination": elimination.to_dict()}

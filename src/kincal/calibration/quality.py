@@ -460,7 +460,7 @@ def check_fit(res, meas: Measurements, weights=None, thresholds: Thresholds | No
     # --level auto's choice (a simpler level, or the coordinates its test drops).
     ms = res.options.get("model_selection")
     level = res.options.get("level", DEFAULT_LEVEL)
-    if ms is not None and (ms["chosen"] in (DEFAULT_LEVEL, "reduced") or ms["chosen"].startswith("map-")):
+    if ms is not None and (ms["chosen"] in (DEFAULT_LEVEL, "reduced") or ms["chosen"].startswith(("map-", "ard-"))):
         level, geo_rank = DEFAULT_LEVEL, geo_rank + len(ms["dropped"])
     if geo_rank < expected and level == DEFAULT_LEVEL:
         why = _incomplete_reason(res, expected)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ...calibration.ard import ARD, GROUPINGS
 from ...calibration.auto import MAP, MAP_TAUS, REDUCED
 from ...calibration.levels import AUTO, LEVELS
 from ._check import _Check
@@ -29,7 +30,8 @@ def check_model_selection(c: _Check, d: dict) -> None:
         c.integer(*c.get(block, k, key))
     c.string(*c.get(block, "rule", key))
     cands, ckey = c.get(block, "candidates", key)
-    names, shrunk = [], tuple(f"{MAP}-{t:g}" for t in MAP_TAUS)
+    names, shrunk = [], (tuple(f"{MAP}-{t:g}" for t in MAP_TAUS)
+                                 + tuple(f"{ARD}-{g}" for g in GROUPINGS))
     for i, row in enumerate(c.listof(cands, ckey)):
         rk = f"{ckey}[{i}]"
         c.mapping(row, rk)
