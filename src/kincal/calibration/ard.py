@@ -199,7 +199,8 @@ def ard_prior(start: KinematicModel, meas: Measurements, free, coordinates, weig
     fit = first if first is not None else levenberg_marquardt(start, meas, free, weights, error_model, **lm_options)
     P_old, P, ev, rounds = np.zeros(len(free)), None, None, 0
     source = f"--level auto {ARD} ({grouping})"
-    for rounds in range(1, outer + 1):
+    for _ in range(outer):
+        rounds += 1
         w = fit.pose_weights if fit.pose_weights is not None else np.ones(meas.n_poses)
         H, _ = _normal_equations(fit.model, meas, weights, em, cols, w, None)
         d = np.asarray(fit.delta, float)

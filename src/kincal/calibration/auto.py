@@ -52,9 +52,9 @@ import numpy as np
 from ..errors import KincalInputError
 from ..kinematics.models import KinematicModel
 from ..measurements import Measurements
+from .ard import ARD, ard_prior
 from .identify import Weights, analyze, error_statistics, fit_rig, get_error_model, levenberg_marquardt
 from .levels import AUTO, LEVELS, coordinate_roles
-from .ard import ARD, ard_prior
 from .prior import Prior
 from .selection import backward_elimination
 
