@@ -13,6 +13,7 @@ seed), what auto chose, and the run time of each fit (median over the seeds, one
 
     python benchmarks/bench_auto.py                   # seeds 1-5 well-posed, 1-8 ill-posed (~1 min)
     python benchmarks/bench_auto.py --seeds 1 2 3
+    python benchmarks/bench_auto.py --ard unit        # auto with an ARD candidate (calibration/ard.py)
 """
 
 from __future__ import annotations
@@ -67,7 +68,12 @@ def _summary(label: str, rows: list[dict]) -> None:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=None)
+    p.add_argument("--ard", nargs="+", default=[], choices=["coordinate", "vector", "unit"],
+                   help="add these ARD candidates to --level auto")
     args = p.parse_args(argv)
+    import kincal.calibration.auto as auto
+
+    auto.ARD_GROUPINGS = tuple(args.ard)
     for name in WELL_POSED:
         robot = load_robot(name)
         rows = []

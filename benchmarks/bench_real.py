@@ -41,6 +41,7 @@ numbers (their norm RMSE) are printed beside.
 
     python benchmarks/bench_real.py /path/to/folder              # all sets, all levels (~2 min)
     python benchmarks/bench_real.py /path/to/folder --sets tiago --levels geometric auto
+    python benchmarks/bench_real.py /path/to/folder --levels auto --ard unit   # auto with an ARD candidate
 
 Results are written to ``benchmarks/results/real.json``.
 """
@@ -113,11 +114,16 @@ def convert(df, spec) -> "object":
     return out
 
 
-def run_level(robot: str, train_csv: Path, val_csv: Path, level: str, work: Path) -> dict:
-    """One ``kincal calibrate`` process; the per-pose validation errors and what auto chose."""
+def run_level(robot: str, train_csv: Path, val_csv: Path, level: str, work: Path, ard=()) -> dict:
+    """One ``kincal calibrate`` process; the per-pose validation errors and what auto chose. ``ard``:
+    groupings of ARD candidates added to ``--level auto`` (``calibration.auto.ARD_GROUPINGS``, set in
+    the process before the CLI runs)."""
     out, res = work / f"{level}.json", work / f"{level}_res.csv"
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    cmd = [sys.executable, "-m", "kincal", "calibrate", str(train_csv), "--robot", robot, "--level", level,
+    kincal = ["-m", "kincal"] if not ard else [
+        "-c", f"import sys, kincal.calibration.auto as a; a.ARD_GROUPINGS = {tuple(ard)!r}; "
+              "from kincal.cli import main; sys.argv[0] = 'kincal'; main()"]
+    cmd = [sys.executable, *kincal, "calibrate", str(train_csv), "--robot", robot, "--level", level,
            "--validate", str(val_csv), "-o", str(out), "--residuals", str(res), "--accept-bad-fit"]
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if p.returncode != 0:
@@ -142,7 +148,7 @@ def posture_groups(train, val, joints, tol: float = 0.01, margin: float = 0.05) 
     return np.where(rep, "repeated", np.where(out, "out of range", "new"))
 
 
-def run_set(name: str, folder: Path, levels) -> dict:
+def run_set(name: str, folder: Path, levels, ard=()) -> dict:
     import pandas as pd
 
     spec = SETS[name]
@@ -167,7 +173,7 @@ def run_set(name: str, folder: Path, levels) -> dict:
                 work.mkdir()
                 tr.to_csv(work / "train.csv", index=False)
                 te.to_csv(work / "val.csv", index=False)
-                r = run_level(robot, work / "train.csv", work / "val.csv", lv, work)
+                r = run_level(robot, work / "train.csv", work / "val.csv", lv, work, ard)
                 errs.append(r["val"])
                 if r["chosen"]:
                     chosen.append(r["chosen"] + (f" ({r['kept']} kept)" if r["kept"] else ""))
@@ -187,11 +193,13 @@ def main(argv=None) -> int:
     ap.add_argument("folder", type=Path, help="folder holding the exported FIGAROH files (module docstring)")
     ap.add_argument("--sets", nargs="+", default=list(SETS), choices=list(SETS))
     ap.add_argument("--levels", nargs="+", default=list(LEVELS), choices=list(LEVELS))
+    ap.add_argument("--ard", nargs="+", default=[], choices=["coordinate", "vector", "unit"],
+                    help="add these ARD candidates (calibration/ard.py) to --level auto")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "real.json")
     a = ap.parse_args(argv)
     result = {}
     for name in a.sets:
-        result[name] = r = run_set(name, a.folder, a.levels)
+        result[name] = r = run_set(name, a.folder, a.levels, a.ard)
         print(f"\n### {name}: {r['split']}; the authors: {r['authors']}; target {r['target']} mm\n")
         print("| level | validation RMS (mm) | mean (mm) | max (mm) | poses | auto chose |")
         print("|---|---|---|---|---|---|")

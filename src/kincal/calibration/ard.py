@@ -84,6 +84,10 @@ class Evidence:
         The noise variance in the fit's weighting (σ0²).
     iterations : int
     converged : bool
+    log_evidence : float
+        log p(data | α, s²) of the quadratic model at the fixed point, up to a constant that depends
+        on the data term and the flat coordinates only (the same for every grouping and start):
+        ``−(‖r(m)‖² + mᵀPm)/(2s²) − ½ log|H + P| + ½ Σ log P_i − ½ (n − m_flat) log s²``.
     """
 
     information: np.ndarray
@@ -92,6 +96,7 @@ class Evidence:
     s2: float
     iterations: int
     converged: bool
+    log_evidence: float = float("nan")
 
     @property
     def pruned(self) -> np.ndarray:
@@ -154,12 +159,15 @@ def evidence_fixed_point(H: np.ndarray, b: np.ndarray, c: float, n: int, prior_m
     mu = Hinv @ b
     rss = max(float(c - 2 * b @ mu + mu @ H @ mu), 0.0)
     gamma = np.clip(np.where(mask, 1.0 - P * np.diag(Hinv), 1.0), 0.0, 1.0)
-    return Evidence(P, mu, gamma, rss / max(n - gamma.sum(), 1.0), it, converged)
+    s2 = max(rss / max(n - gamma.sum(), 1.0), 1e-300)
+    logev = (-(rss + mu @ (P * mu)) / (2 * s2) - 0.5 * np.linalg.slogdet(H + np.diag(P))[1]
+             + 0.5 * np.sum(np.log(P[mask])) - 0.5 * (n - np.sum(~mask)) * np.log(s2))
+    return Evidence(P, mu, gamma, s2, it, converged, float(logev))
 
 
 def ard_prior(start: KinematicModel, meas: Measurements, free, coordinates, weights: Weights, error_model: str,
               grouping: str = "coordinate", first: FitResult | None = None, outer: int = OUTER,
-              **lm_options) -> tuple[Prior, dict]:
+              init: Prior | None = None, **lm_options) -> tuple[Prior, dict]:
     """The ARD prior on ``coordinates`` (among ``free``) about ``start`` from ``meas`` (module docstring).
 
     Parameters
@@ -178,6 +186,9 @@ def ard_prior(start: KinematicModel, meas: Measurements, free, coordinates, weig
         The complete (ML) fit of ``start`` on ``meas``, when already computed.
     outer : int
         Rounds of MAP fit and fixed point at most.
+    init : Prior, optional
+        Where the fixed point starts (its diagonal; e.g. a coarser grouping's result); default the
+        ML start (``α_i = 1 / m_i²``).
     **lm_options
         ``max_iter``, ``loss``.
 
@@ -198,6 +209,9 @@ def ard_prior(start: KinematicModel, meas: Measurements, free, coordinates, weig
     n_rows = meas.n_poses * em.rows
     fit = first if first is not None else levenberg_marquardt(start, meas, free, weights, error_model, **lm_options)
     P_old, P, ev, rounds = np.zeros(len(free)), None, None, 0
+    if init is not None:
+        P = np.where(mask, np.diag(init.block(free)), 0.0)
+        P = np.where(mask & (P <= 0), 1e-300, P)
     source = f"--level auto {ARD} ({grouping})"
     for _ in range(outer):
         rounds += 1
@@ -219,7 +233,7 @@ def ard_prior(start: KinematicModel, meas: Measurements, free, coordinates, weig
     s = np.sqrt(ev.s2)
     sig = {n: float(s / np.sqrt(p)) * (1e3 if units[n] == "rad" else 1.0)
            for n, p in zip(np.array(free)[mask], P[mask])}
-    record = {"grouping": grouping, "rounds": rounds, "sigma0": float(s),
+    record = {"grouping": grouping, "rounds": rounds, "sigma0": float(s), "log_evidence": ev.log_evidence,
               "effective_parameters": float(ev.gamma.sum()),
               "pruned": [n for n, pr in zip(free, ev.pruned) if pr and n in cset],
               "prior_sigma": sig}
