@@ -25,12 +25,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_real
 try:
     import kincal  # noqa: F401
 except ImportError:  # run from a checkout without installing
-    sys.path.insert(0, str(HERE.parent / "src"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 import numpy as np
 
@@ -64,9 +63,9 @@ def standalone_prior(robot, meas, grouping: str):
 
 
 def _real(folder: Path, groupings) -> None:
+    import bench_real as br
     import pandas as pd
 
-    import bench_real as br
     from kincal.cli.calibrate import _read_meas
     from kincal.io.robot_spec import robot_from_spec
 
@@ -89,7 +88,8 @@ def _real(folder: Path, groupings) -> None:
                 tr.to_csv(Path(tmp) / "tr.csv", index=False)
                 te.to_csv(Path(tmp) / "te.csv", index=False)
                 mtr, mte = (_read_meas(Path(tmp) / f, robot, "deg") for f in ("tr.csv", "te.csv"))
-                errs["geometric"].append(calibrate(robot, mtr, "zrm-mdh", validation=mte).validation["after"]["pos_norm"])
+                geo = calibrate(robot, mtr, "zrm-mdh", validation=mte)
+                errs["geometric"].append(geo.validation["after"]["pos_norm"])
                 for g in groupings:
                     prior, recs[g] = standalone_prior(robot, mtr, g)
                     res = calibrate(robot, mtr, "zrm-mdh", validation=mte, prior=prior)
