@@ -125,3 +125,36 @@ def test_ard_keeps_the_complete_model_where_the_data_support_it(grouping):
     ard = calibrate(robot, meas, "zrm-mdh", prior=prior)
     e_geo, e_ard = (validate(r, val)["after"]["pos_mean"] for r in (geo, ard))
     assert e_ard <= 1.01 * e_geo, (e_ard, e_geo)
+
+
+@pytest.mark.slow
+def test_auto_with_an_ard_candidate_records_it_and_its_file_reads_back(monkeypatch, tmp_path):
+    """``--level auto`` with the ARD candidate (``ARD_GROUPINGS``): on the ill-posed TX60 twin (15 noisy
+    poses in a 150 mm cube, seed 1) the cross-validation chooses it; the final fit is the complete
+    model's coordinates under its prior, the record names every prior σ, and the CAL.json reads back
+    (json, then kincal's checked reader)."""
+    import json
+
+    import kincal.calibration.auto as auto
+    from kincal.io.calfile import calibration_from_dict, calibration_to_dict
+    from kincal.robots.workspace import Region, travel_centre
+    from kincal.sim.rig import random_rig
+
+    monkeypatch.setattr(auto, "ARD_GROUPINGS", ("unit",))
+    robot = load_robot("staubli-tx60")
+    rig = random_rig(np.random.default_rng(1), centre_mm=travel_centre(robot), mpe_const_mm=0.5)
+    (meas, val), _ = simulate_sets(robot, [15, 100], seed=1, region=[Region((500, 0, 550), 150.0), None], rig=rig)
+    res = calibrate(robot, meas, "zrm-mdh", level="auto")
+    ms = res.options["model_selection"]
+    assert ms["chosen"] == "ard-unit" and ms["level"] == "geometric" and not ms["dropped"]
+    assert "ard-unit" in {c["name"] for c in ms["candidates"]}
+    rec = ms["ard"]["ard-unit"]
+    assert res.options["prior"]["coordinates"] == len(rec["prior_sigma"]) > 0
+    assert all(s > 0 for s in rec["prior_sigma"].values())
+    geo = calibrate(robot, meas, "zrm-mdh")
+    assert set(res.fit.free) == set(geo.fit.free)
+    assert validate(res, val)["after"]["pos_mean"] < validate(geo, val)["after"]["pos_mean"]
+    path = tmp_path / "cal.json"
+    path.write_text(json.dumps(calibration_to_dict(res)))
+    back = calibration_from_dict(json.loads(path.read_text()))
+    assert back.data["model_selection"]["chosen"] == "ard-unit" and "ard-unit" in back.data["model_selection"]["ard"]
