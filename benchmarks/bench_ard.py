@@ -47,7 +47,10 @@ GROUPINGS = ("coordinate", "vector", "unit", "unit>vector")
 
 
 def standalone_prior(robot, meas, grouping: str):
-    """The ARD prior of ``calibrate``'s complete model on ``meas`` (``a>b``: b's fixed point from a's)."""
+    """The ARD prior of ``calibrate``'s complete model on ``meas`` (``a>b``: b's fixed point from a's),
+    its record, and the coordinates the complete model's QR fixed: ``calibrate(..., prior=, fixed=)``
+    must hold them, as ``--level auto`` does (the prior's pruned rows would let the QR take one of them
+    in place of a pruned coordinate, the same direction re-parametrised)."""
     m = robot.model_measurements(meas)
     em = "pose" if m.full_pose else "position"
     w = Weights.from_measurements(m)
@@ -59,7 +62,7 @@ def standalone_prior(robot, meas, grouping: str):
     prior, rec = None, None
     for g in grouping.split(">"):
         prior, rec = ard_prior(before, m, fit.free, family, w, em, grouping=g, first=fit, init=prior)
-    return prior, rec
+    return prior, rec, tuple(an.redundant)
 
 
 def _real(folder: Path, groupings) -> None:
@@ -91,8 +94,8 @@ def _real(folder: Path, groupings) -> None:
                 geo = calibrate(robot, mtr, "zrm-mdh", validation=mte)
                 errs["geometric"].append(geo.validation["after"]["pos_norm"])
                 for g in groupings:
-                    prior, recs[g] = standalone_prior(robot, mtr, g)
-                    res = calibrate(robot, mtr, "zrm-mdh", validation=mte, prior=prior)
+                    prior, recs[g], held = standalone_prior(robot, mtr, g)
+                    res = calibrate(robot, mtr, "zrm-mdh", validation=mte, prior=prior, fixed=held)
                     errs[g].append(res.validation["after"]["pos_norm"])
         print(f"\n### {name} (target {br.TARGET[name]} mm)\n")
         print("| model | validation RMS (mm) | " + ("repeated / new / out of range | " if groups is not None else "")
@@ -126,8 +129,11 @@ def _twins(groupings) -> None:
         geo = np.array([validate(calibrate(robot, m, "zrm-mdh"), v)["after"]["pos_mean"] for m, v in sets])
         out = []
         for g in groupings:
-            e = np.array([validate(calibrate(robot, m, "zrm-mdh", prior=standalone_prior(robot, m, g)[0]), v)
-                          ["after"]["pos_mean"] for m, v in sets])
+            e = []
+            for m, v in sets:
+                prior, _, held = standalone_prior(robot, m, g)
+                e.append(validate(calibrate(robot, m, "zrm-mdh", prior=prior, fixed=held), v)["after"]["pos_mean"])
+            e = np.array(e)
             out.append(f"{g} {e.mean():.4f} (×{e.mean() / geo.mean():.3f}, worst {np.max(e / geo):.3f})")
         print(f"{label:<34} geometric {geo.mean():.4f} mm  " + "  ".join(out), flush=True)
 

@@ -122,7 +122,7 @@ def test_ard_keeps_the_complete_model_where_the_data_support_it(grouping):
     assert len(rec["pruned"]) <= 1, rec["pruned"]
     assert rec["effective_parameters"] >= len(fit.free) - 3, (rec["effective_parameters"], len(fit.free))
     geo = calibrate(robot, meas, "zrm-mdh")
-    ard = calibrate(robot, meas, "zrm-mdh", prior=prior)
+    ard = calibrate(robot, meas, "zrm-mdh", prior=prior, fixed=an.redundant)  # held, as --level auto holds them
     e_geo, e_ard = (validate(r, val)["after"]["pos_mean"] for r in (geo, ard))
     assert e_ard <= 1.01 * e_geo, (e_ard, e_geo)
 

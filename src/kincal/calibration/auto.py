@@ -16,6 +16,11 @@ poses outside the measured region. ``auto`` chooses among
   residuals by the stated σ, the data's are σ0 times that). Every coordinate of the complete model
   stays free; the weakly determined directions stay near the nominal, the well-determined ones
   follow the data;
+* ``ard-<grouping>`` (only for the groupings of :data:`ARD_GROUPINGS`; none by default): the
+  complete model under the empirical-Bayes prior of :mod:`.ard`, its variances those that maximise
+  the evidence of the training poses (recomputed in each fold). Measured on TIAGo, TALOS, the UR10
+  and the twins (``benchmarks/bench_ard.py``, docs/method.md §4): the cross-validation never
+  prefers it on the real sets, so it is not on by default;
 
 by K-fold cross-validation (:data:`FOLDS` folds, seed :data:`SEED`). The folds are **posture
 clusters** (k-means of the joint vectors, each joint standardised; seeded k-means++): each fold
