@@ -22,6 +22,13 @@ prior (:func:`ard_prior`, the MAP machinery of :mod:`.prior`), for at most :data
 In the fit's weighting (residuals divided by the stated σ) the MAP cost is ``‖r‖² + δᵀPδ`` with
 ``P = s² diag(α)``; everything below is in ``P`` (the :class:`~kincal.calibration.prior.Prior`'s
 information), which makes ``s²`` cancel from ``γ``.
+
+Measured (``benchmarks/bench_ard.py``, docs/method.md §4): one precision per unit keeps the complete
+model on well-posed twins and beats it (and ``--level auto``) where it extrapolates badly, but loses
+to auto on the UR10 set; the finer groupings have the higher evidence and validate worse on TIAGo.
+It is a candidate of ``--level auto`` only when :data:`kincal.calibration.auto.ARD_GROUPINGS` names
+a grouping (none by default). The outer rounds often stop at :data:`OUTER` with the precisions still
+moving slowly (the pruned ones creep toward the cap), not at a converged fixed point.
 """
 
 from __future__ import annotations
