@@ -27,8 +27,9 @@ Measured (``benchmarks/bench_ard.py``, docs/method.md §4): one precision per un
 model on well-posed twins and beats it (and ``--level auto``) where it extrapolates badly, but loses
 to auto on the UR10 set; the finer groupings have the higher evidence and validate worse on TIAGo.
 It is a candidate of ``--level auto`` only when :data:`kincal.calibration.auto.ARD_GROUPINGS` names
-a grouping (none by default). The outer rounds often stop at :data:`OUTER` with the precisions still
-moving slowly (the pruned ones creep toward the cap), not at a converged fixed point.
+a grouping (none by default). The outer rounds may stop at :data:`OUTER` before the fixed point
+settles: on TIAGo's training set ``unit`` converges in 7 rounds and ``coordinate`` in 10, while
+``vector`` still moves after 30 (its validation error 3.92 mm after 8 rounds, 3.88 after 30).
 """
 
 from __future__ import annotations
