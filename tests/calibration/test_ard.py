@@ -158,3 +158,15 @@ def test_auto_with_an_ard_candidate_records_it_and_its_file_reads_back(monkeypat
     path.write_text(json.dumps(calibration_to_dict(res)))
     back = calibration_from_dict(json.loads(path.read_text()))
     assert back.data["model_selection"]["chosen"] == "ard-unit" and "ard-unit" in back.data["model_selection"]["ard"]
+
+
+def test_the_log_evidence_at_the_fixed_point_ranks_groupings_as_the_closed_form():
+    """The Evidence's log evidence differs from the closed form by one constant of the data (the same
+    for every grouping), so differences between groupings are the closed form's."""
+    X, y = _toy(1, [1.5, -0.8, 0.6, 3.0])
+    mask = np.array([True, True, True, False])
+    gaps = []
+    for g in (np.arange(4), np.array([0, 0, 1, 2]), np.array([0, 0, 0, 1])):
+        ev = evidence_fixed_point(X.T @ X, X.T @ y, float(y @ y), len(y), mask, g)
+        gaps.append(ev.log_evidence - _log_evidence(X, y, ev.information / ev.s2, ev.s2, mask))
+    assert np.ptp(gaps) < 1e-9, gaps
