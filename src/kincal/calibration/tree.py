@@ -49,6 +49,7 @@ from .observe import (
 )
 from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, analyze_stack, fit_stack, predicted_frames
+from .tree_rigs import held_on_rigs, on_rigs, rig_pose, rig_table
 
 __all__ = ["TreeCalibration", "tree_of", "analyze_tree", "calibrate_tree", "tree_free", "tree_needs_zeros",
            "zero_table", "TREE_METHOD"]
@@ -92,7 +93,7 @@ class TreeCalibration:
     calibrations : dict
         Frame → :class:`~kincal.calibration.result.Calibration` of its chain.
     frames_of_blocks : list of str
-        The frame each block observes.
+        The frame each block observes (as given; a further rig's blocks are one block of :attr:`blocks`).
     instruments : list of dict
         Each block's contribution (:func:`~kincal.calibration.observe.block_contribution`) with its ``frame``.
     validation : list of dict
@@ -105,6 +106,9 @@ class TreeCalibration:
         The calibration and held-out blocks, in tree rows (:meth:`TreeModel.tree_q`).
     warnings : list of QualityWarning
         The fit-quality warnings (:func:`~kincal.calibration.observe.observation_warnings`).
+    rigs : dict
+        Rig name → its files, frames and ``tracker_T_base`` (:func:`~.tree_rigs.rig_table`); empty
+        without tracker blocks.
     """
 
     tree: TreeModel
@@ -122,6 +126,7 @@ class TreeCalibration:
     blocks: tuple = ()
     held: tuple = ()
     warnings: list = field(default_factory=list)
+    rigs: dict = field(default_factory=dict)
 
     @property
     def instrument_validation(self) -> list:
@@ -169,7 +174,8 @@ class TreeCalibration:
                             "rms_after": c["rms_after"]} for c in self.instruments],
                 "validation": [{"frame": v["frame"], "file": v["file"], "error_before": v["error_before"],
                                 "error_after": v["error_after"]} for v in self.validation],
-                "parameters": self.table()} | ({"zeros": zero_table(self)} if self.tree.zeros is not None else {})
+                "parameters": self.table()} | ({"zeros": zero_table(self)} if self.tree.zeros is not None else {}) \
+            | ({"rigs": self.rigs} if self.rigs else {})
 
 
 def zero_table(res: TreeCalibration) -> dict[str, dict]:
@@ -184,11 +190,14 @@ def zero_table(res: TreeCalibration) -> dict[str, dict]:
 
 def _start(tree: TreeModel, blocks: Sequence[Observations], frames: Sequence[int], max_iter: int) -> TreeModel:
     """The rig registered on the first block that measures frames (its chain's base and tool, the
-    base then every chain's), then each relative-pose block's target mount on its measurements."""
+    base then every chain's), then each relative-pose block's target mount on its measurements.
+    ``blocks`` are in tree rows; a block of several chains registers on the rows of ``frames``'s."""
     for block, c in zip(blocks, frames):
         meas = block.measured_frames()
         if meas is None:
             continue
+        rows, q = tree.chain_rows(c, block.q)  # the block's rows of chain c, in its joint values
+        meas = replace(meas.subset(rows), q=q, joint_types=None)
         chain = tree.chains[c]
         em = "pose" if meas.full_pose else "position"
         _, fitted = fit_rig(chain, meas, Weights.from_measurements(meas), em, max_iter=max_iter)
@@ -290,10 +299,13 @@ def _check_blocks(tree: TreeModel, blocks, block_frames, sources, what="calibrat
     return out
 
 
-def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol, max_iter, sources) -> tuple:
+def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol, max_iter, sources, rigs=None
+             ) -> tuple:
     """What a tree fit and a tree's rank analysis share: the tree (with zeros at ``joint-offsets``), the
-    blocks in tree rows, the chains each observes, the start (rig registered), the "before" fit (the
-    nominal with the rig frames and the blocks' unknowns fitted) and the stacked QR there."""
+    blocks in tree rows (each further rig's joined: :func:`~.tree_rigs.on_rigs`), the chains each
+    observes, the start (rig registered), the "before" fit (the nominal with the rig frames and the
+    blocks' unknowns fitted), the stacked QR there, and ``(sources, block_rigs, reference)`` of the
+    blocks."""
     blocks, block_frames = tuple(blocks), tuple(block_frames)
     if not blocks:
         raise KincalInputError("no observations", hint="give at least one data file")
@@ -304,8 +316,9 @@ def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol,
         tree0 = tree0.with_zeros(np.zeros(tree0.n_joints))
     free = tree_free(tree0, level, fixed, free)  # names checked before any fit
     tblocks = _check_blocks(tree0, blocks, block_frames, sources)
-    held_on = [_frames_of(tree0, b, f) for b, f in zip(tblocks, block_frames)]  # chains each block observes
-    model0 = _start(tree0, blocks, [h[0] for h in held_on], max_iter)
+    tblocks, sources, block_rigs, reference = on_rigs(tblocks, rigs, sources)
+    held_on = [_frames_of(tree0, b, None) for b in tblocks]  # chains each block observes (its tree rows)
+    model0 = _start(tree0, tblocks, [h[0] for h in held_on], max_iter)
     name_set = set(model0.error_names)
     try:
         rig = analyze_stack(model0, tblocks, free={n for n in free if n.startswith(("base.", "tool."))},
@@ -314,13 +327,14 @@ def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol,
                            nuisance=[n for n in rig.kept if n not in name_set])
         analysis = analyze_stack(before.model, tblocks, free=free, rank_tol=rank_tol)
     except ValueError as exc:
-        raise KincalInputError(str(exc), file=None if sources is None else str(sources[0])) from None
-    return tree0, tblocks, held_on, model0, before, analysis
+        raise KincalInputError(str(exc), file=None if sources[0] is None else str(sources[0])) from None
+    return tree0, tblocks, held_on, model0, before, analysis, (sources, block_rigs, reference)
 
 
 def analyze_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Sequence[Observations],
                  block_frames: Sequence[str], level: str = DEFAULT_LEVEL, rank_tol: float = 1e-7,
-                 max_iter: int = 100, sources: Sequence[str] | None = None) -> dict:
+                 max_iter: int = 100, sources: Sequence[str] | None = None,
+                 rigs: Sequence[str | None] | None = None) -> dict:
     """Identifiability of a tree from observation blocks (``kincal analyze --frame-of``): the stacked QR at
     the nominal tree with its rig frames fitted, as :func:`calibrate_tree` runs it before its fit.
 
@@ -338,8 +352,8 @@ def analyze_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Sequenc
     KincalInputError
         As :func:`calibrate_tree` before its fit.
     """
-    tree0, tblocks, held_on, model0, before, an = _prepare(robots, frames, blocks, block_frames, (), (), level,
-                                                           rank_tol, max_iter, sources)
+    tree0, tblocks, held_on, model0, before, an, _ = _prepare(robots, frames, blocks, block_frames, (), (), level,
+                                                              rank_tol, max_iter, sources, rigs)
     kept, red = set(an.kept), set(an.redundant)
     position_only = [not any(b.orientation for b, h in zip(tblocks, held_on) if k in h) for k in range(len(frames))]
     return {"frames": list(model0.frames), "shared": list(model0.shared), "level": level,
@@ -357,7 +371,8 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
                    rank_tol: float = 1e-7, max_iter: int = 100, sources: Sequence[str] | None = None,
                    validation: Sequence[Observations] = (), validation_frames: Sequence[str] = (),
                    validation_sources: Sequence[str] | None = None, level: str = DEFAULT_LEVEL,
-                   free: set[str] | None = None) -> TreeCalibration:
+                   free: set[str] | None = None, rigs: Sequence[str | None] | None = None,
+                   validation_rigs: Sequence[str | None] | None = None) -> TreeCalibration:
     """Calibrate a tree of chains from observation blocks of any instruments (see the module docstring).
 
     Parameters
@@ -388,6 +403,11 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         CAL.json has them folded into its lines, exactly); or the complete tree (:func:`tree_free`).
     free : set of str, optional
         Global coordinates to identify although ``level`` keeps them (``--free``).
+    rigs, validation_rigs : sequence of str or None, optional
+        The rig (tracker frame) each tracker block was measured in (``--rig-of``; None: the default
+        rig). The first tracker block's rig is the tree's world; each other rig's blocks are one
+        :class:`~kincal.instruments.station.StationObservations` block, its pose 6 unknowns
+        (:mod:`.tree_rigs`). Default: one rig for all.
 
     Raises
     ------
@@ -397,9 +417,10 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
     """
     block_frames = tuple(block_frames)
     free_given = set(free or ())
-    tree0, tblocks, held_on, model0, before, analysis = _prepare(robots, frames, blocks, block_frames, fixed,
-                                                                 free_given, level, rank_tol, max_iter, sources)
+    tree0, tblocks, held_on, model0, before, analysis, (sources, block_rigs, reference) = _prepare(
+        robots, frames, blocks, block_frames, fixed, free_given, level, rank_tol, max_iter, sources, rigs)
     held = _check_blocks(tree0, validation, validation_frames, validation_sources, "held-out")
+    held = held_on_rigs(held, validation_rigs, validation_sources, block_rigs, reference)
     cidx = [h[0] for h in held_on]
     names = model0.error_names
     name_set = set(names)
@@ -414,7 +435,7 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
     position_only = [not any(b.orientation for b, h in zip(tblocks, held_on) if k in h) for k in range(len(frames))]
     contributions = []
     for i, b in enumerate(tblocks):
-        c = block_contribution(b, before, after, i, None if sources is None else str(sources[i]))
+        c = block_contribution(b, before, after, i, None if sources[i] is None else str(sources[i]))
         c["frame"] = "+".join(tree.frames[k] for k in held_on[i])
         contributions.append(c)
     val = []
@@ -431,11 +452,11 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
     result = TreeCalibration(tree, model0, before.model, analysis, after.fit,
                              _complete_count(tree0, tblocks, held_on, position_only), {}, list(block_frames),
                              contributions, val, level, (before, after), tuple(tblocks), tuple(held))
+    result.rigs = rig_table(after, block_rigs, reference, sources, held_on, tree.frames)
     result.warnings = observation_warnings(result)
     summary = result.summary()
     k_obs = np.concatenate([np.full(b.n, c) for b, c in zip(tblocks, cidx)])  # (a weight per observation)
     w = np.asarray(after.fit.pose_weights) if after.fit.pose_weights is not None else np.ones(len(k_obs))
-    files = [str(s) for s in sources] if sources is not None else []
     folded = tree.folded()  # the joint zeros (joint-offsets) in each chain's lines: what a CAL.json holds
     zeros = zero_table(result)
     for c, frame in enumerate(frames):
@@ -443,10 +464,17 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
         em = "position" if position_only[c] else "pose"
         an = replace(an, error_model=em)
         start = tree0.chains[c]
-        identified = folded.chains[c]
+        # a frame seen only through a further rig: its calibration in that rig's frame (its tracker_T_base)
+        seen = {r for r, h in zip(block_rigs, held_on) if c in h and r is not None}
+        rig = seen.pop() if len(seen) == 1 else reference
+        S0, S1 = (rig_pose(sf, block_rigs, rig) for sf in (before, after))
+        identified = folded.chains[c].with_frames(base=S1 @ folded.chains[c].base)
+        was = before.model.folded().chains[c]
+        nom = model0.chains[c]
         res = Calibration.from_models(TREE_METHOD, robots[c], identified, identified.base @ inv_T(start.base),
-                                      identified, em, nominal=model0.chains[c], before=before.model.folded().chains[c],
-                                      analysis=an, fit=fit, conversion_discrepancy=None)
+                                      identified, em, nominal=nom.with_frames(base=S0 @ nom.base),
+                                      before=was.with_frames(base=S0 @ was.base), analysis=an, fit=fit,
+                                      conversion_discrepancy=None)
         res.base_determined = base_determined
         res.instruments = [{k: v for k, v in ct.items() if k != "frame"} for ct, h in zip(contributions, held_on)
                            if c in h]
@@ -460,11 +488,14 @@ def calibrate_tree(robots: Sequence[Robot], frames: Sequence[str], blocks: Seque
                                                               "unknowns", "stack_rank")} | {"frame": frame}
                                 | ({"zeros": {j: z for j, z in zeros.items() if j in robots[c].joint_names}}
                                    if zeros else {})}
+        if rig is not None:
+            res.options["rig"] = rig  # the rig (tracker frame) its base is in; the tree's is in the reference
+            res.options["reference_rig"] = reference
         if free_given:
             res.options["free"] = sorted(free_given)
         for kind in JOINT_ERROR_REGISTRY.values():
             res.options[kind.option] = kind.recorded(None)
-        mine = [f for f, h in zip(files, held_on) if c in h]
+        mine = [f for s, h in zip(sources, held_on) if c in h and s is not None for f in str(s).split("+")]
         res.provenance = {"kincal_version": __version__, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
                           "input_file": mine[0] if mine else None, "input_files": mine,
                           "input_sha256": [file_sha256(f) if Path(f).exists() else None for f in mine],

@@ -16,16 +16,18 @@ costs (an F test of the nested fits, as ``benchmarks/bench_talos_tree.py`` does 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from ..kinematics.transforms import exp_so3, log_so3, make_T, skew
+from ..measurements import Measurements
 from .base import Nuisance
 from .tracker import TrackerObservations
 
-__all__ = ["StationObservations", "rigid_fit"]
+__all__ = ["StationObservations", "rigid_fit", "station_pose"]
 
 
 def rigid_fit(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
@@ -38,8 +40,13 @@ def rigid_fit(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return make_T(R, cq - R @ cp)
 
 
-def _pose(values: np.ndarray) -> np.ndarray:
+def station_pose(values: np.ndarray) -> np.ndarray:
+    """``station_T_world`` (4, 4) of a station block's nuisance values (``tx, ty, tz`` mm, ``rx, ry, rz`` rad)."""
+    values = np.asarray(values, dtype=float)
     return make_T(exp_so3(values[3:6]), values[:3])
+
+
+_pose = station_pose
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +66,36 @@ class StationObservations(TrackerObservations):
     station: str = "station"
     #: The station's pose is unknown: its data do not tie the arm to the model's world frame.
     sees_world: ClassVar[bool] = False
+
+    @classmethod
+    def joined(cls, blocks: Sequence[TrackerObservations], station: str) -> StationObservations:
+        """One station block of tracker ``blocks`` measured in one frame (one rig's files, one pose of
+        ``station`` for all): their rows in order, each with its σ.
+
+        Raises
+        ------
+        ValueError
+            No blocks, blocks of different error models (poses and positions) or joint-value widths.
+        """
+        blocks = tuple(blocks)
+        if not blocks:
+            raise ValueError("no tracker blocks to join")
+        em = blocks[0].error_model
+        if any(b.error_model.name != em.name for b in blocks):
+            raise ValueError("one station's blocks have one error model, not "
+                             + ", ".join(dict.fromkeys(b.error_model.name for b in blocks)))
+        if len({b.q.shape[1] for b in blocks}) > 1:
+            raise ValueError("one station's blocks have joint values of one width (a tree's rows)")
+        ms = [b.meas for b in blocks]
+        pose = all(m.quaternion is not None for m in ms)
+        cat = np.concatenate
+        meas = Measurements(q=cat([m.q for m in ms]), position=cat([m.position for m in ms]),
+                            quaternion=cat([m.quaternion for m in ms]) if pose else None,
+                            sigma_p=cat([b.sigma_p for b in blocks]),
+                            sigma_r=cat([b.sigma_r for b in blocks]) if pose else None,
+                            rows=cat([m.rows for m in ms]), source="+".join(str(m.source) for m in ms if m.source)
+                            or None)
+        return cls(meas, cat([b.sigma_p for b in blocks]), cat([b.sigma_r for b in blocks]), em, station=station)
 
     def measured_frames(self):
         """None: the block's frame is not the model's world, so it does not register the rig."""

@@ -271,6 +271,14 @@ class TreeModel:
             raise ValueError(f"{q_tree.shape[-1]} joint values for the tree's {self.n_joints} joints")
         return np.concatenate([q_tree, np.full((*q_tree.shape[:-1], 1), float(c))], axis=-1)
 
+    def chain_rows(self, frame: str | int, q_tree: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows of tree rows ``q_tree`` (N, n_tree + 1) that observe ``frame``, and their chain joint
+        values: ``(indices, q)`` with ``q`` (len(indices), n_chain) — the inverse of :meth:`tree_q`."""
+        c = frame if isinstance(frame, (int, np.integer)) else self.frame_index(frame)
+        q_tree = np.asarray(q_tree, dtype=float)
+        rows = np.flatnonzero(np.rint(q_tree[:, -1]) == c)
+        return rows, q_tree[np.ix_(rows, self._joint_cols[c])]
+
     def _at(self, q: np.ndarray) -> np.ndarray:
         """The rows with the joint zeros added (the rows themselves without zeros)."""
         q = np.asarray(q, dtype=float)
