@@ -24,7 +24,7 @@ ARMS = ("hand_left_link", "hand_right_link")
 def _frame(robot, m) -> pd.DataFrame:
     d = {f"q_{j}": np.rad2deg(m.q[:, k]) for k, j in enumerate(robot.joint_names)}
     return pd.DataFrame(d | {"x": m.position[:, 0], "y": m.position[:, 1], "z": m.position[:, 2],
-                             "sigma_mm": m.sigma_p})
+                             "sigma_p": m.sigma_p})
 
 
 @pytest.fixture(scope="module")

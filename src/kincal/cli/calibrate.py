@@ -101,21 +101,24 @@ def _instruments():
 @click.option("--frame-of", "frame_of", multiple=True, metavar="FILE=LINK",
               help="a kinematic tree (--robot ROBOT.urdf): the URDF link FILE observes (repeatable; or a 'frame' "
                    "column per row): the tree's rank against its complete-model count (docs/trees.md)")
+@click.option("--rig-of", "rig_of", multiple=True, metavar="FILE=NAME",
+              help="a kinematic tree: FILE's tracker measurements are in the rig (tracker frame) NAME, 6 unknowns of "
+                   "its own (repeatable)")
 @ANGLE_UNIT
 @XACRO_ARG
-def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, frame_of, angle_unit):
+def analyze_cmd(meas, robot, convention, error_model, instrument, camera, markers, frame_of, rig_of, angle_unit):
     """Identifiability of MODEL's parameters from the poses in MEAS.csv (QR + SVD): tracker
     measurements, or any instrument's data file (docs/instruments.md). Several files, each naming
     the URDF link it observes (--frame-of), are analyzed as one kinematic tree."""
     from .tree import analyze_tree_cmd, frame_files
 
-    if frame_files(robot, meas, frame_of):
+    if frame_files(robot, meas, frame_of) or rig_of:
         others = {"--model": convention != "zrm", "--instrument": instrument, "--camera": camera, "--markers": markers}
         given = [k for k, v in others.items() if v]
         if given:
             raise KincalInputError(f"{given[0]} is not available for a tree (--frame-of) yet", key=given[0],
                                    hint=f"drop {given[0]} (a tree is analyzed as POE chains)")
-        analyze_tree_cmd(meas, robot, frame_of, error_model, angle_unit)
+        analyze_tree_cmd(meas, robot, frame_of, error_model, angle_unit, rig_of)
         return
     if len(meas) > 1:
         raise KincalInputError(f"{len(meas)} data files: analyze takes one, or several of a kinematic tree",
@@ -221,6 +224,10 @@ def _print_cv(cvr: dict) -> None:
 @click.option("--sensor-frame", "sensor_frame", multiple=True, metavar="FILE=LINK",
               help="a kinematic tree: FILE's poses (x, y, z[, qw..qz]) are of its --frame-of link measured in LINK's "
                    "frame, a sensor on the robot (a head camera seeing the hand; repeatable; docs/trees.md)")
+@click.option("--rig-of", "rig_of", multiple=True, metavar="FILE=NAME",
+              help="a kinematic tree: FILE's tracker measurements are in the rig (tracker frame) NAME, its own "
+                   "tracker_T_base (the tracker moved between runs; repeatable; files of one NAME share it; default: "
+                   "one rig for all, the first file's the tree's; docs/trees.md)")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False), help="CAL.json to write (required)")
 @click.option("--validate", "val", type=click.Path(dir_okay=False), multiple=True,
               help="held-out VAL.csv (repeatable: each set is reported on its own)")
@@ -282,7 +289,8 @@ def _print_cv(cvr: dict) -> None:
 @_ERROR_MODEL
 @ANGLE_UNIT
 @XACRO_ARG
-def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method, frame_of, sensor_frame, output, val,
+def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method, frame_of, sensor_frame, rig_of, output,
+                  val,
                   loss, level,
                   prior, drift_mm, drift_mrad, drift_thermal, drift_sources, fix, free, report, residuals, max_iter,
                   strict, accept_bad_fit, cv, compliance, compliance_form, payload, compliance_alpha, transmission,
@@ -336,10 +344,11 @@ def calibrate_cmd(meas, robot, instruments, camera, markers, bar_length, method,
     robot, prior_spec = _prior_robot(robot, prior, drift_mm, drift_mrad, drift_thermal, drift_sources)
     from .tree import frame_files
 
-    if frame_files(robot, meas, frame_of) or sensor_frame:
+    if frame_files(robot, meas, frame_of) or sensor_frame or rig_of:
         _tree(meas, robot, frame_of, output, val, method,
               dict(loss=loss, fix=fix, max_iter=max_iter, error_model=error_model, angle_unit=angle_unit, level=level,
-                   free=free, sensor_frame=sensor_frame, report=report, residuals=residuals, strict=strict,
+                   free=free, sensor_frame=sensor_frame, rig_of=rig_of, report=report, residuals=residuals,
+                   strict=strict,
                    accept_bad_fit=accept_bad_fit),
               {"--instrument": instruments, "--camera": camera, "--markers": markers, "--bar-length": bar_length,
                "--prior": prior, "--cv": cv, "--compliance": compliance, "--transmission": transmission,

@@ -43,28 +43,33 @@ def tree_outputs(output: str, frames) -> dict[str, str]:
     return {f: str(p.with_name(f"{stem}.{re.sub(r'[^A-Za-z0-9._-]', '_', f)}.json")) for f in frames}
 
 
-def _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame=()):
+def _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame=(), rig_of=()):
     """The tree's files (and held-out files) as blocks (:func:`kincal.io.tree_files.read_tree_data`);
-    ``sensor_frame`` the ``--sensor-frame FILE=LINK`` of relative-pose files."""
-    from ..io.tree_files import parse_frame_of, parse_sensor_frames, read_tree_data
+    ``sensor_frame`` the ``--sensor-frame FILE=LINK`` of relative-pose files, ``rig_of`` the
+    ``--rig-of FILE=NAME`` of tracker files measured in a rig (tracker frame) of their own."""
+    from ..io.tree_files import parse_frame_of, parse_rigs, parse_sensor_frames, read_tree_data
     from ..io.urdf import is_urdf_spec
 
     if robot is None or not is_urdf_spec(robot):
-        raise KincalInputError("--frame-of needs --robot ROBOT.urdf (a tree is read from a URDF)", key="--robot",
+        given = "--rig-of" if rig_of and not frame_of else "--frame-of"
+        raise KincalInputError(f"{given} needs --robot ROBOT.urdf (a tree is read from a URDF)", key="--robot",
                                hint="give the URDF (or .urdf.xacro) whose links the files observe")
     fo = parse_frame_of(frame_of, [*meas, *val])
     so = parse_sensor_frames(sensor_frame, [*meas, *val], fo)
-    data = read_tree_data(robot, meas, fo, error_model, angle_unit, sensor_of=so)
-    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames, sensor_of=so) if val else None
+    ro = parse_rigs(rig_of, [*meas, *val], so)
+    data = read_tree_data(robot, meas, fo, error_model, angle_unit, sensor_of=so, rig_of=ro)
+    held = read_tree_data(robot, val, fo, error_model, angle_unit, frames=data.frames, sensor_of=so,
+                          rig_of=ro) if val else None
     return data, held
 
 
-def analyze_tree_cmd(meas, robot, frame_of, error_model=None, angle_unit="rad") -> None:
+def analyze_tree_cmd(meas, robot, frame_of, error_model=None, angle_unit="rad", rig_of=()) -> None:
     """``kincal analyze`` of a tree: the QR's rank against the complete-model count, the shared coordinates."""
     from ..calibration.tree import analyze_tree
 
-    data, _ = _read(meas, robot, frame_of, (), error_model, angle_unit)
-    a = analyze_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=data.sources)
+    data, _ = _read(meas, robot, frame_of, (), error_model, angle_unit, rig_of=rig_of)
+    a = analyze_tree(data.robots, data.frames, data.blocks, data.block_frames, sources=data.sources,
+                     rigs=data.rigs)
     say(f"[bold]tree[/bold] of {robot}: {len(a['frames'])} frames ({', '.join(a['frames'])}), {a['unknowns']} "
         f"coordinates ({len(a['shared'])} shared), {a['n_rows']} rows from {len(data.blocks)} file(s)")
     say(a["summary"], markup=False)
@@ -83,7 +88,7 @@ def analyze_tree_cmd(meas, robot, frame_of, error_model=None, angle_unit="rad") 
 
 def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear", fix=(), max_iter=100,
                        error_model=None, angle_unit="rad", level="geometric", free=(), report=None, residuals=None,
-                       strict=False, accept_bad_fit=False, sensor_frame=()) -> list:
+                       strict=False, accept_bad_fit=False, sensor_frame=(), rig_of=()) -> list:
     """Read, fit, print and stage the outputs of a tree calibration (``-o`` the tree and a CAL.json per frame,
     ``--residuals`` one table with a ``frame`` column, ``--report`` the tree's page); returns the
     ``(path, "wrote …")`` lines. ``--strict`` and a fit kincal does not trust stop before anything is written,
@@ -93,7 +98,7 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear"
     from ..fileio import atomic_write_text
     from ..io.calfile import TREE_KIND, save_calibration
 
-    data, held = _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame)
+    data, held = _read(meas, robot, frame_of, val, error_model, angle_unit, sensor_frame, rig_of)
     if held is not None and held.frames != data.frames:
         extra = [f for f in held.frames if f not in data.frames]
         raise KincalInputError(f"held-out data observe frame {extra[0]!r}, which no calibration file does",
@@ -105,7 +110,8 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear"
     res = calibrate_tree(data.robots, data.frames, data.blocks, data.block_frames, fixed=set(fix), loss=loss,
                          max_iter=max_iter, sources=data.sources,
                          validation=held.blocks if held else (), validation_frames=held.block_frames if held else (),
-                         validation_sources=held.sources if held else None, level=level, free=set(free))
+                         validation_sources=held.sources if held else None, level=level, free=set(free),
+                         rigs=data.rigs, validation_rigs=held.rigs if held else None)
     _print(res, robot)
     for w in res.warnings:
         warn(str(w))
@@ -160,6 +166,8 @@ def _print(res, robot) -> None:
                        c["instrument"] if j == 0 else "", str(c["observations"]) if j == 0 else "", shown,
                        f"{c['rms_before'][u] * scale:.4g}", f"{c['rms_after'][u] * scale:.4g}")
     console.print(tb)
+    if len(res.rigs) > 1:
+        _print_rigs(res.rigs)
     shared = [r for r in res.table() if len(r["frames"]) > 1 and r["status"] == "identified"]
     if shared:
         ts = Table("shared coordinate", "frames", "change", "σ", "unit", title="identified once, from every file")
@@ -176,6 +184,24 @@ def _print(res, robot) -> None:
                            str(v["observations"]) if j == 0 else "", u, f"{v['error_before'][u]:.4g}",
                            f"{v['error_after'][u]:.4g}")
         console.print(tv)
+
+
+def _print_rigs(rigs: dict) -> None:
+    """The rigs (tracker frames) of a tree fit: files, frames, and a further rig's pose in the reference."""
+    import numpy as np
+
+    from ..kinematics.transforms import log_so3
+
+    t = Table("rig", "files", "frames", "offset from the reference (mm, mrad)",
+              title="rigs (tracker frames): each its own tracker_T_base")
+    for name, r in rigs.items():
+        if r.get("reference"):
+            off = "reference (the tree's base)"
+        else:
+            S = np.asarray(r["rig_T_reference"], float)
+            off = f"{np.linalg.norm(S[:3, 3]):.2f} mm, {1e3 * np.linalg.norm(log_so3(S[:3, :3])):.2f} mrad"
+        t.add_row(name, ", ".join(r["files"]), ", ".join(r["frames"]), off)
+    console.print(t)
 
 
 def show_tree(d: dict, source: str) -> None:
@@ -196,6 +222,8 @@ def show_tree(d: dict, source: str) -> None:
     for f, p in tree_frame_files(d, source).items():
         tf.add_row(f, p)
     console.print(tf)
+    if len(d.get("rigs", {})) > 1:
+        _print_rigs(d["rigs"])
     if d.get("blocks"):
         tb = Table("frame", "file", "instrument", "observations", title="data files")
         for b in d["blocks"]:

@@ -27,6 +27,7 @@ __all__ = [
     "joint_values_to_internal",
     "optional_column_group",
     "positive_uncertainties",
+    "refuse_unread_uncertainties",
     "require_data_rows",
     "required_columns",
     "resolve_joint_types",
@@ -71,6 +72,41 @@ def robot_joint_names(robot) -> JointNames:
     """The :class:`JointNames` of a :class:`~kincal.robots.Robot` (mimic joints from its ``metadata``)."""
     mimic = set(robot.metadata.get("mimic", ()))
     return JointNames(tuple(robot.joint_names), frozenset(i for i, n in enumerate(robot.joint_names) if n in mimic))
+
+
+#: The start of a header name that reads as an uncertainty: ``sigma…``, ``σ…``, ``std…``, ``uncertainty…``.
+UNCERTAINTY_LIKE = re.compile(r"(sigma|σ|std|uncertainty)", re.IGNORECASE)
+
+
+def refuse_unread_uncertainties(table: Table, accepted: dict[str, str], what: str, key=None) -> None:
+    """Refuse a column that reads as an uncertainty (:data:`UNCERTAINTY_LIKE`) but that the reader does not
+    take: ignored like a note, it would leave every row at the default σ without a word.
+
+    Parameters
+    ----------
+    table : Table
+        The file.
+    accepted : dict
+        The reader's σ columns as it matches them (``key(name)``) → what to show (name and unit).
+    what : str
+        The file's kind, for the message ("tracker measurements").
+    key : callable, optional
+        How the reader matches a header name (default: stripped, lower case).
+
+    Raises
+    ------
+    KincalInputError
+        Naming the file, the header line and the column, and the accepted σ columns.
+    """
+    key = key or (lambda name: name.strip().lower())
+    for name in table.header:
+        k = key(name)
+        if k in accepted or not UNCERTAINTY_LIKE.match(name.strip()):
+            continue
+        names = ", ".join(accepted.values())
+        raise KincalInputError(f"column {name!r} reads as an uncertainty, but {what} take σ only from "
+                               f"{names or 'no column'}", file=table.file, row=table.header_line, column=name,
+                               hint="rename it to one of those, or remove it" if names else "remove it")
 
 
 #: A header name with a unit in brackets or parentheses, ``X [mm]``, ``q1 (deg)``: group 1 the

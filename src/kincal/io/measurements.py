@@ -84,6 +84,7 @@ from .columns import (
     joint_values_to_internal,
     optional_column_group,
     positive_uncertainties,
+    refuse_unread_uncertainties,
     require_data_rows,
     required_columns,
     resolve_joint_types,
@@ -91,6 +92,9 @@ from .columns import (
     unit_quaternions,
 )
 from .table import Table, gc_paused, parse_groups, read_table
+
+#: The σ columns of tracker measurements (a column that reads as another σ is refused, not ignored).
+TRACKER_SIGMA_COLUMNS = {"sigma_p": "sigma_p (mm)", "sigma_r": "sigma_r (rad)"}
 
 __all__ = [
     "WRITE_PRECISION",
@@ -210,6 +214,7 @@ def measurements_from_table(table: Table, n_joints, joint_types, angle_unit: str
     n_joints, joint_types = resolve_joint_types(n_joints, joint_types)
     check_angle_unit(angle_unit)
     columns = simple_columns(table)
+    refuse_unread_uncertainties(table, TRACKER_SIGMA_COLUMNS, "tracker measurements")
     joint_cols = joint_columns(table, columns, n_joints, joint_types, joint_names)
     joint_types = joint_types or ("R",) * len(joint_cols)
     position_cols = required_columns(table, columns, ("x", "y", "z"))

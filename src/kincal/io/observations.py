@@ -23,6 +23,7 @@ from .columns import (
     joint_columns,
     joint_values_to_internal,
     positive_uncertainties,
+    refuse_unread_uncertainties,
     require_data_rows,
     robot_joint_names,
     simple_columns,
@@ -133,6 +134,8 @@ def observations_from_table(table: Table, robot: Robot, instrument: str | None =
     check_angle_unit(angle_unit)
     cls = instrument_of(table, instrument)
     columns = simple_columns(table)
+    refuse_unread_uncertainties(table, {c.name.lower(): c.name for c in cls.file_columns if c.kind == "sigma"},
+                                f"{cls.instrument} observations")
     joint_types = tuple(robot.model.joint_types)
     joint_cols = joint_columns(table, columns, len(joint_types), joint_types, robot_joint_names(robot))
     require_data_rows(table)

@@ -12,6 +12,9 @@ poses (:class:`~kincal.instruments.relative_pose.RelativePoses`): per row the wh
 (``q_<joint>`` of both chains, by URDF name; shared joints once) and the target frame's pose measured
 in the sensor frame, in the tracker-measurement columns ``x, y, z`` (mm) and optionally
 ``qw, qx, qy, qz`` (without them: positions only), ``sigma_p`` (mm), ``sigma_r`` (rad).
+
+``--rig-of FILE=NAME`` names the rig (tracker frame) a tracker file was measured in
+(:func:`parse_rigs`; :mod:`kincal.calibration.tree_rigs`): files without it share the default rig.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ from .observations import holds_observations, instrument_of, observations_from_t
 from .table import Table, read_table
 from .urdf import tree_robots
 
-__all__ = ["FRAME_COLUMN", "TreeData", "parse_frame_of", "parse_sensor_frames", "frame_tables", "read_tree_data"]
+__all__ = ["FRAME_COLUMN", "TreeData", "parse_frame_of", "parse_sensor_frames", "parse_rigs", "frame_tables",
+           "read_tree_data"]
 
 #: The column that names, per row, the frame a row observes.
 FRAME_COLUMN = "frame"
@@ -43,37 +47,60 @@ FRAME_COLUMN = "frame"
 @dataclass(frozen=True)
 class TreeData:
     """What a tree's files hold: the frames (in order of first appearance), one robot per frame,
-    and per block its frame, its file (``FILE`` or ``FILE[frame=LINK]`` for a split file) and the block."""
+    and per block its frame, its file (``FILE`` or ``FILE[frame=LINK]`` for a split file), the block and
+    its rig (``--rig-of``; None: the default)."""
 
     frames: tuple[str, ...]
     robots: tuple[Robot, ...]
     blocks: tuple[Observations, ...]
     block_frames: tuple[str, ...]
     sources: tuple[str, ...]
+    rigs: tuple[str | None, ...] = ()
 
 
-def parse_frame_of(values: Sequence[str], paths: Sequence[str]) -> dict[str, str]:
+def parse_frame_of(values: Sequence[str], paths: Sequence[str], option: str = "--frame-of",
+                   example: str = "left.csv=hand_left_link") -> dict[str, str]:
     """``--frame-of FILE=LINK`` values → {path as given: link}; FILE may be any spelling of an input's path.
+    ``option``, ``example``: another ``FILE=VALUE`` option's name and example, for its messages.
 
     Raises
     ------
     KincalInputError
-        A value not ``FILE=LINK``, a file that is none of ``paths``, a file named twice.
+        A value not ``FILE=VALUE``, a file that is none of ``paths``, a file named twice.
     """
     by_real = {str(Path(p).expanduser().resolve()): str(p) for p in paths}
+    what = option.lstrip("-").split("-")[0]  # frame, sensor, rig
     out: dict[str, str] = {}
     for v in values:
         file, sep, link = str(v).rpartition("=")
-        if not sep or not file or not link:
-            raise KincalInputError(f"--frame-of {v!r}: expected FILE=LINK", key="--frame-of",
-                                   hint="e.g. --frame-of left.csv=hand_left_link")
+        if not sep or not file or not link.strip():
+            raise KincalInputError(f"{option} {v!r}: expected FILE={'NAME' if option == '--rig-of' else 'LINK'}",
+                                   key=option, hint=f"e.g. {option} {example}")
         key = by_real.get(str(Path(file).expanduser().resolve()))
         if key is None:
-            raise KincalInputError(f"--frame-of {v}: {file} is none of the command's data files", key="--frame-of",
+            raise KincalInputError(f"{option} {v}: {file} is none of the command's data files", key=option,
                                    hint="name a calibration or --validate file")
         if key in out:
-            raise KincalInputError(f"--frame-of names {file} twice", key="--frame-of", hint="one frame per file")
+            raise KincalInputError(f"{option} names {file} twice", key=option, hint=f"one {what} per file")
         out[key] = link.strip()
+    return out
+
+
+def parse_rigs(values: Sequence[str], paths: Sequence[str], sensor_of: dict[str, str]) -> dict[str, str]:
+    """``--rig-of FILE=NAME`` values → {path as given: rig name}: FILE was measured in the tracker frame
+    NAME (files of one name share it; a file without shares the default rig).
+
+    Raises
+    ------
+    KincalInputError
+        As :func:`parse_frame_of`; a relative-pose file (``--sensor-frame``: it sees no world, so no rig).
+    """
+    out = parse_frame_of(values, paths, "--rig-of", "right.csv=moved")
+    for path, rig in out.items():
+        if path in sensor_of:
+            raise KincalInputError(f"--rig-of {path}={rig}: {path} holds relative poses (--sensor-frame), which see "
+                                   "no world, so have no rig", key="--rig-of",
+                                   hint="give --rig-of to tracker-measurement files only")
     return out
 
 
@@ -205,17 +232,18 @@ def _relative_block(table: Table, robots: dict, order: list[str], sensor: str, t
 
 
 def read_tree_data(urdf: str, paths: Sequence[str], frame_of: dict[str, str], error_model: str | None = None,
-                   angle_unit: str = "rad", frames: Sequence[str] = (), sensor_of: dict[str, str] | None = None
-                   ) -> TreeData:
+                   angle_unit: str = "rad", frames: Sequence[str] = (), sensor_of: dict[str, str] | None = None,
+                   rig_of: dict[str, str] | None = None) -> TreeData:
     """The tree of ``urdf`` whose frames the files observe, and their blocks.
 
     ``frames``: frames the tree must have besides the files' (a --validate file's frames are the
     calibration's: pass those). ``sensor_of``: file → sensor link for files of relative poses
     (:func:`parse_sensor_frames`); such a block observes its sensor's frame and its ``--frame-of`` link,
-    its frame in :attr:`TreeData.block_frames` None. Raises :class:`~kincal.errors.KincalInputError`
-    as :func:`frame_tables`, :func:`kincal.io.urdf.tree_robots` and the file readers.
+    its frame in :attr:`TreeData.block_frames` None. ``rig_of``: file → rig name (:func:`parse_rigs`), each
+    block of the file in that rig. Raises :class:`~kincal.errors.KincalInputError` as :func:`frame_tables`,
+    :func:`kincal.io.urdf.tree_robots` and the file readers.
     """
-    sensor_of = sensor_of or {}
+    sensor_of, rig_of = sensor_of or {}, rig_of or {}
     tables = frame_tables(paths, frame_of)
     for link in dict.fromkeys(sensor_of.values()):
         try:
@@ -233,4 +261,5 @@ def read_tree_data(urdf: str, paths: Sequence[str], frame_of: dict[str, str], er
     blocks = tuple(_relative_block(t, robots, order, sensor_of[s], f, angle_unit) if s in sensor_of
                    else _block(t, robots[f], error_model, angle_unit) for s, f, t in tables)
     return TreeData(tuple(order), tuple(robots[f] for f in order), blocks,
-                    tuple(None if s in sensor_of else f for s, f, _ in tables), tuple(s for s, _, _ in tables))
+                    tuple(None if s in sensor_of else f for s, f, _ in tables), tuple(s for s, _, _ in tables),
+                    tuple(rig_of.get(p) for s, _, _ in tables for p in (s.partition("[frame=")[0],)))

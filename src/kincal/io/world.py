@@ -24,6 +24,7 @@ import numpy as np
 from ..calibration.world import COLLINEAR_MM, WorldRegistration, collinear_spread, register_world
 from ..errors import KincalInputError
 from ..fileio import atomic_write_text
+from .columns import refuse_unread_uncertainties
 from .measurements import format_value
 from .table import Column, name_key, parse_groups, read_table
 
@@ -64,6 +65,13 @@ def write_nests(path, ids, xyz_mm, sigma_mm=None) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def _point_key(name: str) -> str:
+    """A points file's header name as its reader matches it (``X_mm`` → ``x``, ``Point ID`` → ``id``)."""
+    k = name_key(name)
+    k = k[:-2] if k.endswith("mm") and k[:-2] in ("x", "y", "z", "sigma") else k
+    return "id" if k in ("point", "name", "pointname", "pointid") else k
+
+
 def read_points(path, what: str) -> Points:
     """Read an ``id, x, y, z[, sigma]`` file (mm); ``what`` names it in messages ("world points", "nests").
 
@@ -75,10 +83,8 @@ def read_points(path, what: str) -> Points:
     table = read_table(path)
     keys: dict[str, Column] = {}
     for i, name in enumerate(table.header):
-        k = name_key(name)
-        k = k[:-2] if k.endswith("mm") and k[:-2] in ("x", "y", "z", "sigma") else k
-        k = "id" if k in ("point", "name", "pointname", "pointid") else k
-        keys.setdefault(k, Column(i, name))
+        keys.setdefault(_point_key(name), Column(i, name))
+    refuse_unread_uncertainties(table, {"sigma": "sigma (mm; or sigma_mm)"}, what, _point_key)
     missing = [k for k in ("id", "x", "y", "z") if k not in keys]
     if missing:
         raise KincalInputError(f"{what}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}",

@@ -216,6 +216,15 @@ BAD_FILES = {
                                                                   for k in range(10)),
     "tree-cam-no-z.csv": "q_jt,q_jl,q_jr,x,y\n" + "".join(f"{k},{2 * k},{-k},0,-400\n" for k in range(10)),
     "tree-cam-q1.csv": "q1,q2,x,y,z\n" + "".join(f"{k},{2 * k},0,-400,{k}\n" for k in range(10)),
+    # session 8: the tree's left arm measured again with the tracker moved (--rig-of), a bar on the left arm
+    "tree-left-moved.csv": "q_jt,q_jl,x,y,z\n" + "".join(f"{k},{2 * k},300,{200 + k},500\n" for k in range(10)),
+    "tree-bar.csv": "q_jt,q_jl,distance_mm,pivot\n" + "".join(f"{k},{2 * k},{400 + k},A\n" for k in range(10)),
+    # session 8: σ columns a reader does not take (ignored, every row would get the default σ)
+    "meas-sigma-mm.csv": "q1,q2,q3,q4,q5,q6,x,y,z,sigma_mm\n" + "".join(
+        f"{k},{-40 + k},{60 - k},0,{30 + k},0,{500 + k},0,400,0.05\n" for k in range(12)),
+    "bar-sigma-p.csv": "q1,q2,q3,q4,q5,q6,distance_mm,pivot,sigma_p\n" + "".join(
+        f"{k},{-40 + k},{60 - k},0,{30 + k},0,{150 + k / 10},A,0.001\n" for k in range(20)),
+    "ref-sigma-p.csv": "id,x,y,z,sigma_p\nN1,1200,900,0,0.01\nN2,1300,-1000,200,0.01\nN3,-900,-1100,800,0.01\n",
     # an instrument file and a three-SMR file whose joint columns by name include one the robot lacks
     "bar-named-bad.csv": "q_J1,q_J2,q_J3,q_J4,q_J5,q_elbow,distance_mm,pivot\n" + "".join(
         f"{k},{-40 + k},{60 - k},0,{30 + k},0,{150 + k / 10},A\n" for k in range(20)),
