@@ -24,8 +24,10 @@ Fits (chains ``base_link`` → ``arm_<side>_7_link``: torso_1, torso_2, 7 arm jo
 ``tree``      both runs in one fit, :func:`kincal.calibration.tree.calibrate_tree`: the base frame
               (the waist body on ``base_link``, one body in both runs) and the torso joints are one
               set of coordinates;
-``tree, per-run rig``  the same with the right run's rig frame its own (the right run a
-              :class:`kincal.instruments.station.StationObservations` block): only the torso shared.
+``tree, per-run rig``  the same with the right run's rig frame its own (``rigs=[None, "rig_1418"]``,
+              the command line's ``--rig-of right.csv=rig_1418``: the right run a
+              :class:`kincal.instruments.station.StationObservations` block): only the torso shared; the
+              right arm scored with its calibration in its run's rig frame.
 
 Held out (pooled over the folds; the table for seed 0 of the fold assignment, then the mean,
 best and worst ratio over ``--seeds`` assignments):
@@ -75,7 +77,6 @@ from figaroh_mocap import convert_file, flipped_rows  # noqa: E402
 from kincal.calibration.identify import Weights, fit_rig, levenberg_marquardt  # noqa: E402
 from kincal.calibration.observe import calibrate_observations  # noqa: E402
 from kincal.calibration.tree import calibrate_tree  # noqa: E402
-from kincal.instruments.station import StationObservations  # noqa: E402
 from kincal.io.urdf import tree_robots  # noqa: E402
 from kincal.kinematics.transforms import quat_to_matrix  # noqa: E402
 from kincal.measurements import Measurements  # noqa: E402
@@ -127,29 +128,21 @@ def reregistered(model, q, p):
     return levenberg_marquardt(model, m, free, Weights.from_measurements(m), "position", max_iter=100).model
 
 
-def station_block(q, p) -> StationObservations:
-    """The right run's positions in a frame of their own (its waist body's registration its own)."""
-    b = tracker_block(_meas(q, p))
-    return StationObservations(b.meas, b.sigma_p, b.sigma_r, b.error_model, station="rig_1418")
-
-
 def fits(robots, left, right):
     """The nominal (rig only), alone and tree fits of training positions ``left``, ``right`` ((q, p) each);
-    the tree twice: one rig frame for both runs, and the right run's own (``station_block``)."""
+    the tree twice: one rig frame for both runs, and the right run's own (its rig ``rig_1418``)."""
     blocks = [tracker_block(_meas(*left)), tracker_block(_meas(*right))]
     alone = [calibrate_observations(r, [b], method="poe") for r, b in zip(robots, blocks)]
     tree = calibrate_tree(robots, FRAMES, blocks, FRAMES)
-    own = calibrate_tree(robots, FRAMES, [blocks[0], station_block(*right)], FRAMES)
+    own = calibrate_tree(robots, FRAMES, blocks, FRAMES, rigs=[None, "rig_1418"])
     nominal = [fit_rig(r.model, _meas(*d), None, "position")[1] for r, d in zip(robots, (left, right))]
     return nominal, alone, tree, own
 
 
-def in_own_rig(model, q, p):
-    """``model`` (a chain of the per-run tree) in the frame of its run's data: its base refitted to
-    them with the geometry held — at the fit's optimum, the run's own rig frame."""
-    m = _meas(q, p)
-    free = {n for n in model.error_names if n.startswith("base.")}
-    return levenberg_marquardt(model, m, free, Weights.from_measurements(m), "position", max_iter=100).model
+def in_own_rig(own, c: int):
+    """Chain ``c`` of the per-run-rig tree in the frame of its run's data: its calibration (the right
+    arm's in the right run's rig, its ``tracker_T_base`` that rig's)."""
+    return own.calibrations[FRAMES[c]].model
 
 
 def folds(n: int, k: int, seed: int = 0) -> list[np.ndarray]:
@@ -170,8 +163,7 @@ def kfold(robots, runs, k: int, seed: int = 0) -> dict:
             out[arm]["nominal"].append(_sq(nominal[c], qt, pt))
             out[arm]["alone"].append(_sq(alone[c].model, qt, pt))
             out[arm]["tree"].append(_sq(tree.tree.chain(c), qt, pt))
-            own_c = own.tree.chain(c) if c == 0 else in_own_rig(own.tree.chain(c), *mine)
-            out[arm]["tree, per-run rig"].append(_sq(own_c, qt, pt))
+            out[arm]["tree, per-run rig"].append(_sq(in_own_rig(own, c), qt, pt))
     return {arm: {f: _rms(v) for f, v in d.items()} for arm, d in out.items()}
 
 
@@ -195,12 +187,11 @@ def shared_rig(runs, alone, tree, own) -> dict:
     n = 3 * (len(L[0]) + len(R[0]))
     rss = {"alone": float(_sq(alone[0].model, *L).sum() + _sq(alone[1].model, *R).sum()),
            "tree": float(_sq(tree.tree.chain(0), *L).sum() + _sq(tree.tree.chain(1), *R).sum()),
-           "tree, per-run rig": float(_sq(own.tree.chain(0), *L).sum()
-                                      + _sq(in_own_rig(own.tree.chain(1), *R), *R).sum())}
+           "tree, per-run rig": float(_sq(in_own_rig(own, 0), *L).sum() + _sq(in_own_rig(own, 1), *R).sum())}
     par = {"alone": len(alone[0].fit.free) + len(alone[1].fit.free), "tree": len(tree.fit.free),
            "tree, per-run rig": len(own.fit.free)}
     dbase = alone[1].model.base @ np.linalg.inv(alone[0].model.base)
-    drig = in_own_rig(own.tree.chain(1), *R).base @ np.linalg.inv(own.tree.chain(0).base)
+    drig = np.asarray(own.rigs["rig_1418"]["rig_T_reference"])
     return {"rig_offset_mm": float(np.linalg.norm(drig[:3, 3])),
             "rig_offset_mrad": float(1e3 * np.arccos(np.clip((np.trace(drig[:3, :3]) - 1) / 2, -1, 1))),
             "equations": n, "rss": rss, "coordinates": par,
