@@ -16,12 +16,13 @@ on the arm's last link) in the reference body's frame, ``inverse(reference) * ta
 
 Written columns: ``q_<joint>`` (degrees, kincal's default ``--angle-unit deg``; a joint column
 is any column ending in ``_joint``), ``x, y, z`` (mm, the target in the reference body's frame),
-with ``--pose`` also ``qw, qx, qy, qz`` (scalar first, ``qw >= 0``), with ``--frame LINK`` a
-``frame`` column (the link the rows observe, for a kinematic tree's files). Rows keep the input's
-order (the ``plateau`` numbers are not written: kincal refuses columns it does not know).
+with ``--pose`` also ``qw, qx, qy, qz`` (scalar first, ``qw >= 0``), with ``--sigma-p MM`` a
+``sigma_p`` column (each position's σ), with ``--frame LINK`` a ``frame`` column (the link the
+rows observe, for a kinematic tree's files). Rows keep the input's order (the ``plateau`` numbers
+are not written: kincal refuses columns it does not know).
 
     python benchmarks/figaroh_mocap.py qualisys_..._right_static_postures.csv right.csv \\
-        [--reference waist] [--target endeffector] [--pose] [--frame arm_right_7_link] \\
+        [--reference waist] [--target endeffector] [--pose] [--sigma-p 1] [--frame arm_right_7_link] \\
         [--drop-flipped talos_full_v2.urdf#base_link:arm_right_7_link]
 
 Flipped rows. The TALOS files' end-effector body is sometimes reported with its axes permuted (a
@@ -91,9 +92,10 @@ def relative_measurements(df, reference: str = "waist", target: str = "endeffect
 
 
 def convert_file(src, dst, reference: str = "waist", target: str = "endeffector", pose: bool = False,
-                 frame: str | None = None, drop_flipped: str | None = None):
+                 frame: str | None = None, drop_flipped: str | None = None, sigma_p: float | None = None):
     """Write the kincal measurement CSV ``dst`` of the FIGAROH mocap file ``src``; returns its DataFrame
-    (with ``attrs["flipped"]``: the input rows left out by ``drop_flipped``, a robot ``FILE.urdf#BASE:TIP``)."""
+    (with ``attrs["flipped"]``: the input rows left out by ``drop_flipped``, a robot ``FILE.urdf#BASE:TIP``).
+    ``sigma_p``: a ``sigma_p`` column of that σ (mm) on every row."""
     import pandas as pd
 
     df = pd.read_csv(src)
@@ -121,6 +123,8 @@ def convert_file(src, dst, reference: str = "waist", target: str = "endeffector"
         q = q * np.where(q[:, :1] < 0, -1.0, 1.0)
         for i, c in enumerate(("qw", "qx", "qy", "qz")):
             out[c] = q[:, i]
+    if sigma_p is not None:
+        out["sigma_p"] = float(sigma_p)
     if frame:
         out.insert(0, "frame", frame)
     out.to_csv(dst, index=False, float_format="%.10g")
@@ -155,9 +159,11 @@ def main(argv=None) -> int:
     ap.add_argument("--drop-flipped", default=None, metavar="ROBOT",
                     help="leave out the rows whose target body is relabelled, by ROBOT's nominal chain "
                          "(FILE.urdf#BASE:TIP)")
+    ap.add_argument("--sigma-p", type=float, default=None, metavar="MM",
+                    help="write a sigma_p column: each position's σ (mm; kincal's default without it is 0.02)")
     a = ap.parse_args(argv)
     try:
-        out = convert_file(a.src, a.dst, a.reference, a.target, a.pose, a.frame, a.drop_flipped)
+        out = convert_file(a.src, a.dst, a.reference, a.target, a.pose, a.frame, a.drop_flipped, a.sigma_p)
     except Exception as exc:  # one line, as kincal's own commands
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -73,6 +73,12 @@ def test_three_rows_become_the_target_in_the_reference_frame(tmp_path):
     expect = np.array([np.roll(_xyzw(R), 1) for R, _ in rel])  # scalar first
     assert np.allclose(out[["qw", "qx", "qy", "qz"]].to_numpy(), expect, atol=1e-8)
     assert (out["qw"] >= 0).all()
+    # --sigma-p: each position's σ in the column kincal's tracker reader takes
+    fm.convert_file(tmp_path / "run.csv", tmp_path / "out-s.csv", sigma_p=1.0)
+    from kincal.io.measurements import read_measurements
+
+    assert list(pd.read_csv(tmp_path / "out-s.csv").columns)[-1] == "sigma_p"
+    assert np.allclose(read_measurements(tmp_path / "out-s.csv", 2, joint_names=joints).sigma_p, 1.0)
 
 
 def test_a_missing_body_or_no_joints_is_one_line_exit_2(tmp_path, capsys):
