@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..errors import KincalInputError, StrictQualityError
+from ..errors import KincalInputError
 from ..io.outputs import Outputs
 from .app import cli
 from .common import (
@@ -20,6 +20,7 @@ from .common import (
     load_robot,
     note,
     parse_payload,
+    quality_gate,
     read_joint_file,
     replaced,
     say,
@@ -503,7 +504,6 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
                report_stage, residuals, res_dest, cv=None, comp=None, accept_bad_fit=False, files=None,
                tracker_only=None, level="geometric", free=(), prior=None, world=None):
     from ..calibration.pipeline import run_calibration
-    from ..calibration.quality import untrusted
     from ..io.calfile import save_calibration
     from ..io.columns import robot_joint_names
     from ..io.measurements import measurements_from_table
@@ -567,15 +567,7 @@ def _calibrate(meas, robot, method, output, val, loss, fix, report, max_iter, st
     if corr:  # information, not a fault: the standard deviations account for it
         top = "; ".join(f"{a}~{b} {c:+.3f}" for a, b, c in corr[:4])
         note(f"{len(corr)} parameter pairs correlate above 0.95 (strongest: {top}); all are listed in {output}")
-    for w in res.warnings:
-        warn(str(w))
-    if strict and res.warnings:  # raised inside the Outputs block: nothing is published
-        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
-    bad = untrusted(res.warnings)
-    if bad and not accept_bad_fit:
-        codes = ", ".join(dict.fromkeys(w.code for w in bad))
-        raise StrictQualityError(f"kincal does not trust this fit ({codes}: a wrong input, see the warnings above); "
-                                 f"{output} not written — fix the input, or add --accept-bad-fit to write it anyway")
+    quality_gate(res.warnings, output, strict, accept_bad_fit)
     if res.conversion_discrepancy:
         say(f"conversion to {res.model.convention}: largest FK discrepancy "
                       f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")

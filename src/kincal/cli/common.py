@@ -50,6 +50,30 @@ def note(msg: str) -> None:
     err_console.print(f"note: {escape(one_line(msg))}", soft_wrap=True, highlight=False)
 
 
+def quality_gate(warnings, output: str, strict: bool, accept_bad_fit: bool) -> None:
+    """Print a fit's quality ``warnings`` (one ``warning:`` line each) and stop before ``output`` is
+    written when ``--strict`` is given and there are any, or when one says kincal does not trust the
+    fit (:func:`kincal.calibration.quality.untrusted`) without ``--accept-bad-fit``.
+
+    Raises
+    ------
+    StrictQualityError
+        Raised inside the command's ``Outputs`` block, so nothing is published (exit 3).
+    """
+    from ..calibration.quality import untrusted
+    from ..errors import StrictQualityError
+
+    for w in warnings:
+        warn(str(w))
+    if strict and warnings:
+        raise StrictQualityError(f"--strict: {len(warnings)} fit-quality warning(s); {output} not written")
+    bad = untrusted(warnings)
+    if bad and not accept_bad_fit:
+        codes = ", ".join(dict.fromkeys(w.code for w in bad))
+        raise StrictQualityError(f"kincal does not trust this fit ({codes}: a wrong input, see the warnings above); "
+                                 f"{output} not written — fix the input, or add --accept-bad-fit to write it anyway")
+
+
 def say(text: str, markup: bool = True) -> None:
     """Print one of kincal's own messages on stdout, without rich's repr highlighting: kincal's
     numbers need no colouring, and the highlighter's dozen regular expressions, compiled on first

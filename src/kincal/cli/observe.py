@@ -9,8 +9,8 @@ block, its world the model's), and :func:`kincal.calibration.observe.calibrate_o
 
 from __future__ import annotations
 
-from ..errors import KincalInputError, StrictQualityError
-from .common import Table, console, say, warn
+from ..errors import KincalInputError
+from .common import Table, console, quality_gate, say
 
 __all__ = ["calibrate_files", "instrument_per_file", "instrument_context", "print_blocks", "print_validation",
            "read_blocks"]
@@ -122,7 +122,6 @@ def calibrate_files(paths, robot, *, instruments, camera, markers, bar_length, m
     ``report_stage``; returns the ``(path, "wrote …")`` lines, as :func:`kincal.cli.calibrate._calibrate` does.
     ``level``, ``free`` and ``comp`` (the joint-error keywords) are :func:`calibrate_observations`'s."""
     from ..calibration.observe import calibrate_observations
-    from ..calibration.quality import untrusted
     from ..io.calfile import save_calibration
 
     context = instrument_context(camera, markers, bar_length)
@@ -142,15 +141,7 @@ def calibrate_files(paths, robot, *, instruments, camera, markers, bar_length, m
     say(f"LM: {res.fit.message}; cost {res.fit.cost_initial:.4g} → {res.fit.cost:.4g}, σ0 = {res.fit.sigma0:.3f}")
     print_blocks(res)
     print_validation(res)
-    for w in res.warnings:
-        warn(str(w))
-    if strict and res.warnings:
-        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
-    bad = untrusted(res.warnings)
-    if bad and not accept_bad_fit:
-        codes = ", ".join(dict.fromkeys(w.code for w in bad))
-        raise StrictQualityError(f"kincal does not trust this fit ({codes}); {output} not written — fix the input, "
-                                 "or add --accept-bad-fit to write it anyway")
+    quality_gate(res.warnings, output, strict, accept_bad_fit)
     if res.conversion_discrepancy:
         say(f"conversion to {res.model.convention}: largest FK discrepancy "
             f"{res.conversion_discrepancy[0]:.3e} mm, {res.conversion_discrepancy[1]:.3e} rad")

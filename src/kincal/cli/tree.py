@@ -14,8 +14,8 @@ import json
 import re
 from pathlib import Path
 
-from ..errors import KincalInputError, StrictQualityError
-from .common import Table, console, say, warn
+from ..errors import KincalInputError
+from .common import Table, console, quality_gate, say
 
 __all__ = ["analyze_tree_cmd", "frame_files", "calibrate_tree_cmd", "show_tree", "tree_outputs"]
 
@@ -93,7 +93,6 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear"
     ``--residuals`` one table with a ``frame`` column, ``--report`` the tree's page); returns the
     ``(path, "wrote …")`` lines. ``--strict`` and a fit kincal does not trust stop before anything is written,
     as for one chain."""
-    from ..calibration.quality import untrusted
     from ..calibration.tree import calibrate_tree
     from ..fileio import atomic_write_text
     from ..io.calfile import TREE_KIND, save_calibration
@@ -113,15 +112,7 @@ def calibrate_tree_cmd(meas, robot, frame_of, output, val, *, out, loss="linear"
                          validation_sources=held.sources if held else None, level=level, free=set(free),
                          rigs=data.rigs, validation_rigs=held.rigs if held else None)
     _print(res, robot)
-    for w in res.warnings:
-        warn(str(w))
-    if strict and res.warnings:  # raised inside the Outputs block: nothing is published
-        raise StrictQualityError(f"--strict: {len(res.warnings)} fit-quality warning(s); {output} not written")
-    bad = untrusted(res.warnings)
-    if bad and not accept_bad_fit:
-        codes = ", ".join(dict.fromkeys(w.code for w in bad))
-        raise StrictQualityError(f"kincal does not trust this fit ({codes}); {output} not written — fix the input, "
-                                 "or add --accept-bad-fit to write it anyway")
+    quality_gate(res.warnings, output, strict, accept_bad_fit)
     summary = res.summary()
     summary["kind"] = TREE_KIND
     summary["urdf"] = str(robot)
