@@ -52,7 +52,7 @@ from .levels import AUTO, DEFAULT_LEVEL, LEVELS, identification_convention
 from .methods import METHOD_REGISTRY, METHODS
 from .quality import QualityWarning
 from .result import UNDETERMINED_BY_BASE, Calibration
-from .stack import StackFit, analyze_stack, fit_stack, predicted_frames
+from .stack import StackFit, before_and_analysis, fit_stack, predicted_frames
 
 __all__ = ["calibrate_observations", "block_contribution", "validate_block", "matching_block",
            "block_residuals", "residual_rows_table", "observation_warnings", "BASE_NOT_DETERMINED"]
@@ -329,14 +329,7 @@ def calibrate_observations(robot: Robot, blocks: Sequence[Observations], method:
     free = _free_set(spec, model0, set(fixed or ()), level, freed)
     names = set(model0.error_names)
     try:
-        # "Before": the nominal geometry with the rig frames the data determine (and every block's own
-        # unknowns) fitted — the fair baseline, and where the rank analysis runs: at the nominal's tool
-        # (the flange centre, when the ball is 120 mm out) the wrist's coordinates would look redundant.
-        rig = analyze_stack(model0, blocks, free={n for n in free if n.startswith(("base.", "tool."))},
-                            rank_tol=rank_tol)
-        before = fit_stack(model0, blocks, free=[n for n in rig.kept if n in names], max_iter=max_iter,
-                           nuisance=[n for n in rig.kept if n not in names])
-        analysis = analyze_stack(before.model, blocks, free=free, rank_tol=rank_tol)
+        before, analysis = before_and_analysis(model0, blocks, free, rank_tol, max_iter)
     except ValueError as exc:  # a block's own unknowns cannot be placed from its data
         i = _failing_block(model0, blocks)
         raise KincalInputError(str(exc), file=_source(sources, i),

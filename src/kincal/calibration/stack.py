@@ -33,7 +33,7 @@ from .identify import (
 )
 
 __all__ = ["Stack", "StackFit", "predicted_frames", "block_rows", "gauge_directions", "gauge_steps", "analyze_stack",
-           "fit_stack",
+           "fit_stack", "before_and_analysis",
            "WORLD_GAUGES", "SCALE_GAUGE", "GAUGE_TOL"]
 
 #: The generators of a rigid motion of the world: translations along and rotations about its axes.
@@ -335,3 +335,22 @@ def fit_stack(model: KinematicModel, blocks: Sequence[Observations], free=None, 
     fit = FitResult(mdl, free + tuple(nu_names[i] for i in nu_free), lm.total, std, corr, lm.cost, lm.cost0,
                     lm.steps, lm.converged, lm.message, (), lm.w, sigma0)
     return StackFit(fit, st)
+
+
+def before_and_analysis(model: KinematicModel, blocks: Sequence[Observations], free: set[str], rank_tol: float,
+                        max_iter: int) -> tuple[StackFit, Identifiability]:
+    """The "before" fit and the rank analysis at it, as every stacked calibration starts: the nominal
+    geometry with the rig frames the data determine (and every block's own unknowns) fitted — the fair
+    baseline — then the QR over ``free`` there (at the nominal's tool, the flange centre when a ball
+    sits 120 mm out, the wrist's coordinates would look redundant).
+
+    Raises
+    ------
+    ValueError
+        A block's own unknowns cannot be placed from its data.
+    """
+    names = set(model.error_names)
+    rig = analyze_stack(model, blocks, free={n for n in free if n.startswith(("base.", "tool."))}, rank_tol=rank_tol)
+    before = fit_stack(model, blocks, free=[n for n in rig.kept if n in names], max_iter=max_iter,
+                       nuisance=[n for n in rig.kept if n not in names])
+    return before, analyze_stack(before.model, blocks, free=free, rank_tol=rank_tol)

@@ -48,7 +48,7 @@ from .observe import (
     validate_block,
 )
 from .result import UNDETERMINED_BY_BASE, Calibration
-from .stack import StackFit, analyze_stack, fit_stack, predicted_frames
+from .stack import StackFit, before_and_analysis, fit_stack, predicted_frames
 from .tree_rigs import held_on_rigs, on_rigs, rig_pose, rig_table
 
 __all__ = ["TreeCalibration", "tree_of", "analyze_tree", "calibrate_tree", "tree_free", "tree_needs_zeros",
@@ -319,13 +319,8 @@ def _prepare(robots, frames, blocks, block_frames, fixed, free, level, rank_tol,
     tblocks, sources, block_rigs, reference = on_rigs(tblocks, rigs, sources)
     held_on = [_frames_of(tree0, b, None) for b in tblocks]  # chains each block observes (its tree rows)
     model0 = _start(tree0, tblocks, [h[0] for h in held_on], max_iter)
-    name_set = set(model0.error_names)
     try:
-        rig = analyze_stack(model0, tblocks, free={n for n in free if n.startswith(("base.", "tool."))},
-                            rank_tol=rank_tol)
-        before = fit_stack(model0, tblocks, free=[n for n in rig.kept if n in name_set], max_iter=max_iter,
-                           nuisance=[n for n in rig.kept if n not in name_set])
-        analysis = analyze_stack(before.model, tblocks, free=free, rank_tol=rank_tol)
+        before, analysis = before_and_analysis(model0, tblocks, free, rank_tol, max_iter)
     except ValueError as exc:
         raise KincalInputError(str(exc), file=None if sources[0] is None else str(sources[0])) from None
     return tree0, tblocks, held_on, model0, before, analysis, (sources, block_rigs, reference)
