@@ -265,3 +265,68 @@ def test_iso9283_evaluate_in_the_world_frame(example, tmp_path, capsys):
     np.testing.assert_allclose(pw[["x", "y", "z"]].to_numpy(), pb[["x", "y", "z"]].to_numpy() @ wb[:3, :3].T
                                + wb[:3, 3], atol=1e-5)
     np.testing.assert_allclose(pw[[f"q{j}" for j in range(1, 7)]], pb[[f"q{j}" for j in range(1, 7)]], atol=1e-6)
+
+
+def test_iso9283_path_in_the_world_frame(example, tmp_path, capsys):
+    """plan --path --frame world writes the base plan's targets carried into the world (marked by its
+    target_frame column); evaluate-path reads either plan alike, and --frame world states the same
+    AT_p / RT_p with the command path and barycentres carried by world_T_base."""
+    from kincal.io.calfile import load_calibration
+
+    d, _, t = example
+    cal_path = d / "cal.json"
+    wb = load_calibration(cal_path).world_T_base
+    c_world = wb[:3, :3] @ np.array([-620.0, 296.0, 530.0]) + wb[:3, 3]
+    for frame, spec in (("base", "-620,296,530,400"), ("world", ",".join(f"{v:.9f}" for v in c_world) + ",400")):
+        assert main(["iso9283", "plan", "abb-irb1600", "--cal", str(cal_path), "--frame", frame, "--cube", spec,
+                     "--path", "line", "-o", str(tmp_path / f"plan-{frame}.csv")]) == 0
+    pb, pw = (pd.read_csv(tmp_path / f"plan-{f}.csv") for f in ("base", "world"))
+    assert "target_frame" not in pb.columns and (pw["target_frame"] == "world").all()
+    np.testing.assert_allclose(pw[["x", "y", "z"]].to_numpy(), pb[["x", "y", "z"]].to_numpy() @ wb[:3, :3].T
+                               + wb[:3, 3], atol=1e-5)
+    # The true arm runs the compensated joints, densely interpolated, three cycles (tracker frame, 5 µm noise).
+    q = np.deg2rad(pb[[f"q{j}" for j in range(1, 7)]].to_numpy())
+    s = np.linspace(0.0, len(q) - 1, 5 * len(q))
+    dense = np.array([np.interp(s, np.arange(len(q)), q[:, j]) for j in range(6)]).T
+    T = t["truth"].true_poses(dense)
+    rng = np.random.default_rng(7)
+    rows = ["cycle,x,y,z,qw,qx,qy,qz"]
+    for c in (1, 2, 3):
+        p = T[:, :3, 3] + rng.normal(0.0, 0.005, (len(T), 3))
+        qt = Rotation.from_matrix(T[:, :3, :3]).as_quat()  # x, y, z, w
+        rows += [f"{c}," + ",".join(f"{v:.5f}" for v in p[k]) + "," + ",".join(f"{v:.9f}" for v in qt[k, [3, 0, 1, 2]])
+                 for k in range(len(T))]
+    (tmp_path / "stream.csv").write_text("\n".join(rows) + "\n")
+    res = {}
+    for plan in ("base", "world"):
+        for frame in ("base", "world"):
+            report = ["--report", str(tmp_path / "rep")] if (plan, frame) == ("world", "world") else []
+            out = tmp_path / f"{plan}-{frame}.json"
+            assert main(["iso9283", "evaluate-path", str(tmp_path / "stream.csv"), "--plan",
+                         str(tmp_path / f"plan-{plan}.csv"), "--cal", str(cal_path), "--frame", frame, "-o", str(out),
+                         *report]) == 0
+            res[plan, frame] = json.loads(out.read_text())
+    assert "(cell world frame)" in capsys.readouterr().out
+    assert "cell world frame" in (tmp_path / "rep" / "index.html").read_text()
+    ref = res["base", "base"]
+    print(f"world path: AT_p {ref['AT_p_mm']:.4f} mm, RT_p {ref['RT_p_mm']:.4f} mm; AT_a/b/c base "
+          f"{[round(ref[f'AT_{a}_deg'], 5) for a in 'abc']}, world "
+          f"{[round(res['world', 'world'][f'AT_{a}_deg'], 5) for a in 'abc']}")
+    assert ref["AT_p_mm"] < 0.05  # compensated on the true arm: the calibration's floor, not the arm's ~mm
+    for key, r in res.items():
+        assert r["AT_p_mm"] == pytest.approx(ref["AT_p_mm"], abs=1e-5), key
+        assert r["RT_p_mm"] == pytest.approx(ref["RT_p_mm"], abs=1e-5), key
+        assert r["calculation_points"] == ref["calculation_points"], key
+        # The cell's world is the base turned about z (the calibration's tilt is µrad): a, b unchanged, c
+        # shifted, so the differences from the command, and AT_a … RT_c, are the base frame's.
+        for a in "abc":
+            for name in ("AT", "RT"):
+                assert r[f"{name}_{a}_deg"] == pytest.approx(ref[f"{name}_{a}_deg"], abs=1e-4), (key, name, a)
+        if key[1] == "world":
+            assert r["frame"].startswith("cell world")
+            np.testing.assert_allclose(np.array(r["world_T_base"]), wb, atol=1e-9)
+            for k in ("command_mm", "barycentre_mm"):
+                np.testing.assert_allclose(r[k], np.array(ref[k]) @ wb[:3, :3].T + wb[:3, 3], atol=1e-5)
+        else:
+            assert r["frame"] == "robot base" and "world_T_base" not in r
+            np.testing.assert_allclose(r["command_mm"], ref["command_mm"], atol=1e-5)

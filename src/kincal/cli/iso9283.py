@@ -24,9 +24,9 @@ from .common import (
 )
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
-__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "build_plan", "certificate_date", "certificate_files",
-           "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation", "plan_cmd", "plan_columns",
-           "simulate_run", "test_conditions"]
+__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "TARGET_FRAME_COLUMN", "build_plan", "certificate_date",
+           "certificate_files", "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation",
+           "plan_cmd", "plan_columns", "simulate_run", "test_conditions"]
 
 
 @cli.group("iso9283")
@@ -261,6 +261,8 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
             q = _compensated(cal_path, r, plan.q)
         steps = [("step", [str(k) for k in range(1, len(plan.pose_id) + 1)])] + plan_columns(plan)
         steps += [(k, [text] * len(plan.pose_id)) for k, text in conds.columns()]  # the test conditions stated
+        if F is not None:  # evaluate-path reads the targets back in the frame they were written in
+            steps.append((TARGET_FRAME_COLUMN, ["world"] * len(plan.pose_id)))
         columns = write_poses(dest, q, plan.T if F is None else F @ plan.T, joint_types=r.model.joint_types,
                               angle_unit=angle_unit, leading_columns=steps)
     console.print(_cube_line(cube, F) + arm_space_text(floor_mm, avoid), highlight=False)
@@ -381,6 +383,11 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
     rep = f"; report {Path(report_dir) / 'index.html'}" if report_dir else ""
     rep += f"; certificate {certificate} ({pages} page{'s' if pages > 1 else ''})" if certificate else ""
     console.print(f"wrote {output}{replaced(out)}{rep}", highlight=False, markup=False)
+
+
+#: PLAN.csv's column naming the frame of its target poses (written by ``plan --frame world`` as
+#: "world"; absent: the robot's base frame).
+TARGET_FRAME_COLUMN = "target_frame"
 
 
 #: Largest pose accuracy AP_p an industrial arm shows uncalibrated, mm (a few mm is typical): beyond it

@@ -53,8 +53,55 @@ def path_command(cal, plan_file: str, angle_unit: str = "deg"):
     if not np.allclose(tool_T_target[0], tool_T_target[1], atol=1e-6):
         raise KincalInputError("the path plan is not of this calibration's robot", file=plan_file,
                                hint="plan the path for the calibrated robot")
-    T = make_T(plan.rotation, plan.position) @ tool_T_target[0]
+    base_T_tool = make_T(plan.rotation, plan.position)
+    if _target_frame(table) == "world":  # plan --frame world: its targets are in the cell's world
+        base_T_tool = inv_T(cal.frame_T_base("world", "read a path plan stated")) @ base_T_tool
+    _check_targets(robot, plan.q, base_T_tool, table)
+    T = base_T_tool @ tool_T_target[0]
     return T, next(iter(kinds)), table
+
+
+def _target_frame(table) -> str:
+    """The frame PATH.csv's target poses are in: its target_frame column ("base" or "world", one
+    value in every row), the base frame without one; one line naming row and column otherwise."""
+    from .iso9283 import TARGET_FRAME_COLUMN
+
+    i = next((i for i, h in enumerate(table.header) if h.strip().lower() == TARGET_FRAME_COLUMN), None)
+    if i is None:
+        return "base"
+    first = None
+    for line, fields in table.records:
+        text = fields[i].strip().lower()
+        if text not in ("base", "world"):
+            raise KincalInputError(f"{TARGET_FRAME_COLUMN} {fields[i].strip()!r} is not base or world",
+                                   file=table.file, row=line, column=table.header[i],
+                                   hint="write the plan with 'kincal iso9283 plan ROBOT --path … [--frame world]'")
+        if first is not None and text != first:
+            raise KincalInputError(f"{TARGET_FRAME_COLUMN} {text!r} differs from the {first!r} of the rows before: "
+                                   "one path has its targets in one frame", file=table.file, row=line,
+                                   column=table.header[i], hint="write the plan again with kincal iso9283 plan")
+        first = text
+    return first or "base"
+
+
+def _check_targets(robot, q, base_T_tool, table) -> None:
+    """The plan's target poses where its joints put the robot's tool on the nominal arm, within the
+    correction a compensated plan (``plan --path --cal``) makes: a plan stated in another frame
+    (a world-frame plan whose target_frame column was dropped) is refused with its row."""
+    import numpy as np
+
+    from .iso9283 import AP_PLAUSIBLE_MM
+
+    fk = robot.model.fk(robot.to_model_joints(q))
+    off = np.linalg.norm(fk[:, :3, 3] - base_T_tool[:, :3, 3], axis=1)
+    bad = np.flatnonzero(~(off <= AP_PLAUSIBLE_MM))
+    if len(bad):
+        k = int(bad[0])
+        raise KincalInputError(f"the target pose is {off[k]:.1f} mm from where the row's joints put the robot's "
+                               f"tool (more than the {AP_PLAUSIBLE_MM:g} mm a compensation corrects): the targets "
+                               "are not in the robot's base frame", file=table.file, row=table.records[k][0],
+                               column="x", hint="give the plan as 'kincal iso9283 plan' wrote it (a plan written "
+                                                "with --frame world keeps its target_frame column)")
 
 
 @iso_grp.command("evaluate-path")
@@ -67,16 +114,21 @@ def path_command(cal, plan_file: str, angle_unit: str = "deg"):
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="HTML report folder")
 @CERTIFICATE
 @CONDITIONS
+@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+              help="state the results in the robot's base frame or the cell's world frame (--cal of a calibration "
+                   "with --world-points)")
 @ANGLE_UNIT
 def evaluate_path_cmd(stream, plan_file, cal_path, output, report_dir, certificate, load_kg, speed, temperature_c,
-                      warm_up_min, angle_unit):
+                      warm_up_min, frame, angle_unit):
     """Path accuracy AT and repeatability RT of the path stream in STREAM.csv (ISO 9283 clause 8).
 
     STREAM.csv: the tracker's samples of the target along the path, columns cycle, x, y, z (mm, tracker
     frame) and, from a 6-DoF probe, qw, qx, qy, qz (other columns are ignored), in time order within
     each cycle ('kincal simulate --iso9283 --path' writes one). The path is judged against the command
     path of PATH.csv: the nominal path whether the robot ran the plain plan or the one compensated
-    with --cal. AT_p, RT_p always; AT_a … RT_c where the stream has orientations. Base frame, mm, deg.
+    with --cal. AT_p, RT_p always; AT_a … RT_c where the stream has orientations. Base frame (--frame
+    world: the cell's world frame, where AT_p and RT_p are the same), mm, deg. A plan written with
+    'plan --path --frame world' is read in the world it states.
     --report DIR: an HTML page (the path, its deviations, the AT/RT table); --certificate CERT.pdf:
     one A4 page. Test conditions: --load-kg … or the plan's load_kg … columns.
     """
@@ -97,17 +149,21 @@ def evaluate_path_cmd(stream, plan_file, cal_path, output, report_dir, certifica
                                    hint="give a calibration from a tracker")
         command, kind, table = path_command(cal, plan_file, angle_unit)
         conds = test_conditions(load_kg, speed, temperature_c, warm_up_min, conditions_from_table(table), plan_file)
+        F = None if frame == "base" else cal.frame_T_base(frame, "evaluate a path")
         samples = read_path_samples(stream)
         try:
             res = evaluate_path(samples.position, samples.cycle, command[:, :3, 3], kind, cal.tracker_T_base,
-                                samples.quaternion, command[:, :3, :3])
+                                samples.quaternion, command[:, :3, :3], frame_T_base=F)
         except ValueError as exc:
             raise KincalInputError(str(exc), file=stream,
                                    hint="measure the path of this plan, with this calibration's tracker") from None
         robot = cal.nominal_robot
         result = {"format": "kincal-iso9283-path/1", "standard": "ISO 9283:1998, clause 8", "path": kind,
                   "robot": robot.name, "source": str(stream), "plan": str(plan_file), "calibration": str(cal_path),
-                  "frame": "robot base", "units": {"length": "mm", "angle": "deg"},
+                  "frame": "robot base" if F is None else "cell world (world_T_base · inv(tracker_T_base) applied "
+                                                          "to the stream and the command path)",
+                  **({} if F is None else {"world_T_base": F.tolist()}),
+                  "units": {"length": "mm", "angle": "deg"},
                   "test_conditions": conds.to_dict(robot.metadata.get("payload_kg")), **res}
         atomic_write_text(dest, json.dumps(result, indent=2, allow_nan=False) + "\n")
         if stage is not None:
@@ -124,7 +180,8 @@ def evaluate_path_cmd(stream, plan_file, cal_path, output, report_dir, certifica
               else "; position-only stream: no orientation characteristics")
     console.print(f"ISO 9283 {kind} path, {res['n']} cycles, {res['calculation_points']} calculation points"
                   + (f" ({res['missed_points']} not crossed by every cycle, left out)" if res["missed_points"] else "")
-                  + f": AT_p {res['AT_p_mm']:.4f} mm, RT_p {res['RT_p_mm']:.4f} mm{orient} (robot base frame)",
+                  + f": AT_p {res['AT_p_mm']:.4f} mm, RT_p {res['RT_p_mm']:.4f} mm{orient} "
+                  + ("(robot base frame)" if F is None else "(cell world frame)"),
                   highlight=False, markup=False)
     rep = f"; report {Path(report_dir) / 'index.html'}" if report_dir else ""
     rep += f"; certificate {certificate} (1 page)" if certificate else ""

@@ -258,7 +258,7 @@ def _tangents(points: np.ndarray, closed: bool) -> np.ndarray:
 
 def evaluate_path(position_tracker: np.ndarray, cycle: np.ndarray, command_mm: np.ndarray, kind: str,
                   tracker_T_base, quaternion_tracker: np.ndarray | None = None,
-                  command_R: np.ndarray | None = None) -> dict:
+                  command_R: np.ndarray | None = None, frame_T_base=None) -> dict:
     """AT / RT of a measured path stream against the command path of the measured target.
 
     Parameters
@@ -278,20 +278,31 @@ def evaluate_path(position_tracker: np.ndarray, cycle: np.ndarray, command_mm: n
         orientation characteristics are computed.
     command_R : (m, 3, 3) array, optional
         The target's command orientations at the calculation points, base frame.
+    frame_T_base : (4, 4) array, optional
+        The robot base in the frame the results are stated in (the cell's world:
+        ``Calibration.frame_T_base("world")``); default the base frame itself. The measurements and
+        the command are carried into it: AT_p and RT_p do not depend on it, the positions and the
+        angles a, b, c (hence AT_a … RT_c) are that frame's.
 
     Returns
     -------
     dict
         ``AT_p_mm``, ``RT_p_mm``, ``n`` (cycles), ``calculation_points`` (used), ``missed_points``,
-        per point ``AT_mm``, ``RT_mm``, ``command_mm`` and ``barycentre_mm`` (base frame), and
+        per point ``AT_mm``, ``RT_mm``, ``command_mm`` and ``barycentre_mm`` (base frame, or
+        ``frame_T_base``'s), and
         ``orientation`` (bool). With orientations: ``AT_a_deg`` … ``RT_c_deg`` and per point
         ``AT_abc_deg``, ``RT_abc_deg``; without them ``orientation_note`` says so.
     """
     base_T_tracker = inv_T(np.asarray(tracker_T_base, float))
+    command_mm = np.asarray(command_mm, float)
+    if frame_T_base is not None:  # "base" below: the frame the results are stated in
+        F = np.asarray(frame_T_base, float)
+        base_T_tracker = F @ base_T_tracker
+        command_mm = command_mm @ F[:3, :3].T + F[:3, 3]
+        command_R = None if command_R is None else F[:3, :3] @ np.asarray(command_R, float)
     p = np.asarray(position_tracker, float) @ base_T_tracker[:3, :3].T + base_T_tracker[:3, 3]
     cycle = np.asarray(cycle)
     sel = [cycle == c for c in np.unique(cycle)]
-    command_mm = np.asarray(command_mm, float)
     with_orientation = quaternion_tracker is not None and command_R is not None
     rotations = None
     if with_orientation:

@@ -252,6 +252,7 @@ def build_path_report(result: dict, folder) -> None:
     """
     folder = Path(folder)
     orient = bool(result.get("orientation"))
+    where = "cell world" if "world_T_base" in result else "base"
     missed = f", {result['missed_points']} left out (not crossed by every cycle)" if result["missed_points"] else ""
     body = [_cards([("robot", result.get("robot", "—")), ("path", result["path"]), ("cycles", result["n"]),
                     ("calculation points", result["calculation_points"]), ("AT_p", f"{result['AT_p_mm']:.4f} mm"),
@@ -259,7 +260,8 @@ def build_path_report(result: dict, folder) -> None:
             f'<p><b>Test conditions:</b> {_e(describe_conditions(result.get("test_conditions")))}</p>',
             "<h2>ISO 9283 path accuracy and repeatability</h2>",
             f'<p class="small">The {_e(result["path"])} test path, {_e(result["n"])} cycles, '
-            f'{_e(result["calculation_points"])} calculation points used{_e(missed)}; robot base frame. At each '
+            f'{_e(result["calculation_points"])} calculation points used{_e(missed)}; '
+            f'{"robot base" if where == "base" else where} frame. At each '
             "point the plane normal to the command path cuts every cycle's attained path; AT is the distance of "
             "the crossings' barycentre from the command point, RT their l̄ + 3·S_l. Definitions and clauses (as "
             "read here, unconfirmed): docs/iso9283.md.</p>"
@@ -268,8 +270,8 @@ def build_path_report(result: dict, folder) -> None:
                    num_cols=(1,)),
             _img(_path_figure(folder, result, ""), "The command path (grey) and the attained path — the barycentre "
                                                    "of the crossings at each calculation point, its deviation from "
-                                                   "the command magnified by the factor in the legend — in the base "
-                                                   "x–y, x–z and y–z planes (mm)."),
+                                                   "the command magnified by the factor in the legend — in the "
+                                                   f"{where} x–y, x–z and y–z planes (mm)."),
             _img(_path_accuracy_figure(folder, result, ""), "AT (solid) and RT (dashed) at each calculation point "
                                                             "along the path (mm); dotted, AT_p.")]
     if orient:

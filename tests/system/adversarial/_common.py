@@ -113,6 +113,18 @@ def _iso9283_files(ws: Path, tx60) -> None:
     head, *plan_rows = (ws / "path.csv").read_text().splitlines()
     put("path-load.csv", [r + ",2" for r in plan_rows], head + ",load_kg")
     put("path-load-differs.csv", [r + (",3" if k == 4 else ",2") for k, r in enumerate(plan_rows)], head + ",load_kg")
+    # The frame of the plan's targets: a target_frame cell that names no frame, one that changes, a world-frame plan
+    # of a calibration without nests, and targets moved off the joints' poses (a world plan that lost its column).
+    put("path-frame-bad.csv", [r + (",tool" if k == 6 else ",base") for k, r in enumerate(plan_rows)],
+        head + ",target_frame")
+    put("path-frame-mixed.csv", [r + (",world" if k == 3 else ",base") for k, r in enumerate(plan_rows)],
+        head + ",target_frame")
+    put("path-frame-world.csv", [r + ",world" for r in plan_rows], head + ",target_frame")
+    ix = head.split(",").index("x")
+    moved = [r.split(",") for r in plan_rows]
+    for c in moved:
+        c[ix] = f"{float(c[ix]) + 1500.0:.6f}"
+    put("path-moved.csv", [",".join(c) for c in moved], head)
 
 
 
