@@ -5,6 +5,8 @@ Each filtered program is run as its controller would: every Cartesian target sol
 model, with its own tool and frame, on the branch its configuration names; the true arm of the
 simulator twin then says where the TCP lands. Filtered, every target is reached within 1.3× the
 calibration's validation floor (as for RAPID's examples/two_tool_cell, tests/io/test_program_cell.py).
+The KRL cell stated in a cell's world (``filter --frame world``, $ROBROOT at the calibration's
+world_T_base, nests measured with noise) reaches its targets in the true world as well.
 The example files are checked against their generator (tests/io/cell_examples.py).
 """
 
@@ -61,9 +63,12 @@ def fanuc_twin():
     return _twin(FANUC_ROBOT)
 
 
-def _true_errors(cal_path, truth, program_in, program_out, cell):
+def _true_errors(cal_path, truth, program_in, program_out, cell, root_T_base=None, tracker_T_root=None):
     """Position error (mm) of the true arm's TCP at every Cartesian target of ``program_in``, moved to
-    as written in ``program_in`` and in ``program_out``; and the distinct tools used."""
+    as written in ``program_in`` and in ``program_out``; and the distinct tools used. ``root_T_base``:
+    the controller's base frame in the programs' world (KRL $ROBROOT; default the identity);
+    ``tracker_T_root``: that world where the tracker sees it, the truth the targets are judged by
+    (default the calibration's base frame)."""
     from kincal.compensation.targets import tcp_models
     from kincal.io.calfile import load_calibration
     from kincal.kinematics import ik
@@ -71,6 +76,7 @@ def _true_errors(cal_path, truth, program_in, program_out, cell):
     cal = load_calibration(cal_path)
     robot = cal.nominal_robot
     target = tcp_models(cal)[1].tool  # the measured target on the nominal flange
+    base_T_root = np.eye(4) if root_T_base is None else np.linalg.inv(root_T_base)
     parsed_in, parsed_out = (parse_program_file(p, robot, cell=cell) for p in (program_in, program_out))
     errors, tools = {"before": [], "after": []}, set()
     for t_in, t_out in zip(parsed_in.targets, parsed_out.targets, strict=True):
@@ -79,11 +85,12 @@ def _true_errors(cal_path, truth, program_in, program_out, cell):
             continue
         _, nom = tcp_models(cal, t_in.flange_T_tool)
         tools.add(tuple(np.round(t_in.flange_T_tool[:3, 3], 6)))
-        desired = cal.tracker_T_base @ t_in.base_T_tool
+        desired = (cal.tracker_T_base @ base_T_root if tracker_T_root is None else tracker_T_root) @ t_in.base_T_tool
         for key, t in (("before", t_in), ("after", t_out)):
             q = None
             for seed in np.atleast_2d(t.seed):
-                sol = ik.ik_nearest(nom, t.base_T_tool[None], seed, limits=robot.limits, joint_map=robot.controller)
+                sol = ik.ik_nearest(nom, (base_T_root @ t.base_T_tool)[None], seed, limits=robot.limits,
+                                    joint_map=robot.controller)
                 cand = t.resolve(sol.q)[0] if t.resolve is not None else sol.q[0]
                 if sol.ok[0] and np.isfinite(cand).all():
                     q = cand
@@ -94,9 +101,9 @@ def _true_errors(cal_path, truth, program_in, program_out, cell):
     return np.array(errors["before"]), np.array(errors["after"]), tools
 
 
-def _check(name, twin, program_in, program_out, cell):
+def _check(name, twin, program_in, program_out, cell, root_T_base=None, tracker_T_root=None):
     path, truth, res = twin
-    before, after, tools = _true_errors(path, truth, program_in, program_out, cell)
+    before, after, tools = _true_errors(path, truth, program_in, program_out, cell, root_T_base, tracker_T_root)
     floor = res.validation["after"]["pos_mean"]
     print(f"{name}: {len(after)} targets, before {before.mean():.3f} mm, after {after.mean():.4f} mm "
           f"(max {after.max():.4f}), floor {floor:.4f} mm")
@@ -245,7 +252,9 @@ def test_krl_cell_stated_in_the_cells_world(krl_twin, tmp_path, capsys):
     W[:3, :3], W[:3, 3] = Rotation.from_euler("z", -60, degrees=True).as_matrix(), [1800.0, 400.0, 50.0]
     tracker = np.array([[1200.0, 900.0, 0.0], [1300.0, -1000.0, 200.0], [-900.0, -1100.0, 800.0],
                         [-1000.0, 1000.0, 50.0]])
-    reg = register_world(["N1", "N2", "N3", "N4"], tracker, tracker @ W[:3, :3].T + W[:3, 3], np.full(4, 0.01))
+    # The nests as a tracker measures them, 0.01 mm noise: the registration carries its own error.
+    seen = tracker + np.random.default_rng(5).normal(0.0, 0.01, tracker.shape)
+    reg = register_world(["N1", "N2", "N3", "N4"], seen, tracker @ W[:3, :3].T + W[:3, 3], np.full(4, 0.01))
     d["world_T_tracker"] = json.loads(json.dumps(reg.to_dict(), default=float))
     cal_path = tmp_path / "world.json"
     cal_path.write_text(json.dumps(d))
@@ -286,3 +295,19 @@ def test_krl_cell_stated_in_the_cells_world(krl_twin, tmp_path, capsys):
         want = wb @ base[k] if k == "6" else base[k]
         np.testing.assert_allclose(world[k][:3, 3], want[:3, 3], atol=3e-3, err_msg=f"XP{k}")
         np.testing.assert_allclose(world[k][:3, :3], want[:3, :3], atol=1e-5, err_msg=f"XP{k}")
+    # On the twin's true arm, the controller's $ROBROOT at the calibration's world_T_base: the world-frame
+    # cell, filtered, reaches its targets in the true world (W) within 1.3× the calibration's floor, and
+    # within two σ of the registration of the base-frame cell's result.
+    for sub in ("b", "w"):
+        shutil.copy(KRL / "cell.src", tmp_path / sub / "cell.src")  # the module's other half, read with it
+    after_w = _check("KRL cell in the world", (cal_path, krl_twin[1], krl_twin[2]), tmp_path / "cell.dat",
+                     tmp_path / "w" / "cell.dat", load_cell(tmp_path / "$config.dat", tmp_path / "$config.dat"), wb,
+                     np.linalg.inv(W))
+    after_b = _true_errors(krl_twin[0], krl_twin[1], KRL / "cell.dat", tmp_path / "b" / "cell.dat",
+                           load_cell(KRL / "$config.dat", KRL / "$config.dat"))[1]
+    parsed = parse_program_file(tmp_path / "w" / "cell.dat", load_robot(KRL_ROBOT),
+                                cell=load_cell(tmp_path / "$config.dat", tmp_path / "$config.dat"))
+    sigma = reg.sigma_at(np.array([t.base_T_tool[:3, 3] for t in parsed.targets if t.kind == CARTESIAN]))
+    print(f"KRL cell: world {after_w.mean():.4f} mm, base {after_b.mean():.4f} mm, registration σ at the targets "
+          f"{sigma.mean():.4f} mm")
+    assert abs(after_w.mean() - after_b.mean()) <= 2.0 * sigma.mean()
