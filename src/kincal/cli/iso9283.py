@@ -26,7 +26,7 @@ from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
 __all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "TARGET_FRAME_COLUMN", "build_plan", "certificate_date",
            "certificate_files", "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation",
-           "plan_cmd", "plan_columns", "simulate_run", "test_conditions"]
+           "plan_cmd", "plan_columns", "simulate_run", "test_conditions", "twin_compliance"]
 
 
 @cli.group("iso9283")
@@ -468,9 +468,29 @@ def parse_backlash(specs, robot):
     return Backlash.of_joints(n, per)
 
 
+def twin_compliance(robot, load_kg: float | None = None):
+    """The twin's gravity compliance (``simulate --compliance``: kincal.sim.gravity.Compliance.for_robot)
+    carrying ``load_kg`` instead of the rated payload, its link masses those of the rated payload
+    (a lighter or heavier tool does not change the arm); one line and exit 2 for a load out of range
+    or an arm the default model does not fit."""
+    from dataclasses import replace
+
+    from ..sim.gravity import Compliance
+
+    try:
+        c = Compliance.for_robot(robot)
+    except ValueError as exc:
+        raise KincalInputError(f"--compliance: {exc}", hint="simulate this arm's test without --compliance") from None
+    if load_kg is None:
+        return c
+    load = test_conditions(load_kg, None, None, None).load_kg  # the range check of --load-kg, one line
+    return replace(c, link_masses_kg=tuple(float(m) for m in c.masses_for(robot.n_joints)[:-1]), payload_kg=load)
+
+
 def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles, floor_mm=0.0, keep_out=(),
-                 multidirectional=False, path=None, backlash_specs=()) -> None:
-    """``kincal simulate --iso9283``: the twin executes the ISO plan of ROBOT's test cube."""
+                 multidirectional=False, path=None, backlash_specs=(), compliance=False, load_kg=None) -> None:
+    """``kincal simulate --iso9283``: the twin executes the ISO plan of ROBOT's test cube (with
+    ``compliance`` its gravity sag, carrying ``load_kg`` where given)."""
     import numpy as np
 
     from ..fileio import atomic_write_text
@@ -490,11 +510,12 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
         tdest = out.file(truth, "--truth") if truth else None
         r = load_robot(robot_spec)
         backlash = parse_backlash(backlash_specs, r)
+        comp = twin_compliance(r, load_kg) if compliance else None
         cube = cube_for(r, cube_spec, floor_mm=floor_mm, keep_out=keep_out)
         if path is not None:
             try:
                 sim, cycle = simulate_path(r, cube, path, cycles, seed, rig=twin_rig(r, seed),
-                                           orientation=not no_orientation, backlash=backlash)
+                                           orientation=not no_orientation, backlash=backlash, compliance=comp)
             except ValueError as exc:
                 raise KincalInputError(str(exc), hint=_hint(floor_mm, keep_out)) from None
             columns = write_measurements(dest, sim.meas, leading_columns=[("pose_id", [path] * len(cycle)),
@@ -502,12 +523,13 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
         else:
             plan = build_plan(r, cube, cycles, floor_mm=floor_mm, keep_out=keep_out, multidirectional=multidirectional)
             sim = simulate_iso9283(r, plan.q, seed, orientation=not no_orientation, rig=twin_rig(r, seed),
-                                   backlash=backlash)
+                                   backlash=backlash, compliance=comp)
             # The arm moves through every step; the tracker reads the test poses only.
             keep = np.array([not is_motion_step(p) for p in plan.pose_id])
-            columns = write_measurements(dest, sim.meas.subset(np.flatnonzero(keep)),
-                                         leading_columns=[(k, [v for v, ok in zip(vals, keep) if ok])
-                                                          for k, vals in plan_columns(plan)])
+            lead = [(k, [v for v, ok in zip(vals, keep) if ok]) for k, vals in plan_columns(plan)]
+            if load_kg is not None:  # the test condition the run was made at, for evaluate to state
+                lead.append(("load_kg", [f"{comp.payload_kg:g}"] * int(keep.sum())))
+            columns = write_measurements(dest, sim.meas.subset(np.flatnonzero(keep)), leading_columns=lead)
         if tdest:
             record = sim.truth.to_dict()
             if backlash is not None:  # a term of this run, not of the twin's arm: recorded beside it
@@ -515,12 +537,15 @@ def simulate_run(robot_spec, seed, output, truth, region, no_orientation, cycles
             atomic_write_text(tdest, json.dumps(record, indent=2) + "\n")
     console.print(_cube_line(cube), highlight=False)
     if path is not None:
+        sag = "" if comp is None else f", gravity compliance with a {comp.payload_kg:g} kg payload"
         console.print(f"wrote {len(cycle)} simulated samples of the {path} test path of {r.name} ({cycles} cycles, "
-                      f"seed {seed}) to {output}{replaced(out)} — {columns}; tracker frame", highlight=False,
+                      f"seed {seed}{sag}) to {output}{replaced(out)} — {columns}; tracker frame", highlight=False,
                       markup=False)
         return
     lost = "" if backlash is None else ", backlash " + (", ".join(
         f"J{j + 1} {1e3 * b:g} mrad" for j, b in enumerate(backlash.rad) if b > 0) or "0")
+    if comp is not None:
+        lost += f", gravity compliance with a {comp.payload_kg:g} kg payload"
     console.print(f"wrote {int(keep.sum())} simulated ISO 9283 steps of {r.name} ({cycles} cycles, seed {seed}, "
                   f"repeatability {sim.repeatability_mm:g} mm{lost}) to {output}{replaced(out)}"
                   + (f"; truth to {truth}" if truth else "")

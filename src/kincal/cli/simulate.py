@@ -120,6 +120,9 @@ def _sampler_budget(robot, region, n_poses: int, floor_mm=0.0, keep_out=()) -> i
 @click.option("--backlash-mrad", "backlash", multiple=True, metavar="J=VALUE[,J=VALUE…]",
               help="with --iso9283: joint J's backlash (lost motion), mrad: the joint lags VALUE/2 behind its "
                    "command, the side depending on the direction it arrives from; J = 1…n or 'all'; repeatable")
+@click.option("--load-kg", type=float, default=None, metavar="KG",
+              help="with --iso9283 --compliance: the payload the twin carries through the test, kg (its gravity "
+                   "sag; the link masses stay those of the rated payload); a pose run states it in a load_kg column")
 @click.option("--instrument", default="tracker", show_default=True, type=LibraryChoice(_instruments),
               help=_INSTRUMENT_HELP)
 @click.option("--plane-reading", type=LibraryChoice(_plane_readings), default=None, help=_PLANE_READING_HELP)
@@ -127,7 +130,8 @@ def _sampler_budget(robot, region, n_poses: int, floor_mm=0.0, keep_out=()) -> i
 @KEEP_OUT
 @XACRO_ARG
 def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, compliance, transmission, validation,
-                 iso9283, cycles, multidirectional, iso_path, backlash, instrument, plane_reading, floor, keep_out):
+                 iso9283, cycles, multidirectional, iso_path, backlash, load_kg, instrument, plane_reading, floor,
+                 keep_out):
     """Simulate laser-tracker measurements of a perturbed ROBOT (the digital twin), or another instrument's.
 
     Every tracker pose keeps the arm above --floor (default the base plane) and out of --keep-out boxes."""
@@ -152,13 +156,16 @@ def simulate_cmd(robot, poses, seed, output, truth, region, no_orientation, comp
     if backlash and not iso9283:
         fail("--backlash-mrad is an option of --iso9283: a joint's lost motion shows in the sequence of a test run "
              "(the poses of a calibration set have no order)")
+    if load_kg is not None and not (iso9283 and compliance):
+        fail("--load-kg is an option of --iso9283 --compliance: the payload of the twin's gravity model during a "
+             "test (a rigid twin does not feel it)")
     if iso9283:
-        if poses is not None or validation or compliance or transmission:
-            fail("--iso9283 takes --cycles, not --poses, --validation, --compliance or --transmission")
+        if poses is not None or validation or transmission:
+            fail("--iso9283 takes --cycles, not --poses, --validation or --transmission")
         from .iso9283 import simulate_run
 
         return simulate_run(robot, seed, output, truth, region, no_orientation, cycles, floor_mm, avoid,
-                            multidirectional, iso_path, backlash)
+                            multidirectional, iso_path, backlash, compliance, load_kg)
     if poses is None:
         fail("missing option --poses (the number of poses to simulate)")
     from ..fileio import atomic_write_text
