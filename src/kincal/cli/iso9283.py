@@ -272,7 +272,10 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
     what = f", joints compensated by {cal_path}" if cal_path else ""
     if path:
         console.print(f"wrote the {path} test path as {len(plan.pose_id)} calculation points{what} to {output}"
-                      f"{replaced(out)} — {columns}; program the {path} through them (ISO 9283: 10 cycles) and "
+                      f"{replaced(out)} — {columns}"
+                      + ("" if F is None else " (target poses in the cell world frame, marked by its target_frame "
+                                              "column)")
+                      + f"; program the {path} through them (ISO 9283: 10 cycles) and "
                       "stream the tracker; 'kincal iso9283 evaluate-path' computes AT and RT", highlight=False,
                       markup=False)
         return
