@@ -50,7 +50,7 @@ from .identify import FitResult, Weights, error_statistics, fit_rig
 from .joint_errors import JOINT_ERROR_REGISTRY, with_joint_errors
 from .levels import AUTO, DEFAULT_LEVEL, LEVELS, identification_convention
 from .methods import METHOD_REGISTRY, METHODS
-from .quality import QualityWarning
+from .quality import QualityWarning, block_misfit
 from .result import UNDETERMINED_BY_BASE, Calibration
 from .stack import StackFit, before_and_analysis, fit_stack, predicted_frames
 
@@ -413,14 +413,23 @@ def _failing_block(model, blocks) -> int:
 
 def observation_warnings(res) -> list[QualityWarning]:
     """The fit-quality warnings of a stacked fit: it did not converge, a block misses the calibrated arm by
-    more than :data:`BLOCK_SIGMA0_LIMIT` times its stated σ. ``res``: anything with ``fit`` and
+    more than :data:`BLOCK_SIGMA0_LIMIT` times its stated σ (``sigma0``), or by far more than that and
+    than a real arm's errors (``block-misfit``, a wrong input kincal does not trust:
+    :func:`~kincal.calibration.quality.block_misfit`). ``res``: anything with ``fit`` and
     ``instruments`` (:func:`block_contribution`'s), a :class:`Calibration` or a tree's result."""
     out = []
     if not res.fit.converged:
         out.append(QualityWarning("not-converged", f"the fit did not converge ({res.fit.message})"))
     for c in res.instruments:
-        if c["sigma0"] > BLOCK_SIGMA0_LIMIT:
-            where = f" ({c['file']})" if c["file"] else ""
+        where = f" ({c['file']})" if c["file"] else ""
+        far = block_misfit(c)
+        if far is not None:
+            out.append(QualityWarning("block-misfit", f"the {c['instrument']} data{where} miss the calibrated arm "
+                                                      f"by {c['sigma0']:.1f} times their stated σ, {far}: "
+                                                      "that file, or one fitted with it, is not this robot's "
+                                                      "in mm and the stated joints — check its units of x,y,z "
+                                                      "and q, its joint columns, its frame and --robot"))
+        elif c["sigma0"] > BLOCK_SIGMA0_LIMIT:
             out.append(QualityWarning("sigma0", f"the {c['instrument']} data{where} miss the calibrated arm by "
                                                 f"{c['sigma0']:.1f} times their stated σ: check that file's σ "
                                                 "columns, its joint columns and that it is this robot's"))

@@ -46,6 +46,21 @@ and ``misfit``. :data:`UNTRUSTED_CODES` lists them and :func:`untrusted` picks t
 σ0 alone is not among them: it is measured against the *stated* noise, so a file whose
 ``sigma_p`` is ten times too optimistic gives σ0 ≈ 10 for a good calibration.
 
+A stacked fit (instrument files, a kinematic tree; :func:`block_misfit`) has the same rule per
+file: ``block-misfit`` when a file misses the calibrated arm both by more than
+:data:`BLOCK_MISFIT_SIGMA0` = 30 times its stated σ *and* by more than a real arm's errors
+(RMS per residual row above ``Thresholds.misfit_mm`` = 5 mm — for a tracker's 3 position rows
+a position RMS of 8.7 mm, the single chain's limit for a 700 mm arm — or above
+``Thresholds.axis_rad`` = 2° for rotation rows; rows in other units, a camera's pixels, are
+judged by σ alone only through the ``sigma0`` warning). Both are needed: a real arm's
+unmodelled errors give σ0 of a few (3–7 measured: σ 10× too optimistic, soft arms), but a
+level short of the complete model by choice (``--level registration`` leaving 2 mrad joint
+zeros) against a 0.01 mm σ gave σ0 = 61 and 128 at only 0.6 and 1.3 mm, which is a mediocre
+model, not a wrong input; and a coarse instrument may miss by 6 mm within its stated σ. A
+wrong input misses by both (two-arm tree, 30 poses per file, second file wrong: in metres σ0
+213 and 958 at 11 and 48 mm; two joint columns swapped 122 and 812 at 6.1 and 41 mm) —
+the wrong file drags the fit, so its partner is named too.
+
 Diagnosis of causes, run only when the nominal arm with its best rig frames misses the data by
 more than the length limit (RMS), as each of these causes makes it do: the scale of the measured
 point cloud relative to the nominal arm's (a factor near 0.001 is metres written as mm, 1/25.4
@@ -82,18 +97,42 @@ __all__ = [
     "arm_reach",
     "complete_count",
     "UNTRUSTED_CODES",
+    "BLOCK_MISFIT_SIGMA0",
+    "block_misfit",
     "untrusted",
 ]
 
 #: Warning codes that say the input is wrong (another length or angle unit, another robot, data
 #: the calibrated arm does not explain): a fit kincal does not trust (module docstring).
-UNTRUSTED_CODES = ("length-unit", "angle-unit", "wrong-robot", "misfit")
+UNTRUSTED_CODES = ("length-unit", "angle-unit", "wrong-robot", "misfit", "block-misfit")
+#: A stacked fit's file whose weighted residual RMS is above this *and* whose residuals exceed a real
+#: arm's errors is a ``block-misfit`` (:func:`block_misfit`; the module docstring says why 30).
+BLOCK_MISFIT_SIGMA0 = 30.0
 
 
 def untrusted(warnings) -> list:
     """The warnings among ``warnings`` (:class:`QualityWarning`) that make a fit one kincal does
     not trust: a wrong input rather than a mediocre arm (:data:`UNTRUSTED_CODES`)."""
     return [w for w in warnings if w.code in UNTRUSTED_CODES]
+
+
+def block_misfit(contribution: dict, thresholds: Thresholds | None = None) -> str | None:
+    """How a stacked fit's file misses the calibrated arm beyond its σ and a real arm's errors, or None.
+
+    ``contribution``: :func:`kincal.calibration.observe.block_contribution`'s dict (``sigma0``,
+    ``rms_after`` per unit). A file is a ``block-misfit`` when its σ0 exceeds
+    :data:`BLOCK_MISFIT_SIGMA0` and its RMS in mm exceeds ``misfit_mm`` or in rad ``axis_rad``
+    (module docstring); the text names the RMS that does.
+    """
+    th = thresholds or Thresholds()
+    if not contribution["sigma0"] > BLOCK_MISFIT_SIGMA0:
+        return None
+    rms = contribution.get("rms_after") or {}
+    if rms.get("mm", 0.0) > th.misfit_mm:
+        return f"{rms['mm']:.3g} mm RMS (a real arm's errors: below {th.misfit_mm:.3g} mm)"
+    if rms.get("rad", 0.0) > th.axis_rad:
+        return f"{np.rad2deg(rms['rad']):.3g}° RMS (a real arm's errors: below {np.rad2deg(th.axis_rad):.3g}°)"
+    return None
 
 
 @dataclass(frozen=True)
@@ -104,7 +143,7 @@ class QualityWarning:
     ----------
     code : str
         Stable identifier: ``not-converged``, ``sigma0``, ``geometry``, ``misfit``,
-        ``length-unit``, ``angle-unit``, ``wrong-robot``, ``incomplete-model``,
+        ``length-unit``, ``angle-unit``, ``wrong-robot``, ``block-misfit``, ``incomplete-model``,
         ``conversion-loss``, ``joint-limits``, ``outliers``.
     message : str
         One line: what is wrong, the numbers that show it, what is likely the cause and what
