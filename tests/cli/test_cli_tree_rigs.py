@@ -67,9 +67,10 @@ def _argv(d, out):
 @pytest.mark.slow  # two tree fits through the command line (~3 s)
 def test_a_rig_per_run_from_the_command_line(runs, capsys):
     d = runs
-    # one rig for both runs: the fit misses every file by hundreds of times its σ (said per file)
-    code, out, err = _run([*_argv(d, "one.json"), "--max-iter", "15"], capsys)
-    assert code == 0 and err.count("warning: [sigma0]") == 3, err
+    # one rig for both runs: the fit misses every file by hundreds of times its σ (said per file), a wrong
+    # input kincal does not trust (exit 3, tests/system/adversarial/test_trust.py); written when accepted
+    code, out, err = _run([*_argv(d, "one.json"), "--max-iter", "15", "--accept-bad-fit"], capsys)
+    assert code == 0 and err.count("warning: [block-misfit]") == 3, err
     assert json.loads((d / "one.json").read_text())["fit"]["sigma0"] > 30
     code, out, err = _run([*_argv(d, "rigs.json"), "--rig-of", f"{d / 'run2-right.csv'}=moved",
                            "--rig-of", f"{d / 'run2-left.csv'}=moved",

@@ -241,3 +241,40 @@ def instrument_ws(tmp_path, monkeypatch) -> Path:
     (tmp_path / "camera.yaml").write_text("mounting: world\n" + intrinsics + "image_width: 1920\nimage_height: 1200\n")
     (tmp_path / "camera-no-intrinsics.yaml").write_text("mounting: world\nimage_width: 1920\nimage_height: 1200\n")
     return tmp_path
+
+
+#: The two-arm URDF tree of the tree workspace and the frames its files observe.
+TREE_URDF_ARMS = ("hand_left_link", "hand_right_link")
+
+
+@pytest.fixture(scope="session")
+def tree_ws(tmp_path_factory) -> Path:
+    """A two-arm torso tree (tests/reference/two_arm_torso.urdf), 30 tracker positions per hand (σ 0.05 mm):
+    ``left.csv``, ``right.csv``, and the right hand's file wrong — in metres (``right-m.csv``), with its last two
+    joint columns swapped (``right-swap.csv``) — or with 0.5 mm of noise under a stated 0.05 mm
+    (``right-noisy.csv``: a σ ten times too optimistic, not a wrong input)."""
+    import pandas as pd
+
+    from kincal.calibration import tree_of
+    from kincal.io.urdf import tree_robots
+    from kincal.sim import measure_frame, perturb_tree
+    from kincal.sim.tree import sample_joints
+    from tests.paths import REFERENCE
+
+    ws = tmp_path_factory.mktemp("tree-trust")
+    shutil.copy(REFERENCE / "two_arm_torso.urdf", ws / "tree.urdf")
+    robots = tree_robots(ws / "tree.urdf", TREE_URDF_ARMS)
+    rng = np.random.default_rng(4)
+    truth = perturb_tree(tree_of(robots, TREE_URDF_ARMS), rng)
+    for r, f, side in zip(robots, TREE_URDF_ARMS, ("left", "right")):
+        m = measure_frame(truth, f, sample_joints(r, 30, rng), rng, 0.05)
+        d = pd.DataFrame({f"q_{j}": np.rad2deg(m.q[:, k]) for k, j in enumerate(r.joint_names)}
+                         | {"x": m.position[:, 0], "y": m.position[:, 1], "z": m.position[:, 2], "sigma_p": m.sigma_p})
+        d.to_csv(ws / f"{side}.csv", index=False)
+    right = pd.read_csv(ws / "right.csv")
+    right.assign(x=right.x / 1000, y=right.y / 1000, z=right.z / 1000).to_csv(ws / "right-m.csv", index=False)
+    qc = [c for c in right.columns if c.startswith("q_")][-2:]
+    right.rename(columns={qc[0]: qc[1], qc[1]: qc[0]})[right.columns].to_csv(ws / "right-swap.csv", index=False)
+    xyz = right[["x", "y", "z"]] + rng.normal(0.0, 0.5, (len(right), 3))
+    right.assign(x=xyz.x, y=xyz.y, z=xyz.z).to_csv(ws / "right-noisy.csv", index=False)
+    return ws

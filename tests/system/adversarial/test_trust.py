@@ -82,6 +82,48 @@ def test_a_mediocre_arm_is_warned_not_refused(recal_ws, capsys, monkeypatch):
     (recal_ws / "soft.json").unlink()
 
 
+def _tree_argv(ws, right, out):
+    left, arms = ws / "left.csv", ("hand_left_link", "hand_right_link")
+    return ["calibrate", left, ws / right, "--robot", ws / "tree.urdf", "--frame-of", f"{left}={arms[0]}",
+            "--frame-of", f"{ws / right}={arms[1]}", "-o", ws / out, "--max-iter", "15"]
+
+
+@pytest.mark.parametrize("right", ["right-m.csv", "right-swap.csv"], ids=["metres", "swapped-joints"])
+def test_a_tree_fit_that_misses_a_file_by_hundreds_of_sigma_exits_3_unless_accepted(tree_ws, capsys, right):
+    """Reported: a tree fit missing every file by hundreds of σ wrote its outputs with exit 0 and warnings."""
+    import json
+
+    argv = [str(a) for a in _tree_argv(tree_ws, right, "bad.json")]
+    warned, line = _untrusted_run(argv, tree_ws, capsys)
+    misfits = [w for w in warned if w.startswith("warning: [block-misfit]")]
+    assert any(str(tree_ws / right) in w for w in misfits), warned  # the wrong file is named
+    assert "kincal does not trust this fit (block-misfit" in line and "bad.json not written" in line
+    assert "--accept-bad-fit" in line
+    assert main(argv + ["--accept-bad-fit"]) == 0
+    _, err = capsys.readouterr()
+    assert [ln for ln in err.splitlines() if ln.startswith("warning:")] == warned
+    tree = json.loads((tree_ws / "bad.json").read_text(encoding="utf-8"))  # read back by json
+    assert tree["kind"] == "kincal-tree" and tree["fit"]["sigma0"] > 30
+    frame = json.loads((tree_ws / "bad.hand_right_link.json").read_text(encoding="utf-8"))
+    assert "block-misfit" in [w["code"] for w in frame["warnings"]]
+    for f in tree_ws.glob("bad*.json"):
+        f.unlink()
+
+
+@pytest.mark.parametrize(("right", "sigma0"), [("right.csv", False), ("right-noisy.csv", True)],
+                         ids=["good", "sigma-too-optimistic"])
+def test_a_good_or_merely_noisy_tree_fit_is_written(tree_ws, capsys, right, sigma0):
+    """A good tree fit writes without warnings; a file whose σ is ten times too optimistic (σ0 ≈ 7) is
+    warned about, not refused."""
+    assert main([str(a) for a in _tree_argv(tree_ws, right, "ok.json")]) == 0
+    _, err = capsys.readouterr()
+    assert "block-misfit" not in err and "kincal: error:" not in err
+    assert ("warning: [sigma0]" in err) == sigma0, err
+    assert (tree_ws / "ok.json").is_file()
+    for f in tree_ws.glob("ok*.json"):
+        f.unlink()
+
+
 def test_rerun_keeps_a_users_file_in_the_report_folder(ws, capsys, quick_figures):
     """Issue 21: replacing a kincal-made report folder deleted a file the user had put there."""
     argv = ["calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c-user.json", "--report", "rep-user"]
