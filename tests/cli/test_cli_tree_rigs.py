@@ -64,7 +64,7 @@ def _argv(d, out):
             "--frame-of", f"{d / 'run2-left.csv'}={ARMS[0]}", "-o", d / out]
 
 
-@pytest.mark.slow  # two tree fits through the command line (~3 s)
+@pytest.mark.slow  # two tree fits through the command line, one with its report (~3 s)
 def test_a_rig_per_run_from_the_command_line(runs, capsys):
     d = runs
     # one rig for both runs: the fit misses every file by hundreds of times its σ (said per file), a wrong
@@ -75,7 +75,7 @@ def test_a_rig_per_run_from_the_command_line(runs, capsys):
     code, out, err = _run([*_argv(d, "rigs.json"), "--rig-of", f"{d / 'run2-right.csv'}=moved",
                            "--rig-of", f"{d / 'run2-left.csv'}=moved",
                            "--validate", d / "run2-right-val.csv", "--frame-of", f"{d / 'run2-right-val.csv'}={ARMS[1]}",
-                           "--rig-of", f"{d / 'run2-right-val.csv'}=moved"], capsys)
+                           "--rig-of", f"{d / 'run2-right-val.csv'}=moved", "--report", d / "rigs-rep"], capsys)
     assert code == 0, err
     assert "rank 70 of the tree's complete-model count 70" in out and "rigs (tracker frames)" in out
     tree = json.loads((d / "rigs.json").read_text())  # read back by json
@@ -101,6 +101,7 @@ def test_a_rig_per_run_from_the_command_line(runs, capsys):
     q = np.deg2rad(val[[c for c in val.columns if c.startswith("q_")]].to_numpy())
     err_mm = np.linalg.norm(cal.model.fk(q)[:, :3, 3] - val[["x", "y", "z"]].to_numpy(), axis=1)
     assert np.sqrt(np.mean(err_mm ** 2)) < 0.1  # it predicts run 2's tracker readings
+    _check_rig_report(d / "rigs-rep" / "index.html", tree["rigs"])
     code, out, err = _run(["show", d / "rigs.json"], capsys)
     assert code == 0 and "rigs (tracker frames)" in out and "moved" in out, err
     # analyze takes the rigs too: the tree's complete count, the rig's 6 among the stack's unknowns
@@ -108,3 +109,33 @@ def test_a_rig_per_run_from_the_command_line(runs, capsys):
     code, out, err = _run(["analyze", *argv[1:], "--rig-of", f"{d / 'run2-right.csv'}=moved",
                            "--rig-of", f"{d / 'run2-left.csv'}=moved"], capsys)
     assert code == 0 and "rank 70 of the tree's complete-model count 70" in out, err
+
+
+def _check_rig_report(page, rigs: dict) -> None:
+    """The report's rig table, read back by lxml: one row per rig with its files, frames and, for the moved
+    rig, its pose relative to the reference (mm, mrad) ± σ as the tree's JSON holds them."""
+    from lxml import html
+
+    from kincal.kinematics.transforms import log_so3
+
+    doc = html.parse(str(page))
+    (h2,) = doc.xpath("//h2[normalize-space()='Rigs (tracker frames)']")
+    table = h2.xpath("following-sibling::table[1]")[0]
+    head = [th.text_content() for th in table.xpath(".//th")]
+    assert head[:4] == ["rig", "role", "files", "frames"] and head[4:] == [
+        "tx (mm)", "ty (mm)", "tz (mm)", "rx (mrad)", "ry (mrad)", "rz (mrad)"]
+    rows = {tr.xpath("td")[0].text_content(): [td.text_content() for td in tr.xpath("td")]
+            for tr in table.xpath(".//tbody/tr")}
+    assert list(rows) == list(rigs) == ["tracker", "moved"]
+    for name, r in rigs.items():
+        assert rows[name][2] == ", ".join(r["files"]) and rows[name][3] == ", ".join(r["frames"])
+    assert rows["tracker"][1] == "reference" and rows["tracker"][4:] == ["—"] * 6
+    S = np.array(rigs["moved"]["rig_T_reference"])
+    want = np.concatenate([S[:3, 3], 1e3 * log_so3(S[:3, :3])])
+    std = np.array(rigs["moved"]["rig_T_reference_std"], float) * [1, 1, 1, 1e3, 1e3, 1e3]
+    cells = [c.split(" ± ") for c in rows["moved"][4:]]
+    assert rows["moved"][1] == "further" and all(len(c) == 2 for c in cells)
+    got, got_std = np.array([[float(v), float(s)] for v, s in cells]).T
+    assert np.allclose(got, want, rtol=1e-5, atol=1e-6) and np.allclose(got_std, std, rtol=0.05)
+    # the moved rig's translation is the simulated move, within its σ's scale
+    assert np.abs(got[:3] - MOVED[:3, 3]).max() < 0.1

@@ -3,8 +3,9 @@
 A summary of the tree (frames, the QR's rank against the tree's complete-model count, σ0), what
 each file contributed to which frame, the held-out files' scores, the residuals per file (the
 figures of the instrument report, :func:`kincal.report.instruments.residual_figures`), the
-coordinates the frames share, and one section per frame: its parameter table, as its CAL.json
-holds it.
+coordinates the frames share, the rigs (``--rig-of``: each tracker frame's files and frames, and a
+further rig's pose relative to the reference with σ, from the summary's ``rigs`` entry), and one
+section per frame: its parameter table, as its CAL.json holds it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
+from ..kinematics.transforms import log_so3
 from .figures import _batch
 from .instruments import _contribution_rows, _validation_rows, residual_figures
 from .page import _cards, _e, _fmt, _kv_table, _page, _param_rows_html, _table
@@ -30,6 +32,32 @@ def _shared_rows(res) -> list:
         rows.append((r["name"], ", ".join(r["frames"]), r["status"],
                      (_fmt(r["change"] * scale, ".6g"), "n"),
                      (_fmt(None if r["std"] is None else r["std"] * scale, ".2g"), "n"), unit))
+    return rows
+
+
+#: The coordinates of a further rig's pose in the reference rig, as the table shows them: (name, scale, unit).
+_RIG_COORDS = (("tx", 1.0, "mm"), ("ty", 1.0, "mm"), ("tz", 1.0, "mm"),
+               ("rx", 1e3, "mrad"), ("ry", 1e3, "mrad"), ("rz", 1e3, "mrad"))
+
+
+def _rig_rows(rigs: dict) -> list:
+    """One row per rig of the summary's ``rigs`` entry: name, role, files, frames, then for a further rig
+    its pose relative to the reference (``rig_T_reference``: translation mm, rotation vector mrad), each
+    coordinate with its σ; blank for the reference."""
+    rows = []
+    for name, r in rigs.items():
+        row = [name, "reference" if r.get("reference") else "further", ", ".join(r["files"]) or "—",
+               ", ".join(r["frames"])]
+        if r.get("reference"):
+            row += ["—"] * len(_RIG_COORDS)
+        else:
+            S = np.asarray(r["rig_T_reference"], float)
+            values = np.concatenate([S[:3, 3], log_so3(S[:3, :3])])
+            std = r.get("rig_T_reference_std") or [None] * len(_RIG_COORDS)
+            for (_, scale, _), v, sd in zip(_RIG_COORDS, values, std):
+                text = _fmt(v * scale, ".6g") + ("" if sd is None else f" ± {_fmt(sd * scale, '.2g')}")
+                row.append((text, "n"))
+        rows.append(tuple(row))
     return rows
 
 
@@ -56,6 +84,13 @@ def _build(folder: Path, res, urdf: str | None, files: dict | None) -> None:
         body.append(_table(["frame", "instrument", "file", "observations", "unit", "error before", "error after",
                             "σ0"], _validation_rows(res, frame=True)))
     body.extend(residual_figures(folder, res, res.blocks, res.held))
+    if res.rigs:
+        body.append("<h2>Rigs (tracker frames)</h2>")
+        body.append('<p class="small">Each rig is a tracker frame of its own (<code>--rig-of</code>); a further '
+                    "rig's pose relative to the reference rig, identified with the tree (translation in mm, "
+                    "rotation vector in mrad, ± σ).</p>")
+        body.append(_table(["rig", "role", "files", "frames",
+                            *(f"{c} ({u})" for c, _, u in _RIG_COORDS)], _rig_rows(res.rigs)))
     body.append("<h2>Coordinates the frames share</h2>")
     body.append(_table(["coordinate", "frames", "status", "change", "σ", "unit"], _shared_rows(res)))
     an = res.analysis
