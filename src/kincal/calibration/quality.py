@@ -56,7 +56,9 @@ judged by σ alone only through the ``sigma0`` warning). Both are needed: a real
 unmodelled errors give σ0 of a few (3–7 measured: σ 10× too optimistic, soft arms), but a
 level short of the complete model by choice (``--level registration`` leaving 2 mrad joint
 zeros) against a 0.01 mm σ gave σ0 = 61 and 128 at only 0.6 and 1.3 mm, which is a mediocre
-model, not a wrong input; and a coarse instrument may miss by 6 mm within its stated σ. A
+model, not a wrong input; and a real arm measured by a coarse instrument may miss by more than
+5 mm within a few σ (TIAGo's head camera on FIGAROH's public sessions: 10.3 mm / 40 mrad at σ0
+5.2, docs/trees.md). A
 wrong input misses by both (two-arm tree, 30 poses per file, second file wrong: in metres σ0
 213 and 958 at 11 and 48 mm; two joint columns swapped 122 and 812 at 6.1 and 41 mm) —
 the wrong file drags the fit, so its partner is named too.
