@@ -124,6 +124,20 @@ def test_a_good_or_merely_noisy_tree_fit_is_written(tree_ws, capsys, right, sigm
         f.unlink()
 
 
+def test_the_instrument_fit_has_the_trees_rule(recal_ws, capsys, monkeypatch):
+    """Two tracker files in one stacked fit (the instrument path), one of them in metres: the same
+    ``block-misfit`` as a tree's file, exit 3 and nothing written; the same two files in mm are fitted."""
+    monkeypatch.chdir(recal_ws)
+    argv = ["calibrate", "meas.csv", "metres.csv", "--robot", "staubli-tx60", "-o", "stack.json"]
+    warned, line = _untrusted_run(argv, recal_ws, capsys)
+    assert any(w.startswith("warning: [block-misfit]") and "(metres.csv)" in w for w in warned), warned
+    assert "kincal does not trust this fit (block-misfit" in line
+    assert main(["calibrate", "meas.csv", "val.csv", "--robot", "staubli-tx60", "-o", "stack.json"]) == 0
+    _, err = capsys.readouterr()
+    assert "warning:" not in err
+    (recal_ws / "stack.json").unlink()
+
+
 def test_rerun_keeps_a_users_file_in_the_report_folder(ws, capsys, quick_figures):
     """Issue 21: replacing a kincal-made report folder deleted a file the user had put there."""
     argv = ["calibrate", "meas.csv", "--robot", "staubli-tx60", "-o", "c-user.json", "--report", "rep-user"]
