@@ -22,6 +22,9 @@ from kincal.sim.simulate import simulate_sets
 from kincal.sim.workspace import carrier_joints, experiment_regions, experiment_rig
 
 NEW_ARMS = ("franka-panda", "staubli-tx60-track", "adept-cobra600")
+# largest_cube(load_robot(name)) of each arm, its centre to 0.1 mm and its side rounded down to 1 mm
+ISO_CUBES = {"franka-panda": "cube:-109.5,502.8,230.9,403", "staubli-tx60-track": "cube:2771.0,95.7,522.9,478",
+             "adept-cobra600": "cube:256.4,-12.5,297.6,178"}
 
 
 def _probe(offset_mm=100.0):
@@ -153,8 +156,10 @@ def test_simulate_cli_uses_the_arms_box_and_one_rig_per_seed(tmp_path, capsys, m
 
     monkeypatch.chdir(tmp_path)
     assert main(["simulate", "--robot", name, "--poses", "50", "--seed", "6", "-o", "s.csv", "--truth", "t.json"]) == 0
+    # The ISO run's cube is given (the largest cube of each arm, rounded down): the rig does not depend
+    # on the cube, and searching for it (largest_cube, ~2 s an arm) is tested in tests/iso9283.
     assert main(["simulate", "--robot", name, "--iso9283", "--cycles", "2", "--seed", "6", "-o", "i.csv",
-                 "--truth", "ti.json"]) == 0
+                 "--truth", "ti.json", "--region", ISO_CUBES[name]]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "calibration-box" in out and "paper-cube" not in out
     meas = pd.read_csv("s.csv")
