@@ -21,6 +21,7 @@ from kincal.iso9283.multidirectional import (
 from kincal.iso9283.plan import largest_cube
 from kincal.robots import load_robot
 from kincal.sim.iso9283 import simulate_iso9283
+from tests.iso9283.cubes import TX60_CUBE
 
 
 @pytest.fixture(scope="module")
@@ -82,11 +83,12 @@ def test_cli_plan_simulate_evaluate_multidirectional(tmp_path, simulated):
     robot, meas, _ = simulated("staubli-tx60", seed=1)
     save_calibration(calibrate(robot, meas), tmp_path / "cal.json")
     plan_csv, run_csv, out = tmp_path / "plan.csv", tmp_path / "run.csv", tmp_path / "r.json"
-    assert main(["iso9283", "plan", "staubli-tx60", "--multidirectional", "--cycles", "2", "-o", str(plan_csv)]) == 0
+    assert main(["iso9283", "plan", "staubli-tx60", "--multidirectional", "--cycles", "2", "--cube", TX60_CUBE,
+                 "-o", str(plan_csv)]) == 0
     steps = pd.read_csv(plan_csv)
     assert len(steps) == 2 * 18 and steps["pose_id"].str.endswith(MOTION_SUFFIX).sum() == 18
     assert main(["simulate", "--robot", "staubli-tx60", "--seed", "1", "--iso9283", "--multidirectional", "--cycles",
-                 "3", "-o", str(run_csv)]) == 0
+                 "3", "--region", f"cube:{TX60_CUBE}", "-o", str(run_csv)]) == 0
     run = pd.read_csv(run_csv)
     assert len(run) == 3 * 9 and not run["pose_id"].str.endswith(MOTION_SUFFIX).any()  # the tracker reads arrivals
     assert main(["iso9283", "evaluate", str(run_csv), "--cal", str(tmp_path / "cal.json"), "--min-cycles", "3",

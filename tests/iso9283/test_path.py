@@ -20,6 +20,7 @@ from kincal.iso9283.path import (
 from kincal.iso9283.path import test_path as iso_test_path
 from kincal.iso9283.plan import Cube, largest_cube
 from kincal.robots import load_robot
+from tests.iso9283.cubes import TX60_CUBE
 
 CUBE = Cube(centre=np.array([500.0, 0.0, 500.0]), side=200.0, rotation=np.eye(3))
 
@@ -98,10 +99,10 @@ def test_cli_plan_simulate_evaluate_path(tmp_path, simulated, capsys):
     robot, meas, _ = simulated("staubli-tx60", seed=1)
     save_calibration(calibrate(robot, meas), tmp_path / "cal.json")
     plan, stream, out = tmp_path / "path.csv", tmp_path / "stream.csv", tmp_path / "r.json"
-    assert main(["iso9283", "plan", "staubli-tx60", "--path", "circle", "-o", str(plan)]) == 0
+    assert main(["iso9283", "plan", "staubli-tx60", "--path", "circle", "--cube", TX60_CUBE, "-o", str(plan)]) == 0
     assert (pd.read_csv(plan)["pose_id"] == "circle").all()
     assert main(["simulate", "--robot", "staubli-tx60", "--seed", "1", "--iso9283", "--path", "circle", "--cycles",
-                 "4", "-o", str(stream)]) == 0
+                 "4", "--region", f"cube:{TX60_CUBE}", "-o", str(stream)]) == 0
     assert sorted(pd.read_csv(stream)["cycle"].unique()) == [1, 2, 3, 4]
     assert main(["iso9283", "evaluate-path", str(stream), "--plan", str(plan), "--cal", str(tmp_path / "cal.json"),
                  "-o", str(out)]) == 0

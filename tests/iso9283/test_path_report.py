@@ -14,6 +14,7 @@ from kincal.cli import main
 from kincal.iso9283.path import evaluate_path
 from kincal.iso9283.path import test_path as iso_test_path
 from kincal.iso9283.plan import Cube
+from tests.iso9283.cubes import TX60_CUBE
 
 lxml_html = pytest.importorskip("lxml.html")
 
@@ -86,11 +87,11 @@ def test_cli_evaluate_path_with_conditions_report_and_certificate(tmp_path, simu
     save_calibration(calibrate(robot, meas), cal)
     plan, stream, out = tmp_path / "path.csv", tmp_path / "stream.csv", tmp_path / "r.json"
     assert main(["iso9283", "plan", "staubli-tx60", "--path", "line", "--load-kg", "1.5", "--speed", "50%",
-                 "-o", str(plan)]) == 0
+                 "--cube", TX60_CUBE, "-o", str(plan)]) == 0
     cols = pd.read_csv(plan)
     assert (cols["load_kg"] == 1.5).all() and (cols["speed"] == "50%").all()
     assert main(["simulate", "--robot", "staubli-tx60", "--seed", "1", "--iso9283", "--path", "line", "--cycles", "3",
-                 "-o", str(stream)]) == 0
+                 "--region", f"cube:{TX60_CUBE}", "-o", str(stream)]) == 0
     capsys.readouterr()
     assert main(["iso9283", "evaluate-path", str(stream), "--plan", str(plan), "--cal", str(cal), "-o", str(out),
                  "--temperature-c", "21", "--warm-up-min", "45", "--report", str(tmp_path / "rep"),
