@@ -238,12 +238,14 @@ def test_iso9283_positions_equal_to_the_commands_are_refused(tmp_path):
     (the plan's poses copied as 'measured') is refused, not given AP = 0."""
     from kincal.errors import KincalInputError
     from kincal.iso9283.evaluate import IsoRun, evaluate_model
-    from kincal.iso9283.plan import largest_cube, make_plan
+    from kincal.iso9283.plan import cube_from_spec, make_plan
     from kincal.measurements import Measurements
     from kincal.robots import load_robot
+    from tests.iso9283.cubes import TX60_CUBE
 
     tx60 = load_robot("staubli-tx60")
-    plan = make_plan(tx60, largest_cube(tx60), 30)
+    *centre, side = (float(v) for v in TX60_CUBE.split(","))  # the largest cube, given (the search: tests/iso9283)
+    plan = make_plan(tx60, cube_from_spec(tx60, centre, side), 30)
     q = plan.q + np.random.default_rng(0).normal(0, 1e-6, plan.q.shape)  # controller jitter, µrad
     T = tx60.model.fk(tx60.to_model_joints(q))
     meas = Measurements(q=q, position=T[:, :3, 3], source="copied.csv", rows=np.arange(2, len(q) + 2))
