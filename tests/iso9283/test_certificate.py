@@ -15,6 +15,7 @@ from kincal.cli import main
 from kincal.iso9283.path import evaluate_path
 from kincal.iso9283.path import test_path as iso_test_path
 from kincal.iso9283.plan import Cube
+from tests.iso9283.cubes import TX60_CUBE
 
 pypdf = pytest.importorskip("pypdf")
 
@@ -52,7 +53,9 @@ def iso_run(tmp_path_factory, simulated):
     d = tmp_path_factory.mktemp("cert")
     robot, meas, _ = simulated("staubli-tx60", seed=1)
     save_calibration(calibrate(robot, meas), d / "cal.json")
-    assert main(["simulate", "--robot", "staubli-tx60", "--seed", "1", "--iso9283", "-o", str(d / "run.csv")]) == 0
+    # the TX60's largest cube given (searching for it is tested in test_iso9283)
+    assert main(["simulate", "--robot", "staubli-tx60", "--seed", "1", "--iso9283", "--region", f"cube:{TX60_CUBE}",
+                 "-o", str(d / "run.csv")]) == 0
     return d
 
 
