@@ -24,9 +24,9 @@ from .common import (
 )
 from .values import ANGLE_LIMIT_DEG, LENGTH_LIMIT_MM, number_list
 
-__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "TARGET_FRAME_COLUMN", "build_plan", "certificate_date",
-           "certificate_files", "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash", "parse_orientation",
-           "plan_cmd", "plan_columns", "simulate_run", "test_conditions", "twin_compliance"]
+__all__ = ["AP_PLAUSIBLE_MM", "CERTIFICATE", "CONDITIONS", "RESULT_FRAME", "TARGET_FRAME_COLUMN", "build_plan",
+           "certificate_date", "certificate_files", "cube_for", "evaluate_cmd", "iso_grp", "parse_backlash",
+           "parse_orientation", "plan_cmd", "plan_columns", "simulate_run", "test_conditions", "twin_compliance"]
 
 
 @cli.group("iso9283")
@@ -142,6 +142,18 @@ PATH = click.option("--path", type=LibraryChoice(path_kinds), default=None,
 CERTIFICATE = click.option("--certificate", default=None, type=click.Path(dir_okay=False), metavar="CERT.pdf",
                            help="also write a printable certificate: one A4 PDF page per test (docs/iso9283.md)")
 
+#: ``--frame`` of the evaluate commands: the frame the results are stated in.
+RESULT_FRAME = click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
+                            help="state the results in the robot's base frame or the cell's world frame (--cal of a "
+                                 "calibration with --world-points)")
+
+
+def _world_needs_cal(frame: str, cal_path) -> None:
+    """``--frame world`` names the cell's world, which only a calibration's world_T_tracker places."""
+    if frame == "world" and not cal_path:
+        raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
+                               key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
+
 
 def CONDITIONS(f):
     """The test-condition options (ISO 9283 clause 6; kincal.iso9283.conditions): --load-kg, --speed,
@@ -238,9 +250,7 @@ def plan_cmd(robot, cube_spec, auto, cycles, seed, cal_path, output, orientation
         raise KincalInputError("--auto and --cube exclude each other", hint="give one of them")
     if path and multidirectional:
         raise KincalInputError("--path and --multidirectional exclude each other", hint="plan one test at a time")
-    if frame == "world" and not cal_path:
-        raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
-                               key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
+    _world_needs_cal(frame, cal_path)
     conds = test_conditions(load_kg, speed, temperature_c, warm_up_min)
     with Outputs(inputs=[robot, cal_path]) as out:
         dest = out.file(output, "-o")
@@ -317,9 +327,7 @@ def _compensated(cal_path, robot, q):
               help="fewest cycles per pose accepted (below 30 the test does not conform to the standard)")
 @CERTIFICATE
 @CONDITIONS
-@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
-              help="state the results in the robot's base frame or the cell's world frame (--cal of a calibration "
-                   "with --world-points)")
+@RESULT_FRAME
 @ANGLE_UNIT
 @XACRO_ARG
 def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certificate, load_kg, speed, temperature_c,
@@ -342,9 +350,7 @@ def evaluate_cmd(meas, cal_path, robot, output, report_dir, min_cycles, certific
     if cal_path is None and robot is None:
         raise KincalInputError("give --cal CAL.json (the calibration's frames) or --robot (positions in its base "
                                "frame)")
-    if frame == "world" and cal_path is None:
-        raise KincalInputError("--frame world needs --cal CAL.json (its world_T_tracker places the cell's world)",
-                               key="--frame", hint="give --cal of a calibration with --world-points, or --frame base")
+    _world_needs_cal(frame, cal_path)
     with Outputs(inputs=[meas, cal_path, robot]) as out:
         dest = out.file(output, "-o")
         stage = out.folder(report_dir, "--report") if report_dir else None

@@ -9,7 +9,15 @@ import click
 
 from ..errors import KincalInputError
 from .common import ANGLE_UNIT, console, replaced
-from .iso9283 import CERTIFICATE, CONDITIONS, certificate_date, certificate_files, iso_grp, test_conditions
+from .iso9283 import (
+    CERTIFICATE,
+    CONDITIONS,
+    RESULT_FRAME,
+    certificate_date,
+    certificate_files,
+    iso_grp,
+    test_conditions,
+)
 
 __all__ = ["evaluate_path_cmd", "path_command", "path_command_mm"]
 
@@ -114,9 +122,7 @@ def _check_targets(robot, q, base_T_tool, table) -> None:
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="HTML report folder")
 @CERTIFICATE
 @CONDITIONS
-@click.option("--frame", type=click.Choice(["base", "world"]), default="base", show_default=True,
-              help="state the results in the robot's base frame or the cell's world frame (--cal of a calibration "
-                   "with --world-points)")
+@RESULT_FRAME
 @ANGLE_UNIT
 def evaluate_path_cmd(stream, plan_file, cal_path, output, report_dir, certificate, load_kg, speed, temperature_c,
                       warm_up_min, frame, angle_unit):
