@@ -271,17 +271,23 @@ def parse_tool(calibration, spec: str, option: str = "--tool") -> np.ndarray:
     _, nominal = compensation_robots(calibration)
     if text == "target":
         return tcp_models(calibration)[1].tool
-    try:
-        model_T_ctrl = tool_flange(nominal)
-    except ValueError as exc:
-        raise KincalInputError(f"{option}: robot {nominal.name}: {exc}, so the controller's flange frame cannot be "
-                               "placed", file=calibration.source, key="nominal_robot_file",
-                               hint="check the robot file's flange frame") from None
+    model_T_ctrl = _controller_flange(calibration, nominal, option)
     if text == "flange":
         return model_T_ctrl
     v = number_list(text, 6, option, [(LENGTH_LIMIT_MM, "mm")] * 3 + [(ANGLE_LIMIT_DEG, "deg")] * 3,
                     example="0,0,150,0,0,0")
     return model_T_ctrl @ frame_from_xyz_rpy(v[:3], np.deg2rad(v[3:]))
+
+
+def _controller_flange(calibration, nominal, option: str) -> np.ndarray:
+    """``model_T_ctrl``: the controller's flange frame on the nominal model's flange (:func:`tool_flange`),
+    or one line naming the robot file when it cannot be placed."""
+    try:
+        return tool_flange(nominal)
+    except ValueError as exc:
+        raise KincalInputError(f"{option}: robot {nominal.name}: {exc}, so the controller's flange frame cannot be "
+                               "placed", file=calibration.source, key="nominal_robot_file",
+                               hint="check the robot file's flange frame") from None
 
 
 def controller_tcp(calibration, spec: str = "target", option: str = "--tool") -> np.ndarray:
@@ -309,12 +315,7 @@ def controller_tcp(calibration, spec: str = "target", option: str = "--tool") ->
     """
     text = spec.strip()
     _, nominal = compensation_robots(calibration)
-    try:
-        model_T_ctrl = tool_flange(nominal)
-    except ValueError as exc:
-        raise KincalInputError(f"{option}: robot {nominal.name}: {exc}, so the controller's flange frame cannot be "
-                               "placed", file=calibration.source, key="nominal_robot_file",
-                               hint="check the robot file's flange frame") from None
+    model_T_ctrl = _controller_flange(calibration, nominal, option)
     if text.startswith("target+"):
         if calibration.position_only:
             raise KincalInputError(f"{option} {text}: the calibration is from positions only, so the target's "
