@@ -94,6 +94,23 @@ WRITERS = [
     # session 7: the 3D view
     ("view", ("view", "cal.json", "-o", "{OUT}"), "cal.json", ".html"),
     ("view-measurements", ("view", "meas.csv", "--robot", "staubli-tx60", "-o", "{OUT}"), "meas.csv", ".html"),
+    # session 8: tool data (with the cell's world), path certificates
+    ("export-tooldata", ("export", "cal.json", "--format", "tooldata", "--dialect", "rapid", "-o", "{OUT}"),
+     "cal.json", ".mod"),
+    ("iso9283-evaluate-path-certificate", ("iso9283", "evaluate-path", "path-stream.csv", "--plan", "path.csv",
+                                           "--cal", "cal.json", "-o", "r.json", "--certificate", "{OUT}"),
+     "path-stream.csv", ".pdf"),
+]
+
+#: Writers of kinematic trees (session 8): run in the workspace of the bad files, which holds the small tree
+#: URDF and its files (the output is checked before any fit).
+TREE_WRITERS = [
+    ("calibrate-tree", ("calibrate", "tree-left.csv", "--robot", "tree.urdf", "--frame-of", "tree-left.csv=l1", "-o",
+                        "{OUT}"), "tree-left.csv", ".json"),
+    ("calibrate-tree-residuals", ("calibrate", "tree-left.csv", "--robot", "tree.urdf", "--frame-of",
+                                  "tree-left.csv=l1", "-o", "t.json", "--residuals", "{OUT}"), "tree-left.csv", ".csv"),
+    ("calibrate-sensor-frame", ("calibrate", "tree-cam.csv", "--robot", "tree.urdf", "--frame-of", "tree-cam.csv=r1",
+                                "--sensor-frame", "tree-cam.csv=l1", "-o", "{OUT}"), "tree-cam.csv", ".json"),
 ]
 
 OUTPUT_FAULTS = [
@@ -112,9 +129,9 @@ OUTPUT_FAULTS = [
 ]
 
 
-def _writer_cases():
+def _writer_cases(writers=WRITERS):
     cases = []
-    for cid, argv, inp, ext in WRITERS:
+    for cid, argv, inp, ext in writers:
         for fid, template, frag in OUTPUT_FAULTS:
             if fid == "input-itself" and inp is None:
                 continue
@@ -127,12 +144,21 @@ def _writer_cases():
     return cases
 
 
-@pytest.mark.parametrize("case", _writer_cases(), ids=lambda c: c.id)
-def test_output_faults(case, ws, capsys):
+def _output_case(case, ws, capsys):
     if case.id.endswith(":symlink-loop"):
         (ws / "loop1").symlink_to("loop2")
         (ws / "loop2").symlink_to("loop1")
     _run_case(case, ws, capsys)
+
+
+@pytest.mark.parametrize("case", _writer_cases(), ids=lambda c: c.id)
+def test_output_faults(case, ws, capsys):
+    _output_case(case, ws, capsys)
+
+
+@pytest.mark.parametrize("case", _writer_cases(TREE_WRITERS), ids=lambda c: c.id)
+def test_tree_output_faults(case, bad_ws, capsys):
+    _output_case(case, bad_ws, capsys)
 
 
 # --------------------------------------------------------------------------------------------
