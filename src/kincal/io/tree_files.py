@@ -114,20 +114,15 @@ def parse_sensor_frames(values: Sequence[str], paths: Sequence[str], frame_of: d
         As :func:`parse_frame_of`; a file without ``--frame-of`` (its target), a sensor link that is
         also the target.
     """
-    out = {}
-    for v in values:
-        one = parse_frame_of([v], paths)
-        (path, link), = one.items()
-        if path in out:
-            raise KincalInputError(f"--sensor-frame names {path} twice", key="--sensor-frame",
-                                   hint="one sensor frame per file")
+    out = parse_frame_of(values, paths, "--sensor-frame", "cam.csv=head_2_link")
+    for path, link in out.items():
+        v = f"{path}={link}"
         if path not in frame_of:
             raise KincalInputError(f"--sensor-frame {v}: which link does the sensor see? {path} has no --frame-of",
                                    key="--sensor-frame", hint=f"add --frame-of {path}=TARGET_LINK")
         if frame_of[path] == link:
             raise KincalInputError(f"--sensor-frame {v}: the sensor and the target are the same link {link!r}",
                                    key="--sensor-frame", hint="the sensor is on one link, what it sees on another")
-        out[path] = link
     return out
 
 
