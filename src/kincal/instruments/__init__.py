@@ -13,9 +13,7 @@
 * :mod:`kincal.instruments.fixed_point` — the tool tip seated at fixed points whose centres are
   identified (TCP calibration);
 * :mod:`kincal.instruments.relative_pose` — a sensor on one link of the robot measuring the pose
-  (or position) of a target on another (a head camera seeing the hand);
-* :mod:`kincal.instruments.station` — tracker data measured in a frame of their own (a second
-  tracker station, a re-taped reference body), whose pose is the block's unknown.
+  (or position) of a target on another (a head camera seeing the hand).
 """
 
 from .ballbar import PivotDistances, sphere_centre
@@ -25,11 +23,9 @@ from .fixed_point import FixedPoints
 from .pair_distance import PairDistances
 from .plane import PlaneContacts, PlaneNuisance
 from .relative_pose import RelativePoses
-from .station import StationObservations
 from .tracker import ERROR_MODEL_REGISTRY, ERROR_MODELS, ErrorModel, TrackerObservations
 
 __all__ = ["Observations", "Nuisance", "INSTRUMENTS", "INSTRUMENT_NAMES", "register_instrument",
            "TrackerObservations", "ErrorModel", "ERROR_MODEL_REGISTRY", "ERROR_MODELS",
            "PivotDistances", "sphere_centre", "PairDistances", "PlaneContacts", "PlaneNuisance",
-           "FixedPoints", "RelativePoses", "StationObservations", "Camera", "CameraObservations", "project",
-           "project_jacobian"]
+           "FixedPoints", "RelativePoses", "Camera", "CameraObservations", "project", "project_jacobian"]
