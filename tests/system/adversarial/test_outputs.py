@@ -95,8 +95,8 @@ WRITERS = [
     ("view", ("view", "cal.json", "-o", "{OUT}"), "cal.json", ".html"),
     ("view-measurements", ("view", "meas.csv", "--robot", "staubli-tx60", "-o", "{OUT}"), "meas.csv", ".html"),
     # session 8: tool data (with the cell's world), path certificates
-    ("export-tooldata", ("export", "cal.json", "--format", "tooldata", "--dialect", "rapid", "-o", "{OUT}"),
-     "cal.json", ".mod"),
+    ("export-tooldata", ("export", "cal.json", "--format", "tooldata", "--dialect", "val3", "-o", "{OUT}"),
+     "cal.json", ".dtx"),
     ("iso9283-evaluate-path-certificate", ("iso9283", "evaluate-path", "path-stream.csv", "--plan", "path.csv",
                                            "--cal", "cal.json", "-o", "r.json", "--certificate", "{OUT}"),
      "path-stream.csv", ".pdf"),
